@@ -9,6 +9,7 @@ import pytest
 import yaml
 
 from fieldassembly.cli import main
+from fieldassembly.outputs import MANIFEST
 from fieldassembly.scenario import DEFAULT_EXAMPLE, example_text, list_examples, load_scenario
 from fieldassembly.runner import OUTPUT_FILES
 
@@ -38,7 +39,8 @@ def test_run_default_writes_all_outputs(tmp_path, capsys):
     code = main(["run", "--out", str(out)])
     assert code == 0
     # the default scenario has an uncertainty section, so Figure 6 comes too
-    assert sorted(p.name for p in out.iterdir()) == sorted(OUTPUT_FILES + ("preimage.png",))
+    assert sorted(p.name for p in out.iterdir()) == sorted(OUTPUT_FILES + ("preimage.png", MANIFEST))
+    assert sorted(json.loads((out / MANIFEST).read_text())["files"]) == sorted(OUTPUT_FILES + ("preimage.png",))
     assert "uncertainty" in json.loads((out / "report.json").read_text())
     report = json.loads((out / "report.json").read_text())
     assert report["success"] is True
@@ -165,17 +167,23 @@ def test_missing_file(tmp_path, capsys):
     assert "cannot read the scenario file" in capsys.readouterr().err
 
 
-def test_failed_run_keeps_no_partial_directory(tmp_path, monkeypatch):
+def test_failed_run_keeps_no_partial_directory(tmp_path, monkeypatch, capsys):
     import fieldassembly.viz.assembly as viz
 
     def boom(*args, **kwargs):
         raise RuntimeError("disk full")
 
     monkeypatch.setattr(viz, "plot_fields", boom)
-    with pytest.raises(RuntimeError, match="disk full"):
-        main(["run", "--out", str(tmp_path / "out"), "--no-gif"])
+    # an unexpected exception is a bug: one line, exit 3, and nothing left behind
+    assert main(["run", "--out", str(tmp_path / "out"), "--no-gif"]) == 3
+    err = capsys.readouterr().err
+    assert err.startswith("internal error (RuntimeError: disk full)") and len(err.strip().splitlines()) == 1
+    assert "Traceback" not in err
     assert not (tmp_path / "out").exists()
     assert list(tmp_path.iterdir()) == []
+    # with --debug the traceback is shown
+    assert main(["--debug", "run", "--out", str(tmp_path / "out"), "--no-gif"]) == 3
+    assert "Traceback" in capsys.readouterr().err
 
 
 def test_orient_command(tmp_path, capsys):
@@ -187,7 +195,7 @@ def test_orient_command(tmp_path, capsys):
     assert names == ["curl", "squeeze", "elliptic", "radial_gravity"]
     curl = data["strategies"][0]
     assert curl["reaches_target"] and curl["coverage"] == 1.0 and curl["needs_sensing"]
-    assert sorted(p.name for p in out.iterdir()) == ["orientation.png", "strategies.json", "strategies.md"]
+    assert sorted(p.name for p in out.iterdir()) == [MANIFEST, "orientation.png", "strategies.json", "strategies.md"]
 
 
 @pytest.mark.parametrize("args, words", [

@@ -8,18 +8,25 @@ import sqlite3
 import subprocess
 import sys
 import time
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from fieldassembly.execution import execute
 from fieldassembly.montecarlo.batch import run_batch
-from fieldassembly.montecarlo.runner import parse_grid, run_montecarlo, run_sweep, wilson_interval
+from fieldassembly.montecarlo.runner import (parse_grid, prepare_montecarlo, prepare_sweep, run_montecarlo, run_settings,
+                                            run_sweep, wilson_interval)
 from fieldassembly.montecarlo.sampling import ErrorModel, MonteCarloSpec, draw_trials, trial_plan, trial_problem
 from fieldassembly.montecarlo.store import TRIAL_COLUMNS, ResultStore
 from fieldassembly.planning import plan_assembly
-from fieldassembly.errors import ScenarioError
+from fieldassembly.errors import OutputError, ScenarioError, StoreError
 from fieldassembly.scenario import load_example
+
+def _mc(scenario, spec, out, resume=False, overwrite=False, **options):
+    """A Monte Carlo run through the library: check, then compute."""
+    return run_montecarlo(prepare_montecarlo(scenario, out, spec, resume=resume, overwrite=overwrite), **options)
+
 
 NOISY = MonteCarloSpec(trials=25, seed=11, sensing_error=ErrorModel(0.01), curl_error=ErrorModel(0.01),
                        push_error=ErrorModel(0.005), radial_error=ErrorModel(0.02), damping_error=ErrorModel(0.02),
@@ -97,7 +104,7 @@ def test_wilson_interval_reference_values():
 def test_run_writes_summary_store_and_histograms(tmp_path):
     sc = load_example("rectangle_in_slot")
     spec = MonteCarloSpec(trials=300, seed=1, chunk_size=100, sensing_error=ErrorModel(0.0004))
-    outcome = run_montecarlo(sc, spec, tmp_path / "mc")
+    outcome = _mc(sc, spec, tmp_path / "mc")
     s = outcome.summary
     assert s["trials"] == 300 and sum(s["failures"].values()) + s["successes"] == 300
     assert 0 < s["success_rate"] < 1
@@ -108,10 +115,12 @@ def test_run_writes_summary_store_and_histograms(tmp_path):
     df = pd.read_sql("SELECT * FROM trials WHERE point = 0", sqlite3.connect(tmp_path / "mc" / "results.sqlite"))
     assert len(df) == 300 and df["trial"].is_unique
     assert int(df["success"].sum()) == s["successes"]
-    with pytest.raises(ScenarioError, match="already holds results; pass --resume"):
-        run_montecarlo(sc, spec, tmp_path / "mc")
-    with pytest.raises(ScenarioError, match="holds a different run"):
-        run_montecarlo(sc, MonteCarloSpec(trials=300, seed=2, chunk_size=100), tmp_path / "mc", resume=True)
+    with pytest.raises(OutputError, match="earlier outputs of 'fieldassembly montecarlo'; add --resume"):
+        _mc(sc, spec, tmp_path / "mc")
+    with pytest.raises(StoreError, match=r"other settings \(spec.seed differ\)"):
+        _mc(sc, replace(spec, seed=2), tmp_path / "mc", resume=True)
+    with pytest.raises(StoreError, match=r"spec.chunk_size differ"):
+        _mc(sc, replace(spec, chunk_size=128), tmp_path / "mc", resume=True)
 
 
 def _table(path):
@@ -158,11 +167,10 @@ def test_dask_backend_equals_local_even_after_a_killed_worker(tmp_path):
     sc = load_example("rectangle_in_slot")
     spec = MonteCarloSpec(trials=600, seed=9, chunk_size=50, sensing_error=ErrorModel(0.0004),
                           push_error=ErrorModel(0.0001))
-    run_montecarlo(sc, spec, tmp_path / "local", figures=False)
+    _mc(sc, spec, tmp_path / "local", figures=False)
     cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
     try:
-        run_montecarlo(sc, spec, tmp_path / "dask", backend="dask", scheduler=cluster.scheduler_address,
-                       figures=False)
+        _mc(sc, spec, tmp_path / "dask", backend="dask", scheduler=cluster.scheduler_address, figures=False)
         assert _table(tmp_path / "dask" / "results.sqlite") == _table(tmp_path / "local" / "results.sqlite")
         client = Client(cluster)
         pids = list(client.run(os.getpid).values())
@@ -173,8 +181,8 @@ def test_dask_backend_equals_local_even_after_a_killed_worker(tmp_path):
                 os.kill(pids[0], signal.SIGKILL)
                 killed.append(pids[0])
 
-        run_montecarlo(sc, spec, tmp_path / "dask_killed", backend="dask", scheduler=cluster.scheduler_address,
-                       on_chunk=kill_one, figures=False)
+        _mc(sc, spec, tmp_path / "dask_killed", backend="dask", scheduler=cluster.scheduler_address,
+            on_chunk=kill_one, figures=False)
         client.close()
         assert killed
         assert _table(tmp_path / "dask_killed" / "results.sqlite") == _table(tmp_path / "local" / "results.sqlite")
@@ -186,7 +194,7 @@ def test_sweep_writes_map_and_table(tmp_path):
     sc = load_example("rectangle_in_slot")
     spec = MonteCarloSpec(trials=40, seed=3, chunk_size=40)
     grids = [parse_grid("damping=0.3:0.6:2"), parse_grid("sensing_sigma=0,0.002")]
-    outcome = run_sweep(sc, spec, grids, tmp_path / "sw")
+    outcome = run_sweep(prepare_sweep(sc, grids, tmp_path / "sw", spec))
     rows = outcome.summary["points"]
     assert len(rows) == 4
     assert {r["damping"] for r in rows} == {0.3, 0.6}
@@ -198,7 +206,11 @@ def test_sweep_writes_map_and_table(tmp_path):
 
 
 @pytest.mark.parametrize("text, words", [("speed=1:2:3", "NAME=START:STOP:COUNT"),
-                                         ("damping=0:1:3", "expected values > 0"),
+                                         ("damping=0:1:3", "expected values in (0, inf]"),
+                                         ("damping=0.1:1:1e10", "COUNT must be a whole number"),
+                                         ("damping=0.1:1:5000", "COUNT must be a whole number in [1, 1000]"),
+                                         ("push_error=0:0.9:3", "expected values in [0, 0.5]"),
+                                         ("damping=1:2", "START:STOP:COUNT"),
                                          ("damping=a:b:c", "comma list of numbers")])
 def test_bad_grid(text, words):
     with pytest.raises(ScenarioError) as info:
@@ -211,7 +223,7 @@ def test_guaranteed_starts_all_reach_the_goal(tmp_path):
     sc = load_example("rectangle_in_slot")
     spec = MonteCarloSpec(trials=1000, seed=21, chunk_size=500, sensing_error=ErrorModel(0.004, "bounded"),
                           push_error=ErrorModel(0.001))
-    g = run_montecarlo(sc, spec, tmp_path / "g", figures=False).summary["guarantee"]
+    g = _mc(sc, spec, tmp_path / "g", figures=False).summary["guarantee"]
     assert g["applies"]
     assert 0 < g["inside"] < 1000  # P2's sensing error swings P1's start about P2 out of the disk
     assert g["inside_succeeded"] == g["inside"] and g["counterexamples"] == []
@@ -223,10 +235,9 @@ def test_counterexample_file_reproduces_a_trial(tmp_path):
     import yaml
 
     sc = load_example("rectangle_in_slot")
-    run_montecarlo(sc, MonteCarloSpec(trials=5, seed=1, chunk_size=5), tmp_path / "c", figures=False)
-    from fieldassembly.montecarlo.runner import fingerprint
+    _mc(sc, MonteCarloSpec(trials=5, seed=1, chunk_size=5), tmp_path / "c", figures=False)
     store = ResultStore(tmp_path / "c" / "results.sqlite",
-                        fingerprint(sc.echo(), MonteCarloSpec(trials=5, seed=1, chunk_size=5)), resume=True)
+                        run_settings(sc.echo(), MonteCarloSpec(trials=5, seed=1, chunk_size=5)), resume=True)
     data = store.read(0)
     store.close()
     again = parse_scenario(yaml.safe_load(counterexample_yaml(sc, data, 3)))

@@ -117,7 +117,7 @@ def test_preimage_command_writes_report_and_figure(tmp_path, capsys):
     code = main(["preimage", "--example", "rectangle_in_slot", "--position-uncertainty", "0.01",
                  "--orientation-uncertainty", "0.002", "--velocity-uncertainty", "0.005", "--out", str(out)])
     assert code == 0
-    assert sorted(p.name for p in out.iterdir()) == ["preimage.png", "report.json"]
+    assert sorted(p.name for p in out.iterdir()) == [".fieldassembly-outputs.json", "preimage.png", "report.json"]
     report = json.loads((out / "report.json").read_text())
     u = report["uncertainty"]
     assert u["model"]["position_uncertainty"] == 0.01 and u["guaranteed"] is True

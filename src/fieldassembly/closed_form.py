@@ -45,6 +45,9 @@ __all__ = [
     "active_phase_fraction",
 ]
 
+SETTLE_DOUBLINGS = 200
+"""Bound on the bracketing loops of the settle times (2^200 horizons is far beyond any budget)."""
+
 PAPER_PROFILE = FadeOut()
 """The profile of eqs. (11) and (16): 1 - sin t on [0, pi/2]."""
 
@@ -174,7 +177,9 @@ def centering(x0: float, t, density: float, damping: float, stiffness: float = 1
         vel = decay * (v0 - a * (v0 + a * x0) * t)
     else:
         mu = math.sqrt(a * a - w0_sq)
-        r1, r2 = -a + mu, -a - mu
+        # r1 r2 = w0²: the slow root from the fast one, without the cancellation of -a + mu
+        r2 = -a - mu
+        r1 = w0_sq / r2
         c1 = (v0 - r2 * x0) / (r1 - r2)
         c2 = x0 - c1
         pos = c1 * np.exp(r1 * t) + c2 * np.exp(r2 * t)
@@ -236,15 +241,27 @@ def centering_settle_time(x0: float, tolerance: float, density: float, damping: 
             return optimize.brentq(excess, 0.0, t_e, xtol=1e-13)
         n_last = math.floor(math.log(amp / tol) / (a * half))
         t_lo = t_e + n_last * half
-        while excess(t_lo + half) > 0:
+        for _ in range(SETTLE_DOUBLINGS):
+            if not excess(t_lo + half) > 0:
+                break
             t_lo += half
         return optimize.brentq(excess, t_lo, t_lo + half, xtol=1e-13, rtol=1e-15)
     mu = math.sqrt(max(a * a - beta / rho, 0.0))
-    slow = a - mu if regime == "overdamped" else a
+    # the slow rate a - mu, written as w0²/(a + mu) so that it does not cancel to 0 when a >> w0
+    slow = (beta / rho) / (a + mu) if regime == "overdamped" else a
     horizon = 1.0 / slow
     t_hi = horizon
-    while excess(t_hi) > 0 or abs(float(centering(x0, t_hi, rho, k, beta, v0).velocity)) * horizon > tol:
+    for _ in range(SETTLE_DOUBLINGS):
+        if not (excess(t_hi) > 0 or abs(float(centering(x0, t_hi, rho, k, beta, v0).velocity)) * horizon > tol):
+            break
         t_hi *= 2.0
+    else:
+        raise InvalidFieldError(
+            f"centering settle time: the offset {x0:g} does not settle to {tol:g} within {t_hi:.3g} time units "
+            f"(damping {k:g}, density {rho:g}, stiffness {beta:g})")
+    if not math.isfinite(t_hi):
+        raise InvalidFieldError(
+            f"centering settle time: not finite for damping {k:g}, density {rho:g}, stiffness {beta:g}")
     grid = np.linspace(0.0, t_hi, 2049)
     values = np.abs(centering(x0, grid, rho, k, beta, v0).position) - tol
     above = np.flatnonzero(values > 0)
@@ -348,7 +365,9 @@ def oscillator_response(x0, v0, a, w0_sq, t):
     mu = np.sqrt(disc.astype(complex))
     near = np.abs(disc) <= 1e-14 * np.maximum(w0_sq, 1e-300)
     mu_safe = np.where(near, 1.0, mu)
-    r1, r2 = -half + mu_safe, -half - mu_safe
+    # r1 r2 = w0²: the slow root from the fast one, without the cancellation of -a/2 + mu when a >> w0
+    r2 = -half - np.where(mu_safe.real < 0, -mu_safe, mu_safe)
+    r1 = np.where(near, -half + mu_safe, w0_sq / np.where(r2 == 0, 1.0, r2))
     c1 = (v0 - r2 * x0) / (r1 - r2)
     c2 = x0 - c1
     e1, e2 = np.exp(r1 * t), np.exp(r2 * t)

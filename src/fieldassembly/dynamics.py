@@ -43,17 +43,25 @@ __all__ = [
 ]
 
 STATE_SIZE = 6
+MIN_RTOL = 1e-13
+"""The smallest relative tolerance accepted: DOP853 cannot resolve less than about 100 ulp."""
+MAX_TOL = 1e-2
+"""The largest tolerance accepted: above it the step control no longer tracks the dynamics."""
 
 
 @dataclass(frozen=True)
 class IntegratorSettings:
-    """Accuracy and bookkeeping settings of the integrator.
+    """Accuracy, bookkeeping and budget settings of the integrator.
 
     Parameters
     ----------
-    rtol, atol : float
-        DOP853 relative and absolute local error tolerances. With the defaults, closed-form
+    rtol : float
+        DOP853 relative local error tolerance, in [1e-13, 1e-2]. With the defaults, closed-form
         trajectories are reproduced to about 1e-9 absolute (see ``tests/test_dynamics.py``).
+    atol : float
+        DOP853 absolute local error tolerance, in (0, 1e-2], *relative to the parts' size*: the
+        position and velocity components get ``atol`` times the largest part radius, the angles
+        ``atol`` radians. So a scenario scaled in length by any factor is integrated alike.
     max_step : float
         Largest step, in time units.
     overlap_tolerance : float
@@ -61,6 +69,9 @@ class IntegratorSettings:
         as overlapping.
     max_restarts : int
         Cap on restarts at boundary crossings, against a part chattering on a boundary line.
+    max_steps : int
+        Budget of accepted steps for one call of :func:`simulate_many`; reaching it raises
+        :class:`~fieldassembly.errors.SimulationError` instead of running on.
     """
 
     rtol: float = 1e-11
@@ -68,12 +79,22 @@ class IntegratorSettings:
     max_step: float = math.inf
     overlap_tolerance: float = 1e-9
     max_restarts: int = 100_000
+    max_steps: int = 100_000
 
     def __post_init__(self) -> None:
         for name in ("rtol", "atol", "max_step", "overlap_tolerance"):
             value = getattr(self, name)
-            if not (value > 0):
-                raise SimulationError(f"IntegratorSettings.{name}: expected > 0, got {value!r}")
+            if not (isinstance(value, (int, float)) and value > 0):
+                raise SimulationError(f"IntegratorSettings.{name}: expected a number > 0, got {value!r}")
+        if not MIN_RTOL <= self.rtol <= MAX_TOL:
+            raise SimulationError(f"IntegratorSettings.rtol: expected a number in [{MIN_RTOL:g}, {MAX_TOL:g}], "
+                                  f"got {self.rtol!r}")
+        if not self.atol <= MAX_TOL:
+            raise SimulationError(f"IntegratorSettings.atol: expected a number in (0, {MAX_TOL:g}], got {self.atol!r}")
+        for name in ("max_restarts", "max_steps"):
+            value = getattr(self, name)
+            if not (isinstance(value, int) and value >= 1):
+                raise SimulationError(f"IntegratorSettings.{name}: expected an integer >= 1, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -239,6 +260,7 @@ class _System:
         self.inv_mass = np.array([1.0 / p.mass for p in self.parts])
         self.inv_inertia = np.array([1.0 / p.inertia for p in self.parts])
         self.decay = np.array([damping / p.density for p in self.parts])
+        self.length_scale = max(p.radius for p in self.parts)
 
     def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
         out = np.empty_like(y)
@@ -285,20 +307,36 @@ def _integrate(system: _System, y0: np.ndarray, t0: float, t1: float, settings: 
     states = [y0.copy()]
     dense: list = []
     events: list[IntegrationEvent] = []
-    scale = max(1.0, max(float(np.abs(v).max()) for v in system.vertices))
+    scale = system.length_scale
     touch = 1e-9 * scale
+    atol = settings.atol * np.tile([scale, scale, 1.0, scale, scale, 1.0], len(system.parts))
     t, y = t0, y0.copy()
     restarts = 0
+    steps = 0
+
+    def advance(solver) -> None:
+        """One DOP853 step, within the step budget, with a failure turned into a SimulationError."""
+        nonlocal steps
+        steps += 1
+        if steps > settings.max_steps:
+            raise SimulationError(
+                f"the integrator used its budget of {settings.max_steps} steps and reached only t = {solver.t:.6g} "
+                f"of {t1:.6g}; the time scales of the fields, damping and durations are too far apart "
+                "(IntegratorSettings.max_steps)")
+        message = solver.step()
+        if solver.status == "failed":
+            raise SimulationError(f"integration failed at t = {solver.t:.6g}: {message or 'step size too small'}")
+        if not np.all(np.isfinite(solver.y)):
+            raise SimulationError(f"integration failed at t = {solver.t:.6g}: the state is no longer finite "
+                                  "(a pose or velocity overflowed)")
 
     def run_plain(t_a, y_a, t_b):
         """Integrate a stretch known to be free of crossings; record its steps."""
-        solver = DOP853(system.rhs, t_a, y_a, t_b, rtol=settings.rtol, atol=settings.atol,
+        solver = DOP853(system.rhs, t_a, y_a, t_b, rtol=settings.rtol, atol=atol,
                         max_step=settings.max_step)
         while solver.status == "running":
             t_prev, y_prev = solver.t, solver.y.copy()
-            solver.step()
-            if solver.status == "failed":
-                raise SimulationError(f"integration failed at t = {solver.t:.6g}: {solver.message}")
+            advance(solver)
             dense.append((t_prev, solver.t, solver.dense_output()))
             times.append(solver.t)
             states.append(solver.y.copy())
@@ -309,14 +347,12 @@ def _integrate(system: _System, y0: np.ndarray, t0: float, t1: float, settings: 
     for t_stop in stops:
         signs = np.sign(system.distances(y))
         while t < t_stop:
-            solver = DOP853(system.rhs, t, y, t_stop, rtol=settings.rtol, atol=settings.atol,
+            solver = DOP853(system.rhs, t, y, t_stop, rtol=settings.rtol, atol=atol,
                             max_step=settings.max_step)
             crossed = False
             while solver.status == "running":
                 t_prev, y_prev = solver.t, solver.y.copy()
-                solver.step()
-                if solver.status == "failed":
-                    raise SimulationError(f"integration failed at t = {solver.t:.6g}: {solver.message}")
+                advance(solver)
                 new_d = system.distances(solver.y)
                 new_signs = np.sign(new_d)
                 changed = np.flatnonzero((new_signs != signs) & (new_signs != 0))
@@ -481,7 +517,9 @@ class _OverlapWatcher:
             if a > self.threshold[pair]:
                 if pair not in self.first:
                     lo, hi = t_prev, t
-                    while hi - lo > 1e-9:
+                    for _ in range(64):
+                        if hi - lo <= 1e-9 * max(1.0, abs(hi)):
+                            break
                         mid = 0.5 * (lo + hi)
                         if self.area(pair, interp(mid)) > self.threshold[pair]:
                             hi = mid

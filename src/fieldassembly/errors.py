@@ -9,7 +9,12 @@
     ├── ScenarioError (ValueError)          a scenario file that is malformed or inconsistent;
     │                                       the message starts with the key path
     ├── PlanningError (ValueError)          inputs the planner cannot even start from
-    └── UncertaintyError (ValueError)       bad uncertainty bounds, goals or starts
+    ├── UncertaintyError (ValueError)       bad uncertainty bounds, goals or starts
+    ├── OutputError (ValueError)            an output path that is refused (it holds a user's files,
+    │                                       it is a file, a link, '.', '..', home or root) or that
+    │                                       cannot be written
+    └── StoreError (ValueError)             a Monte Carlo store that does not belong to the run being
+                                            resumed (other scenario, settings, chunking or seed)
 
 A plan that cannot succeed is *not* an error: :func:`fieldassembly.plan_assembly` returns it as a
 normal result with its reason. Errors are for input that is wrong.
@@ -27,6 +32,8 @@ __all__ = [
     "ScenarioError",
     "PlanningError",
     "UncertaintyError",
+    "OutputError",
+    "StoreError",
 ]
 
 
@@ -59,3 +66,13 @@ class PlanningError(FieldAssemblyError, ValueError):
 
 class UncertaintyError(FieldAssemblyError, ValueError):
     """Uncertainty bounds, goals or starts that make the backprojection meaningless."""
+
+
+class OutputError(FieldAssemblyError, ValueError):
+    """An output path that is refused because writing there could destroy a user's data, or that
+    cannot be written (permissions, a missing device)."""
+
+
+class StoreError(FieldAssemblyError, ValueError):
+    """A Monte Carlo result store that cannot be resumed by this run: the message names the setting
+    that differs."""

@@ -8,6 +8,11 @@ ring. For a non-convex ring the clipped ring may contain zero-area "bridges" alo
 where the true intersection has several pieces; their boundary integrals cancel in pairs, so the
 moments of the clipped ring are still exact. :func:`clip_rings_convex` repeats the half-plane clip
 for every edge of a convex cell.
+
+:func:`convex_decomposition` splits a polygon (holes allowed) into convex pieces by Hertel–Mehlhorn:
+a constrained Delaunay triangulation, then greedy removal of diagonals whose removal keeps both
+sides convex (at most four times the optimal count). It uses only the polygon's own vertices, so
+every boundary edge stays whole in exactly one piece.
 """
 
 from __future__ import annotations
@@ -18,7 +23,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 import shapely
-from shapely.geometry import Polygon
+from shapely.geometry import MultiPolygon, Polygon
 
 from fieldassembly.errors import InvalidGeometryError
 
@@ -36,6 +41,9 @@ __all__ = [
     "clip_rings_convex",
     "convex_halfplanes",
     "signed_area",
+    "convex_decomposition",
+    "is_convex",
+    "drop_collinear",
 ]
 
 
@@ -257,6 +265,140 @@ def clip_rings_convex(rings: Sequence[np.ndarray], cell_vertices: np.ndarray) ->
     return out
 
 
+def _cross2(u: np.ndarray, v: np.ndarray) -> float:
+    return float(u[0] * v[1] - u[1] * v[0])
+
+
+def drop_collinear(ring: np.ndarray, rel: float = 1e-12) -> np.ndarray:
+    """Remove repeated vertices, and vertices where an open ring runs straight on, from ``ring``."""
+    pts = [p for i, p in enumerate(ring) if i == 0 or not np.array_equal(p, ring[i - 1])]
+    if len(pts) > 1 and np.array_equal(pts[0], pts[-1]):
+        pts.pop()
+    changed = True
+    while changed and len(pts) > 3:
+        changed = False
+        for i in range(len(pts)):
+            p, q, r = pts[i - 1], pts[i], pts[(i + 1) % len(pts)]
+            u, v = q - p, r - q
+            if abs(_cross2(u, v)) <= rel * float(np.hypot(*u) * np.hypot(*v)) and float(u @ v) >= 0:
+                pts.pop(i)
+                changed = True
+                break
+    return np.asarray(pts, dtype=float)
+
+
+def is_convex(ring: np.ndarray) -> bool:
+    """Whether an open ring is counter-clockwise and convex.
+
+    No right turn (beyond a relative 1e-12), and the turns add up to one full turn: a spike, a
+    turn of almost pi that folds back, passes the first test alone.
+    """
+    e = np.roll(ring, -1, axis=0) - ring
+    f = np.roll(e, -1, axis=0)
+    cross = e[:, 0] * f[:, 1] - e[:, 1] * f[:, 0]
+    dot = np.einsum("ij,ij->i", e, f)
+    scale = np.hypot(e[:, 0], e[:, 1]) * np.hypot(f[:, 0], f[:, 1])
+    if np.any(cross < -1e-12 * scale):
+        return False
+    return abs(float(np.arctan2(cross, dot).sum()) - 2.0 * math.pi) <= 1e-9
+
+
+def _hertel_mehlhorn(polygon: Polygon) -> list[np.ndarray]:
+    triangles = shapely.constrained_delaunay_triangles(polygon)
+    index: dict[tuple[float, float], int] = {}
+    coords: list[np.ndarray] = []
+
+    def vid(xy) -> int:
+        key = (float(xy[0]), float(xy[1]))
+        if key not in index:
+            index[key] = len(coords)
+            coords.append(np.array(key))
+        return index[key]
+
+    pieces: dict[int, list[int]] = {}
+    floor = 1e-14 * polygon.area
+    for tri in triangles.geoms:
+        if tri.area <= floor:
+            continue
+        ring = np.asarray(tri.exterior.coords)[:3]
+        ids = [vid(p) for p in ring]
+        a, b, c = (coords[i] for i in ids)
+        if _cross2(b - a, c - a) < 0:
+            ids.reverse()
+        pieces[len(pieces)] = ids
+    owner: dict[tuple[int, int], int] = {}
+    for pid, ids in pieces.items():
+        for k in range(3):
+            owner[(ids[k], ids[(k + 1) % 3])] = pid
+
+    diagonals = [(i, j) for (i, j) in list(owner) if i < j and (j, i) in owner]
+    for i, j in diagonals:
+        if (i, j) not in owner or (j, i) not in owner:
+            continue
+        pa, pb = owner[(i, j)], owner[(j, i)]
+        if pa == pb:
+            continue
+        a, b = pieces[pa], pieces[pb]
+        ka = a.index(j)
+        a_rot = a[ka:] + a[:ka]          # j ... i
+        kb = b.index(i)
+        b_rot = b[kb:] + b[:kb]          # i ... j
+        merged = a_rot + b_rot[1:-1]
+        if not is_convex(np.array([coords[k] for k in merged])):
+            continue
+        for k in range(len(b)):
+            owner[(b[k], b[(k + 1) % len(b)])] = pa
+        del owner[(i, j)], owner[(j, i)]
+        pieces[pa] = merged
+        del pieces[pb]
+    out = [drop_collinear(np.array([coords[i] for i in ids])) for ids in pieces.values()]
+    if abs(sum(signed_area(p) for p in out) - polygon.area) > 1e-9 * polygon.area:
+        # the triangulation of nearly collinear chains can leave flat, overlapping triangles;
+        # the plain triangles still tile the polygon
+        return [np.asarray(t.exterior.coords)[:3] for t in triangles.geoms if t.area > floor]
+    return out
+
+
+def _polygon_parts(geometry) -> list[Polygon]:
+    """The non-empty polygons of a (multi)polygon or collection, dropping lines and points."""
+    if geometry is None or geometry.is_empty:
+        return []
+    if isinstance(geometry, Polygon):
+        return [geometry]
+    if hasattr(geometry, "geoms"):
+        return [p for g in geometry.geoms for p in _polygon_parts(g)]
+    return []
+
+
+def convex_decomposition(geometry: Polygon | MultiPolygon) -> list[np.ndarray]:
+    """Split a polygon (holes allowed) into convex pieces by Hertel–Mehlhorn.
+
+    Parameters
+    ----------
+    geometry : Polygon or MultiPolygon
+
+    Returns
+    -------
+    list of (N, 2) arrays
+        Counter-clockwise, open, convex rings whose union is the input and whose interiors are
+        disjoint. A convex input comes back as one piece. Only the input's own vertices are used,
+        so no boundary edge is split.
+
+    >>> len(convex_decomposition(Polygon([[0, 0], [3, 0], [3, 1], [1, 1], [1, 3], [0, 3]])))
+    2
+    """
+    out: list[np.ndarray] = []
+    for poly in _polygon_parts(geometry):
+        poly = shapely.orient_polygons(poly)
+        if not poly.interiors:
+            ring = drop_collinear(np.asarray(poly.exterior.coords)[:-1])
+            if abs(poly.area - poly.convex_hull.area) <= 1e-14 * poly.area and is_convex(ring):
+                out.append(ring)
+                continue
+        out.extend(_hertel_mehlhorn(poly))
+    return [p for p in out if len(p) >= 3]
+
+
 def _as_ring(points, where: str) -> np.ndarray:
     try:
         ring = np.asarray(points, dtype=float)
@@ -347,7 +489,8 @@ class Part:
         )
         polygon = Polygon(shell, [h for h in holes])
         centred = shell - shell.mean(axis=0)
-        if np.linalg.matrix_rank(centred, tol=1e-12 * max(1.0, float(np.abs(centred).max()))) < 2:
+        extent = float(np.abs(centred).max())
+        if extent == 0.0 or np.linalg.matrix_rank(centred, tol=1e-12 * extent) < 2:
             raise InvalidGeometryError(f"{where}: polygon has zero area (all vertices on one line)")
         reason = shapely.is_valid_reason(polygon)
         if reason != "Valid Geometry":
@@ -357,6 +500,11 @@ class Part:
         for arr in (shell, *holes):
             arr.setflags(write=False)
         moments = rings_moments(self.rings_local_from(shell, holes), origin=shell.mean(axis=0))
+        polar = density * float(moments.second_moments[0, 0] + moments.second_moments[1, 1])
+        if not (moments.area > 0 and math.isfinite(density * moments.area) and density * moments.area > 0
+                and math.isfinite(polar) and polar > 0):
+            raise InvalidGeometryError(f"{where}: its mass or moment of inertia is not a positive finite number "
+                                       f"(area {moments.area:.3g}, density {density:.3g}); rescale the units")
         centroid = moments.centroid
         centroid.setflags(write=False)
         jmat = moments.second_moments

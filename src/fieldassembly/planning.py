@@ -64,6 +64,55 @@ __all__ = [
 
 SIDES = ("left", "right")
 
+RATE_RANGE = (1e-100, 1e100)
+"""Damping rates k/rho the closed forms can evaluate without overflow (any unit system fits inside)."""
+
+GEOMETRY_RTOL = 1e-9
+"""Slack of geometric containment tests, relative to the workspace size (scale-free checks)."""
+
+STAGE_BUDGET = 1e4
+"""Largest stage duration, in units of the stage's fastest time scale, that a plan may ask for.
+
+The fastest time scale is the shortest of the damping time rho/k, the radial or curl period
+sqrt(rho/beta) and the profile's tau, over both parts. The integrator needs one to three steps per
+such unit (the built-in examples' stages last 20 to 70 units), so the budget bounds the simulation
+work of every stage to a few tens of thousands of steps (``docs/scenario.md``, Limits).
+"""
+
+
+def stage_time_scales(stage: "StagePlan", problem: "AssemblyProblem") -> dict[str, float]:
+    """The rates (1/time) of a stage's dynamics for both parts: damping, stiffness and profile.
+
+    Returns a mapping from a description (``"k/rho (inserting)"``, ``"sqrt(beta_r/rho) (left)"``,
+    ``"1/tau (right)"``) to the rate.
+    """
+    rates = {}
+    for role in ("inserting", "inserted"):
+        rho = problem.part(role).density
+        rates[f"k/rho ({role})"] = problem.damping / rho
+        hpf = stage.fields.get(problem.side_of(role))
+        if hpf is None:
+            continue
+        p = hpf.parameters
+        for key in ("beta_r", "beta"):
+            if key in p:
+                rates[f"sqrt({key}/rho) ({role})"] = math.sqrt(abs(float(p[key])) / rho)
+        if "tau" in p:
+            rates[f"1/tau ({role})"] = 1.0 / float(p["tau"])
+    return rates
+
+
+def check_simulation_budget(stage: "StagePlan", problem: "AssemblyProblem") -> None:
+    """Raise PlanningError when a stage lasts more than :data:`STAGE_BUDGET` of its fastest time scale."""
+    rates = stage_time_scales(stage, problem)
+    name, fastest = max(rates.items(), key=lambda item: item[1])
+    units = stage.duration * fastest
+    if not (math.isfinite(stage.duration) and math.isfinite(units)) or units > STAGE_BUDGET:
+        raise PlanningError(
+            f"stage '{stage.name}': it would last {stage.duration:.3g} time units, {units:.3g} times its fastest "
+            f"time scale ({name} = {fastest:.3g}); the budget is {STAGE_BUDGET:g}: the damping, densities, "
+            "field magnitudes and planner time scales are too far apart to simulate")
+
 
 def wrap_angle(angle: float) -> float:
     """The equivalent angle in (-pi, pi]: the shortest signed turn."""
@@ -202,6 +251,12 @@ class AssemblyProblem:
         if not math.isfinite(k) or k <= 0:
             raise PlanningError(f"damping: expected a finite number > 0, got {self.damping!r}")
         object.__setattr__(self, "damping", k)
+        for role in ("inserting", "inserted"):
+            rate = k / self.part(role).density
+            if not RATE_RANGE[0] <= rate <= RATE_RANGE[1]:
+                raise PlanningError(
+                    f"damping: k/rho = {rate:.3g} for the {role} part (damping {k:.3g}, density "
+                    f"{self.part(role).density:.3g}); expected a rate in [{RATE_RANGE[0]:g}, {RATE_RANGE[1]:g}]")
         object.__setattr__(self, "inserting_pose", Pose.coerce(self.inserting_pose))
         object.__setattr__(self, "inserted_pose", Pose.coerce(self.inserted_pose))
         if self.inserting_sensed_theta is None:
@@ -547,7 +602,8 @@ def plan_assembly(problem: AssemblyProblem, settings: PlannerSettings | None = N
     ws_poly = ws.polygon()
     p2_target_poly = problem.inserted.polygon_world(targets["inserted"])
     p1_target_poly = problem.inserting.polygon_world(targets["inserting"])
-    inside = ws_poly.buffer(1e-9).contains(p1_target_poly) and ws_poly.buffer(1e-9).contains(p2_target_poly)
+    slack = GEOMETRY_RTOL * max(ws.width, ws.height)
+    inside = ws_poly.buffer(slack).contains(p1_target_poly) and ws_poly.buffer(slack).contains(p2_target_poly)
     checks.append(PlanCheck("workspace (targets inside)", inside,
                             "assembled parts lie inside the workspace" if inside else
                             "an assembled part extends outside the workspace"))
@@ -569,7 +625,7 @@ def plan_assembly(problem: AssemblyProblem, settings: PlannerSettings | None = N
                 return _centering_check(part, sensed[r], bounds, origin[r], rho[r], k, b)[1]
 
             floor = min(k * k / (4 * rho[r]), beta_r)
-            if excess(floor) < 0:
+            if floor > 0 and excess(floor) < 0:
                 beta_new = optimize.brentq(excess, floor, beta_r, xtol=1e-14, rtol=1e-12) * (1 - 1e-6)
                 detail = (f"radial stiffness lowered {beta_r:.6g} -> {beta_new:.6g} so the worst-case overshoot "
                           f"stays in the {side[r]} half plane "
@@ -630,7 +686,7 @@ def plan_assembly(problem: AssemblyProblem, settings: PlannerSettings | None = N
     c_goal = p1.centroid_world(targets["inserting"])
     dy = float(c_goal[1] - c_start[1])
     dx = float(c_goal[0] - c_start[0])
-    symmetric = abs(dy) <= 1e-12 * max(1.0, ws.height)
+    symmetric = abs(dy) <= 1e-12 * ws.height
     push_tol = settings.settle_fraction * tol.position
     hold2 = HalfPlaneField.build("radial hold", {"beta_r": stiffness["inserted"],
                                                  "center": origin["inserted"].tolist()}, ws.region(s2))
@@ -642,7 +698,7 @@ def plan_assembly(problem: AssemblyProblem, settings: PlannerSettings | None = N
         raised = p1.pose_from_centroid(c_start + [0.0, dy], final_theta["inserting"])
         bounds = ws.half_bounds(s1)
         xmin, xmax, ymin, ymax = allowed_centroids(p1, final_theta["inserting"], bounds)
-        ok = ymin - 1e-12 <= c_start[1] + dy <= ymax + 1e-12
+        ok = ymin - 1e-12 * ws.height <= c_start[1] + dy <= ymax + 1e-12 * ws.height
         checks.append(PlanCheck("workspace (vertical push stays in the half plane)", ok,
                                 f"raised centroid y {c_start[1] + dy:.6g} within [{ymin:.6g}, {ymax:.6g}]"))
         if not ok:
@@ -675,8 +731,11 @@ def plan_assembly(problem: AssemblyProblem, settings: PlannerSettings | None = N
     detail = (f"d1 = {active_distance(tau):.4g} of d = {distance:.4g} (d1/d = "
               f"{cf.active_phase_fraction(k, rho['inserting'], tau):.4f} at k/rho = {k / rho['inserting']:.4g}, "
               f"tau = {tau:.4g}); the leading edge is {lead:.4g} from the dividing line")
-    if not ok and settings.adjust and lead - margin > 0:
-        tau_new = optimize.brentq(lambda t_: active_distance(t_) - 0.9 * (lead - margin), 1e-9, tau, xtol=1e-12)
+    # the smallest time scale tried: a = k tau / rho of 1e-3, where d1/d is about 1e-3 (NOTES.md)
+    tau_floor = 1e-3 * rho["inserting"] / k
+    room = 0.9 * (lead - margin)
+    if not ok and settings.adjust and lead - margin > 0 and tau_floor < tau and active_distance(tau_floor) < room:
+        tau_new = optimize.brentq(lambda t_: active_distance(t_) - room, tau_floor, tau, xtol=1e-12 * tau)
         detail = (f"push time scale lowered tau {tau:.4g} -> {tau_new:.4g}: d1 = {active_distance(tau_new):.4g} "
                   f"<= {lead - margin:.4g} (was {active_distance(tau):.4g}; d1/d "
                   f"{cf.active_phase_fraction(k, rho['inserting'], tau):.4f} -> "
@@ -716,6 +775,8 @@ def plan_assembly(problem: AssemblyProblem, settings: PlannerSettings | None = N
     for stage in stages:
         for half in SIDES:
             stage.fields.setdefault(half, HalfPlaneField.build("none", {}, ws.region(half)))
+    for stage in stages:
+        check_simulation_budget(stage, problem)
     return AssemblyPlan(
         stages=tuple(stages),
         feasible=not failures,

@@ -11,7 +11,7 @@ from typing import Callable
 
 from fieldassembly.dynamics import IntegratorSettings
 from fieldassembly.execution import ExecutionResult, execute
-from fieldassembly.outputs import atomic_directory, write_json_atomic
+from fieldassembly.outputs import OutputClaim, as_claim, output_directory, write_json_atomic
 from fieldassembly.planning import AssemblyPlan, AssemblyProblem, plan_assembly
 from fieldassembly.scenario import Scenario
 
@@ -46,18 +46,21 @@ def build_report(scenario: Scenario, plan: AssemblyPlan, result: ExecutionResult
     }
 
 
-def run_preimage(scenario: Scenario, out: str | Path | None, figure: bool = True, **overrides) -> tuple:
+def run_preimage(scenario: Scenario, out: OutputClaim | str | Path | None, figure: bool = True,
+                 **overrides) -> tuple:
     """Plan the scenario and run section 4 on its final push; write ``report.json`` and ``preimage.png``.
 
+    ``out`` is an output folder (claimed for ``preimage``, see :mod:`fieldassembly.outputs`) or None.
     ``overrides`` are ``position_uncertainty``, ``orientation_uncertainty``, ``velocity_uncertainty``
     and ``friction`` (None: take the scenario's). Returns ``(plan, UncertaintyReport, files)``.
     """
+    claim = None if out is None else as_claim(out, "preimage")
     problem = scenario.to_problem()
     plan = plan_assembly(problem, scenario.planner_settings())
     report = scenario.uncertainty_report(problem, plan, **overrides)
     files: list[Path] = []
-    if out is not None:
-        with atomic_directory(out) as tmp:
+    if claim is not None:
+        with output_directory(claim) as tmp:
             write_json_atomic(tmp / "report.json", {"scenario": scenario.echo(), "plan": plan.to_dict(),
                                                     "uncertainty": report.to_dict()})
             names = ["report.json"]
@@ -66,25 +69,27 @@ def run_preimage(scenario: Scenario, out: str | Path | None, figure: bool = True
 
                 plot_figure6(report, tmp / "preimage.png", f"{problem.name}: motion uncertainty at the final push")
                 names.append("preimage.png")
-        files = [Path(out) / n for n in names]
+        files = [claim.path / n for n in names]
     return plan, report, tuple(files)
 
 
-def run_assembly(scenario: Scenario, out: str | Path | None, figures: bool = True, gif: bool = True,
+def run_assembly(scenario: Scenario, out: OutputClaim | str | Path | None, figures: bool = True, gif: bool = True,
                  progress: Callable[[str], None] | None = None) -> RunOutcome:
     """Plan, execute and (when ``out`` is given) write every output atomically into ``out``.
 
     Parameters
     ----------
     scenario : Scenario
-    out : path or None
-        Output directory; it appears only once every file in it is written.
+    out : OutputClaim, path or None
+        Output folder, claimed for ``run`` (see :mod:`fieldassembly.outputs`: a path must be new or
+        empty); its files appear only once every one of them is written.
     figures, gif : bool
         Write the PNG figures and the GIF animation.
     progress : callable, optional
         Called with a short description before each step.
     """
     say = progress or (lambda message: None)
+    claim = None if out is None else as_claim(out, "run")
     problem = scenario.to_problem()
     say("planning")
     plan = plan_assembly(problem, scenario.planner_settings())
@@ -98,8 +103,8 @@ def run_assembly(scenario: Scenario, out: str | Path | None, figures: bool = Tru
         uncertainty = scenario.uncertainty_report(problem, plan)
         report["uncertainty"] = uncertainty.to_dict()
     files: list[Path] = []
-    if out is not None:
-        with atomic_directory(out) as tmp:
+    if claim is not None:
+        with output_directory(claim) as tmp:
             write_json_atomic(tmp / "report.json", report)
             names = ["report.json"]
             if figures:
@@ -122,5 +127,5 @@ def run_assembly(scenario: Scenario, out: str | Path | None, figures: bool = Tru
                     say("rendering assembly.gif")
                     animate_assembly(problem, plan, result, tmp / "assembly.gif")
                     names.append("assembly.gif")
-        files = [Path(out) / n for n in names]
+        files = [claim.path / n for n in names]
     return RunOutcome(problem, plan, result, report, tuple(files))

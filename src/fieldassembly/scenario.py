@@ -4,8 +4,9 @@ Every key is documented in ``docs/scenario.md``; conventions in ``docs/conventio
 error is a :class:`~fieldassembly.errors.ScenarioError` whose message starts with the key path,
 for example ``parts.inserting.density: expected a number > 0, got -1``.
 
-YAML is read with YAML 1.2 number rules (``1e3`` is a float, as it is in TOML and JSON) and
-duplicate keys are rejected.
+Files are read within the budgets of :mod:`fieldassembly.loading` (size, aliases, nesting; YAML
+1.2 scalars: ``1e3`` is a float, ``017`` is 17, ``yes`` is a string) and duplicate keys are
+rejected. A part may have at most :data:`MAX_VERTICES` vertices, holes included.
 """
 
 from __future__ import annotations
@@ -19,11 +20,11 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from fieldassembly.errors import FieldAssemblyError, ScenarioError
 from fieldassembly.geometry import Part, Pose
+from fieldassembly.loading import brief, parse_text, parse_yaml, read_text_file
 from fieldassembly.planning import AssemblyProblem, AssemblySpec, PlannerSettings, Tolerance, Workspace
 from fieldassembly.shapes import make_shape
 
@@ -38,6 +39,13 @@ __all__ = [
 ]
 
 DEFAULT_EXAMPLE = "rectangle_in_slot"
+
+MAX_VERTICES = 10_000
+"""Most vertices of one part, shell and holes together (``docs/scenario.md``, Limits)."""
+MAX_TRIALS = 10_000_000
+"""Most Monte Carlo trials of one run or one sweep point."""
+RESOLUTION = 1e-9
+"""Smallest tolerance accepted, relative to the workspace size (position) or in radians."""
 
 Finite = Annotated[float, Field(allow_inf_nan=False, strict=True)]
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False, strict=True)]
@@ -72,6 +80,20 @@ class ShapeSpec(BaseModel):
 
 
 class PartSpec(_Strict):
+    @model_validator(mode="before")
+    @classmethod
+    def _bounded(cls, data):
+        if isinstance(data, dict):
+            count = 0
+            for key in ("vertices", "holes"):
+                value = data.get(key)
+                if isinstance(value, list):
+                    count += len(value) if key == "vertices" else sum(len(h) for h in value if isinstance(h, list))
+            if count > MAX_VERTICES:
+                raise ValueError(f"the part has {count} vertices (holes included); at most {MAX_VERTICES} are "
+                                 "allowed (docs/scenario.md, Limits)")
+        return data
+
     vertices: list[Point] | None = None
     holes: list[list[Point]] = []
     shape: ShapeSpec | None = None
@@ -101,8 +123,8 @@ class AssemblySpecModel(_Strict):
 
 class ToleranceSpec(_Strict):
     position: Positive = 1e-3
-    orientation: Positive = 1e-3
-    overlap: Positive = 1e-6
+    orientation: Annotated[float, Field(ge=RESOLUTION, le=math.pi, allow_inf_nan=False, strict=True)] = 1e-3
+    overlap: Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False, strict=True)] = 1e-6
 
 
 class PlannerSpec(_Strict):
@@ -115,12 +137,15 @@ class PlannerSpec(_Strict):
 
 
 class IntegratorSpec(_Strict):
-    rtol: Positive = 1e-11
-    atol: Positive = 1e-12
+    rtol: Annotated[float, Field(ge=1e-13, le=1e-2, allow_inf_nan=False, strict=True)] = 1e-11
+    atol: Annotated[float, Field(gt=0, le=1e-2, allow_inf_nan=False, strict=True)] = 1e-12
 
 
 Distribution = Literal["gaussian", "bounded"]
 NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False, strict=True)]
+
+
+RelativeError = Annotated[float, Field(ge=0, le=0.5, allow_inf_nan=False, strict=True)]
 
 
 class ErrorSpec(_Strict):
@@ -128,22 +153,32 @@ class ErrorSpec(_Strict):
     scale: NonNegative = 0.0
 
 
+class RelativeErrorSpec(_Strict):
+    distribution: Distribution = "gaussian"
+    scale: RelativeError = 0.0
+
+
+class AngleErrorSpec(_Strict):
+    distribution: Distribution = "gaussian"
+    scale: Annotated[float, Field(ge=0, le=math.pi, allow_inf_nan=False, strict=True)] = 0.0
+
+
 class FieldErrorSpec(_Strict):
     distribution: Distribution = "gaussian"
-    radial: NonNegative = 0.0
-    curl: NonNegative = 0.0
-    push: NonNegative = 0.0
+    radial: RelativeError = 0.0
+    curl: RelativeError = 0.0
+    push: RelativeError = 0.0
 
 
 class MonteCarloSection(_Strict):
-    trials: Annotated[int, Field(ge=1, strict=True)] = 1000
-    seed: Annotated[int, Field(ge=0, strict=True)] = 0
-    chunk_size: Annotated[int, Field(ge=1, strict=True)] = 500
+    trials: Annotated[int, Field(ge=1, le=MAX_TRIALS, strict=True)] = 1000
+    seed: Annotated[int, Field(ge=0, lt=2**63, strict=True)] = 0
+    chunk_size: Annotated[int, Field(ge=1, le=1_000_000, strict=True)] = 500
     initial_positions: Literal["uniform", "nominal"] = "uniform"
     initial_orientations: Literal["fixed", "uniform"] = "fixed"
-    sensing_error: ErrorSpec = ErrorSpec()
+    sensing_error: AngleErrorSpec = AngleErrorSpec()
     field_error: FieldErrorSpec = FieldErrorSpec()
-    damping_error: ErrorSpec = ErrorSpec()
+    damping_error: RelativeErrorSpec = RelativeErrorSpec()
     timing_jitter: ErrorSpec = ErrorSpec()
     actuator_pitch: Positive | None = None
 
@@ -158,8 +193,8 @@ class UncertaintySourcesSpec(_Strict):
 
 class UncertaintySection(_Strict):
     position_uncertainty: NonNegative | None = None
-    orientation_uncertainty: NonNegative | None = None
-    velocity_uncertainty: NonNegative | None = None
+    orientation_uncertainty: Annotated[float, Field(ge=0, le=math.pi, allow_inf_nan=False, strict=True)] | None = None
+    velocity_uncertainty: Annotated[float, Field(ge=0, lt=math.pi / 2, allow_inf_nan=False, strict=True)] | None = None
     friction: NonNegative = 0.0
     goal_tolerance: Positive | None = None
     precision_threshold: Annotated[float, Field(gt=0, lt=1, strict=True)] = 0.2
@@ -208,6 +243,12 @@ class Scenario(_Strict):
         poses = {"inserting": Pose(*self.parts.inserting.pose), "inserted": Pose(*self.parts.inserted.pose)}
         parts = {"inserting": inserting, "inserted": inserted}
         region = ws.polygon()
+        size = max(self.workspace.width, self.workspace.height)
+        slack = RESOLUTION * size
+        if self.tolerance.position < RESOLUTION * size:
+            raise ScenarioError(
+                f"tolerance.position: expected at least {RESOLUTION:g} of the workspace size "
+                f"({RESOLUTION * size:.3g}), got {self.tolerance.position!r}; double precision cannot resolve less")
         for role, part in parts.items():
             poly = part.polygon_world(poses[role])
             xs = np.asarray(poly.exterior.coords)[:, 0]
@@ -216,7 +257,7 @@ class Scenario(_Strict):
                     f"parts.{role}.pose: the part lies over the dividing line x = 0 at the start "
                     f"(x from {xs.min():.4g} to {xs.max():.4g}); it must start wholly in one half plane"
                 )
-            if not region.buffer(1e-9).contains(poly):
+            if not region.buffer(slack).contains(poly):
                 b = poly.bounds
                 raise ScenarioError(
                     f"parts.{role}.pose: the part extends outside the workspace "
@@ -248,6 +289,14 @@ class Scenario(_Strict):
             self.parts.inserting.sensed_theta, self.parts.inserted.sensed_theta, self.name,
         )
         targets = problem.target_poses()
+        for role in ("inserting", "inserted"):
+            poly = parts[role].polygon_world(targets[role])
+            if not region.buffer(slack).contains(poly):
+                b = poly.bounds
+                raise ScenarioError(
+                    f"assembly.relative_pose: the assembled {role} part lies outside the workspace "
+                    f"(x [{b[0]:.4g}, {b[2]:.4g}], y [{b[1]:.4g}, {b[3]:.4g}] vs "
+                    f"{self.workspace.width:g} x {self.workspace.height:g})")
         assembled = inserting.polygon_world(targets["inserting"]).intersection(
             inserted.polygon_world(targets["inserted"])).area
         if assembled > self.tolerance.overlap * min(inserting.area, inserted.area):
@@ -308,34 +357,6 @@ class Scenario(_Strict):
         return self.model_dump(mode="json", exclude_none=True)
 
 
-class _Loader(yaml.SafeLoader):
-    """SafeLoader with YAML 1.2 floats (``1e3``) and duplicate-key detection."""
-
-
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
-                  |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
-                  |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
-                  |[-+]?\.(?:inf|Inf|INF)
-                  |\.(?:nan|NaN|NAN))$""", re.X),
-    list("-+0123456789."),
-)
-
-
-def _mapping(loader: _Loader, node: yaml.MappingNode, deep: bool = False):
-    seen = set()
-    for key_node, _ in node.value:
-        key = loader.construct_object(key_node, deep=deep)
-        if key in seen:
-            raise ScenarioError(f"{key}: duplicate key (line {key_node.start_mark.line + 1})")
-        seen.add(key)
-    return loader.construct_mapping(node, deep=deep)
-
-
-_Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _mapping)
-
-
 def _format_error(err: dict) -> str:
     loc = ".".join(str(p) for p in err["loc"] if not (isinstance(p, str) and p.startswith("function-")))
     kind = err["type"]
@@ -347,7 +368,7 @@ def _format_error(err: dict) -> str:
     got = err.get("input")
     if kind in ("value_error", "assertion_error"):
         return f"{loc or 'scenario'}: {msg}"
-    return f"{loc or 'scenario'}: {msg[0].lower() + msg[1:]}, got {got!r}"
+    return f"{loc or 'scenario'}: {msg[0].lower() + msg[1:]}, got {brief(got)}"
 
 
 def parse_scenario(data: Any, source: str = "scenario") -> Scenario:
@@ -362,21 +383,6 @@ def parse_scenario(data: Any, source: str = "scenario") -> Scenario:
         raise ScenarioError(_format_error(errors[0]) + more) from None
 
 
-def _read_text(text: str, suffix: str, source: str) -> Any:
-    if suffix == ".toml":
-        try:
-            return tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ScenarioError(f"{source}: malformed TOML: {exc}") from None
-    try:
-        return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ScenarioError(f"{source}: malformed YAML{where}: {problem}") from None
-
-
 def load_scenario(path: str | Path) -> Scenario:
     """Read, parse and validate a scenario file (``.yaml``, ``.yml`` or ``.toml``).
 
@@ -386,11 +392,8 @@ def load_scenario(path: str | Path) -> Scenario:
         Unreadable or malformed file, unknown keys, wrong types, non-finite numbers.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read the scenario file ({exc.strerror or exc})") from None
-    return parse_scenario(_read_text(text, path.suffix.lower(), str(path)), str(path))
+    text = read_text_file(path)
+    return parse_scenario(parse_text(text, path.suffix.lower(), str(path)), str(path))
 
 
 def _examples_dir():
@@ -402,7 +405,7 @@ def list_examples() -> dict[str, str]:
     out = {}
     for entry in sorted(_examples_dir().iterdir(), key=lambda e: e.name):
         if entry.name.endswith(".yaml"):
-            data = yaml.load(entry.read_text(encoding="utf-8"), Loader=_Loader)
+            data = parse_yaml(entry.read_text(encoding="utf-8"), entry.name)
             out[entry.name[:-5]] = str(data.get("description", "")).strip().splitlines()[0] if data.get(
                 "description") else ""
     return out
@@ -418,4 +421,4 @@ def example_text(name: str) -> str:
 
 def load_example(name: str = DEFAULT_EXAMPLE) -> Scenario:
     """Parse a built-in example."""
-    return parse_scenario(_read_text(example_text(name), ".yaml", f"example {name}"), f"example {name}")
+    return parse_scenario(parse_yaml(example_text(name), f"example {name}"), f"example {name}")

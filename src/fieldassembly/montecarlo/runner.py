@@ -14,12 +14,15 @@ elsewhere; the store's chunk table makes a chunk computed twice count once.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import itertools
 import json
 import math
+import os
+import signal
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from functools import lru_cache
 from multiprocessing import get_context
 from pathlib import Path
@@ -32,12 +35,21 @@ from fieldassembly.execution import FAILURE_CAUSES
 from fieldassembly.montecarlo.batch import centroids_of, run_batch, seen_from_target
 from fieldassembly.montecarlo.sampling import ROLES, ErrorModel, MonteCarloSpec, draw_trials
 from fieldassembly.montecarlo.store import ResultStore
-from fieldassembly.outputs import write_json_atomic
+from fieldassembly.outputs import OutputClaim, claim_output_directory, record_outputs, write_json_atomic
 from fieldassembly.planning import plan_assembly
 from fieldassembly.planning import wrap_angle as wrap_angle_scalar
 
-__all__ = ["compute_chunk", "run_montecarlo", "wilson_interval", "summarize", "MonteCarloOutcome", "spec_to_dict",
-           "spec_from_dict"]
+__all__ = ["compute_chunk", "prepare_montecarlo", "run_montecarlo", "prepare_sweep", "run_sweep", "parse_grid",
+           "wilson_interval", "summarize", "stored_trials", "MonteCarloJob", "MonteCarloOutcome", "spec_to_dict", "spec_from_dict",
+           "BACKENDS", "MAX_GRID_POINTS", "MAX_GRID_AXIS"]
+
+BACKENDS = ("local", "dask")
+MAX_GRID_POINTS = 10_000
+"""Most points of one sweep (the product of its grids)."""
+MAX_GRID_AXIS = 1000
+"""Most values along one grid axis."""
+STORE = "results.sqlite"
+STORE_FILES = (STORE, STORE + "-journal")
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
@@ -131,14 +143,30 @@ class _Task:
     payload: str
 
 
+def _ignore_sigint() -> None:
+    """Worker initializer: Ctrl-C is the coordinator's to handle (it terminates the workers)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _compute_task(task: "_Task") -> tuple["_Task", dict]:
+    return task, compute_chunk(task.payload, task.start, task.stop)
+
+
 def _run_tasks(tasks: list[_Task], store: ResultStore, backend: str, workers: int, scheduler: str | None,
                on_chunk: Callable[[int, int], None] | None, retries: int = 3) -> None:
-    """Compute tasks on the chosen backend; write each finished chunk as it arrives."""
+    """Compute tasks on the chosen backend; write each finished chunk as it arrives.
+
+    On KeyboardInterrupt (Ctrl-C, or SIGTERM turned into it by the command line) the pending chunks
+    are cancelled and the workers stopped at once — a local pool is terminated, Dask futures are
+    cancelled — while every chunk already written stays in the store for ``--resume``.
+    """
     def done(task: _Task, rows: dict) -> None:
         store.write_chunk(task.point, task.chunk, task.start, task.stop, rows)
         if on_chunk is not None:
             on_chunk(task.point, task.stop - task.start)
 
+    if backend not in BACKENDS:
+        raise ScenarioError(f"--backend: expected one of {', '.join(BACKENDS)}, got {backend!r}")
     if not tasks:
         return
     if backend == "local":
@@ -146,39 +174,48 @@ def _run_tasks(tasks: list[_Task], store: ResultStore, backend: str, workers: in
             for task in tasks:
                 done(task, compute_chunk(task.payload, task.start, task.stop))
             return
-        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-            futures = {pool.submit(compute_chunk, t.payload, t.start, t.stop): t for t in tasks}
-            for fut in as_completed(list(futures)):
-                # drop each finished chunk at once: a run of 10^6 trials must not keep its results
-                done(futures.pop(fut), fut.result())
-                del fut
-        return
-    if backend == "dask":
-        from dask.distributed import Client, LocalCluster, as_completed as dask_completed
-
-        cluster = None
-        if scheduler is None:
-            cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
-            client = Client(cluster)
-        else:
-            client = Client(scheduler)
+        pool = get_context("spawn").Pool(processes=workers, initializer=_ignore_sigint)
         try:
-            futures = {}
-            for t in tasks:
-                fut = client.submit(compute_chunk, t.payload, t.start, t.stop, retries=retries, pure=False,
-                                    key=f"fieldassembly-chunk-{t.point}-{t.chunk}-{hashlib.sha1(t.payload.encode()).hexdigest()[:12]}")
-                futures[fut.key] = (fut, t)
-            for fut in dask_completed([f for f, _ in futures.values()]):
-                _, task = futures.pop(fut.key)
-                done(task, fut.result())
-                fut.release()
+            # results stream back one chunk at a time: a run of 10^6 trials never holds them all
+            for task, rows in pool.imap_unordered(_compute_task, tasks):
+                done(task, rows)
+            pool.close()
+        except BaseException:
+            pool.terminate()
+            raise
         finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
+            pool.join()
         return
-    raise ScenarioError(f"--backend: expected 'local' or 'dask', got {backend!r}")
+    from dask.distributed import Client, LocalCluster, as_completed as dask_completed
+
+    cluster = None
+    if scheduler is None:
+        cluster = LocalCluster(n_workers=max(1, workers), threads_per_worker=1, processes=True,
+                               dashboard_address=None)
+        client = Client(cluster)
+    else:
+        client = Client(scheduler)
+    futures = {}
+    try:
+        for t in tasks:
+            fut = client.submit(compute_chunk, t.payload, t.start, t.stop, retries=retries, pure=False,
+                                key=f"fieldassembly-chunk-{t.point}-{t.chunk}-"
+                                    f"{hashlib.sha1(t.payload.encode()).hexdigest()[:12]}")
+            futures[fut.key] = (fut, t)
+        for fut in dask_completed([f for f, _ in futures.values()]):
+            _, task = futures.pop(fut.key)
+            done(task, fut.result())
+            fut.release()
+    except BaseException:
+        with contextlib.suppress(Exception):
+            client.cancel([f for f, _ in futures.values()], force=True)
+        raise
+    finally:
+        with contextlib.suppress(Exception):
+            client.close(timeout=2)
+        if cluster is not None:
+            with contextlib.suppress(Exception):
+                cluster.close(timeout=2)
 
 
 SUMMARY_COLUMNS = ("success", "cause", "position_error", "orientation_error", "exact")
@@ -222,54 +259,193 @@ class MonteCarloOutcome:
     files: tuple[Path, ...]
 
 
-def fingerprint(scenario_data: dict, spec: MonteCarloSpec, grid: list | None = None) -> str:
-    data = {"scenario": scenario_data, "spec": {k: v for k, v in spec_to_dict(spec).items() if k != "chunk_size"},
-            "grid": grid}
-    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+def run_settings(scenario_data: dict, spec: MonteCarloSpec, grid: list | None = None) -> dict:
+    """Everything that decides a run's trials and their chunking; a resumed run must match it exactly."""
+    from fieldassembly import __version__
+
+    return json.loads(json.dumps({"scenario": scenario_data, "spec": spec_to_dict(spec), "grid": grid,
+                                  "version": __version__}, sort_keys=True))
 
 
 def plan_chunks(trials: int, chunk_size: int) -> list[tuple[int, int, int]]:
     return [(i, start, min(start + chunk_size, trials)) for i, start in enumerate(range(0, trials, chunk_size))]
 
 
-def run_montecarlo(scenario, spec: MonteCarloSpec, out: str | Path, workers: int = 1, backend: str = "local",
-                   scheduler: str | None = None, resume: bool = False,
-                   on_chunk: Callable[[int, int], None] | None = None, figures: bool = True) -> MonteCarloOutcome:
-    """Run ``spec.trials`` trials of the scenario's plan into ``out/results.sqlite``.
+@dataclass(frozen=True, eq=False)
+class MonteCarloJob:
+    """A checked Monte Carlo run or sweep, ready to compute: nothing has been written yet.
 
-    Also writes ``out/summary.json`` (success rate, Wilson 95% interval, failure breakdown) and
-    ``out/histograms.png`` (final errors). ``resume=True`` continues a killed run.
+    Attributes
+    ----------
+    scenario : Scenario
+    spec : MonteCarloSpec
+        With trials, seed and chunk size taken from the store when resuming without them.
+    claim : OutputClaim
+        The output folder, checked for the command (:mod:`fieldassembly.outputs`).
+    resume : bool
+    grids : list of (name, values), or None for a single run
+    settings : dict
+        :func:`run_settings` of the job.
+    stored : int
+        Trials already in the store (when resuming).
     """
-    out = Path(out)
-    scenario_data = scenario.echo()
-    store = ResultStore(out / "results.sqlite", fingerprint(scenario_data, spec), resume)
+
+    scenario: object
+    spec: MonteCarloSpec
+    claim: OutputClaim
+    resume: bool
+    grids: list | None
+    settings: dict
+    stored: int
+
+    @property
+    def points(self) -> int:
+        return 1 if self.grids is None else math.prod(len(v) for _, v in self.grids)
+
+    @property
+    def store_path(self) -> Path:
+        return self.claim.path / STORE
+
+
+def _stored_spec(path: Path, spec: MonteCarloSpec, given: dict) -> MonteCarloSpec:
+    """Take trials, seed and chunk size from a store when the command line did not give them."""
+    stored = ResultStore.read_settings(path)["spec"]
+    keep = {k: stored[k] for k in ("trials", "seed", "chunk_size") if given.get(k) is None and k in stored}
+    return replace(spec, **keep)
+
+
+def stored_trials(path: Path) -> int:
+    """Number of trials in a store (every point), read-only."""
+    import sqlite3
+
+    con = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=60.0)
     try:
-        payload = _payload(scenario_data, spec, {})
+        return int(con.execute("SELECT COUNT(*) FROM trials").fetchone()[0])
+    finally:
+        con.close()
+
+
+def _prepare(scenario, out, command: str, grids, spec, trials, seed, chunk_size, resume: bool,
+             overwrite: bool) -> MonteCarloJob:
+    claim = claim_output_directory(out, command, overwrite=overwrite, resume=resume)
+    given = {"trials": trials, "seed": seed, "chunk_size": chunk_size}
+    if spec is None:
+        spec = scenario.monte_carlo_spec(**given)
+    else:
+        spec = replace(spec, **{k: v for k, v in given.items() if v is not None})
+        given = {k: getattr(spec, k) for k in given}
+    store = claim.path / STORE
+    stored = 0
+    if resume:
+        if not store.is_file():
+            raise ScenarioError(f"--resume: there is no run to resume at {store}")
+        spec = _stored_spec(store, spec, given)
+    grid_desc = None if grids is None else [[n, list(map(float, v))] for n, v in grids]
+    settings = run_settings(scenario.echo(), spec, grid_desc)
+    if resume:
+        ResultStore(store, settings, resume=True).close()
+        stored = stored_trials(store)
+    # plan every distinct problem now, so that a bad value is one line before anything is written
+    overrides = [{}] if grids is None else [dict(zip([n for n, _ in grids], values))
+                                            for values in itertools.product(*[v for _, v in grids])]
+    seen = set()
+    for point in overrides:
+        key = tuple(sorted(point.items()))
+        if key in seen:
+            continue
+        seen.add(key)
+        try:
+            _context(_payload(scenario.echo(), spec, {k: float(v) for k, v in point.items()}))
+        except Exception as exc:
+            where = ", ".join(f"{k}={v:g}" for k, v in point.items())
+            if where and isinstance(exc, (ScenarioError, ValueError)):
+                raise type(exc)(f"--grid {where}: {exc}") from None
+            raise
+    return MonteCarloJob(scenario, spec, claim, resume, grids, settings, stored)
+
+
+def prepare_montecarlo(scenario, out: str | Path, spec: MonteCarloSpec | None = None, trials: int | None = None,
+                       seed: int | None = None, chunk_size: int | None = None, resume: bool = False,
+                       overwrite: bool = False) -> MonteCarloJob:
+    """Check a Monte Carlo run before anything is computed or written.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    out : path
+        The output folder: new or empty, or this command's own earlier run with ``resume`` or
+        ``overwrite`` (:func:`fieldassembly.outputs.claim_output_directory`).
+    spec : MonteCarloSpec, optional
+        The run's uncertainty model; by default the scenario's ``monte_carlo`` section.
+    trials, seed, chunk_size : int, optional
+        Override the spec's. Resuming takes those not given from the store, and refuses
+        (:class:`~fieldassembly.errors.StoreError`) a store whose settings differ in anything.
+    """
+    return _prepare(scenario, out, "montecarlo", None, spec, trials, seed, chunk_size, resume, overwrite)
+
+
+def _start(job: MonteCarloJob) -> ResultStore:
+    """Replace earlier outputs when overwriting, record the store as ours, and open it."""
+    if not job.resume:
+        for rel in job.claim.previous:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(job.claim.path / rel)
+    record_outputs(job.claim, list(STORE_FILES))
+    return ResultStore(job.store_path, job.settings, job.resume)
+
+
+def _check_complete(store: ResultStore, job: MonteCarloJob) -> None:
+    for point in range(job.points):
+        n = store.count(point)
+        if n != job.spec.trials:
+            raise ScenarioError(f"{job.store_path}: point {point} holds {n} trials, expected {job.spec.trials}; "
+                                "the store is incomplete")
+
+
+def run_montecarlo(job: MonteCarloJob, workers: int = 1, backend: str = "local", scheduler: str | None = None,
+                   on_chunk: Callable[[int, int], None] | None = None, figures: bool = True) -> MonteCarloOutcome:
+    """Run ``job.spec.trials`` trials of the scenario's plan into ``OUT/results.sqlite``.
+
+    Also writes ``OUT/summary.json`` (success rate, Wilson 95% interval, failure breakdown) and
+    ``OUT/histograms.png`` (final errors). An interrupted run keeps every finished chunk; the same
+    command with ``--resume`` continues it.
+    """
+    if backend not in BACKENDS:
+        raise ScenarioError(f"--backend: expected one of {', '.join(BACKENDS)}, got {backend!r}")
+    scenario, spec, out = job.scenario, job.spec, job.claim.path
+    store = _start(job)
+    try:
+        payload = _payload(scenario.echo(), spec, {})
         store.set_point(0, {})
         done = store.done_chunks(0)
         tasks = [_Task(0, c, a, b, payload) for c, a, b in plan_chunks(spec.trials, spec.chunk_size) if c not in done]
         started = time.perf_counter()
         _run_tasks(tasks, store, backend, workers, scheduler, on_chunk)
         elapsed = time.perf_counter() - started
+        _check_complete(store, job)
         summary = summarize(store, 0)
         summary["seed"] = spec.seed
         summary["computed_this_session"] = int(sum(t.stop - t.start for t in tasks))
         summary["seconds_this_session"] = elapsed
+        written = ["summary.json"]
         if scenario.uncertainty is not None:
-            summary["guarantee"] = guarantee_check(scenario, store.read(0, GUARANTEE_COLUMNS), out, store)
-        files = [out / "results.sqlite", write_json_atomic(out / "summary.json", summary)]
+            summary["guarantee"] = guarantee_check(scenario, store.read(0, GUARANTEE_COLUMNS), job.claim, store)
+            written += [str(Path(p).relative_to(out)) for p in summary["guarantee"]["counterexamples"]]
+        files = [out / STORE, write_json_atomic(out / "summary.json", summary)]
         if figures:
             from fieldassembly.viz.montecarlo import plot_error_histograms
 
             files.append(plot_error_histograms(store.read(0, ("success", "position_error", "orientation_error")),
                                                spec, out / "histograms.png",
                                                scenario.tolerance.position, scenario.tolerance.orientation))
-        return MonteCarloOutcome(out / "results.sqlite", summary, tuple(files))
+            written.append("histograms.png")
+        record_outputs(job.claim, list(STORE_FILES) + written)
+        return MonteCarloOutcome(out / STORE, summary, tuple(files))
     finally:
         store.close()
 
 
-def guarantee_check(scenario, data: dict, out: Path, store: ResultStore | None = None) -> dict:
+def guarantee_check(scenario, data: dict, out: OutputClaim, store: ResultStore | None = None) -> dict:
     """Count the trials that started the final push inside the guaranteed disk, and whether they made it.
 
     A trial starts inside when, at the start of the final push and seen from P2 (mapped to P2's
@@ -278,7 +454,8 @@ def guarantee_check(scenario, data: dict, out: Path, store: ResultStore | None =
     centroid reaches the goal region before the parts first overlap: the execution has no part-part
     contact, so a flush fit started ahead of nominal reaches the goal and then runs on into P2 where a
     real contact would hold it (as in :func:`fieldassembly.uncertainty.assembly.verify_guarantee_by_simulation`).
-    Failures inside are counterexamples, saved as scenario files in ``out/counterexamples``.
+    Failures inside are counterexamples, saved as scenario files in ``OUT/counterexamples`` (recorded
+    as this command's outputs).
     """
     problem = scenario.to_problem()
     plan = plan_assembly(problem, scenario.planner_settings())
@@ -301,9 +478,10 @@ def guarantee_check(scenario, data: dict, out: Path, store: ResultStore | None =
         from fieldassembly.outputs import write_text_atomic
 
         rows = store.read(0) if store is not None else data
-        for row in bad[:20]:
-            saved.append(str(write_text_atomic(out / "counterexamples" / f"trial_{int(data['trial'][row])}.yaml",
-                                               counterexample_yaml(scenario, rows, row))))
+        names = [f"counterexamples/trial_{int(data['trial'][row])}.yaml" for row in bad[:20]]
+        record_outputs(out, list(STORE_FILES) + names)
+        for name, row in zip(names, bad[:20]):
+            saved.append(str(write_text_atomic(out.path / name, counterexample_yaml(scenario, rows, row))))
     return {
         "applies": bool(report.guaranteed),
         "model": report.to_dict()["model"],
@@ -342,48 +520,85 @@ SWEEP_PARAMETERS = ("damping", "sensing_sigma", "radial_error", "curl_error", "p
                     "timing_jitter", "actuator_pitch")
 
 
+GRID_RANGES = {
+    "damping": (0.0, math.inf, False),
+    "sensing_sigma": (0.0, math.pi, True),
+    "radial_error": (0.0, 0.5, True),
+    "curl_error": (0.0, 0.5, True),
+    "push_error": (0.0, 0.5, True),
+    "damping_error": (0.0, 0.5, True),
+    "timing_jitter": (0.0, math.inf, True),
+    "actuator_pitch": (0.0, math.inf, True),
+}
+"""Allowed values of each sweep parameter: (low, high, low included)."""
+
+
 def parse_grid(text: str) -> tuple[str, np.ndarray]:
-    """``NAME=START:STOP:COUNT`` (inclusive, evenly spaced) or ``NAME=v1,v2,...``."""
+    """``NAME=START:STOP:COUNT`` (inclusive, evenly spaced) or ``NAME=v1,v2,...``.
+
+    COUNT is a whole number in [1, :data:`MAX_GRID_AXIS`]; a comma list has at most that many values.
+    """
     name, sep, rng = text.partition("=")
     name = name.strip()
     if not sep or name not in SWEEP_PARAMETERS:
         raise ScenarioError(f"--grid: expected NAME=START:STOP:COUNT with NAME one of {', '.join(SWEEP_PARAMETERS)}, "
-                            f"got {text!r}")
+                            f"got {text[:60]!r}")
+    ranged = ":" in rng
+    pieces = rng.split(":") if ranged else rng.split(",")
+    if ranged and len(pieces) != 3:
+        raise ScenarioError(f"--grid {name}: expected START:STOP:COUNT, got {rng[:60]!r}")
+    if len(pieces) > MAX_GRID_AXIS:
+        raise ScenarioError(f"--grid {name}: at most {MAX_GRID_AXIS} values, got {len(pieces)}")
     try:
-        if ":" in rng:
-            start, stop, count = rng.split(":")
-            values = np.linspace(float(start), float(stop), int(count))
-        else:
-            values = np.array([float(v) for v in rng.split(",")])
+        numbers = [float(v) for v in (pieces[:2] if ranged else pieces)]
     except ValueError:
-        raise ScenarioError(f"--grid {name}: expected START:STOP:COUNT or a comma list of numbers, got {rng!r}") from None
+        raise ScenarioError(f"--grid {name}: expected START:STOP:COUNT or a comma list of numbers, "
+                            f"got {rng[:60]!r}") from None
+    if ranged:
+        count = pieces[2].strip()
+        if not (count.isdigit() and 1 <= int(count) <= MAX_GRID_AXIS):
+            raise ScenarioError(f"--grid {name}: COUNT must be a whole number in [1, {MAX_GRID_AXIS}], "
+                                f"got {count[:20]!r}")
+        values = np.linspace(numbers[0], numbers[1], int(count))
+    else:
+        values = np.array(numbers)
     if len(values) == 0 or not np.all(np.isfinite(values)):
-        raise ScenarioError(f"--grid {name}: expected at least one finite value, got {rng!r}")
-    if name == "damping" and np.any(values <= 0):
-        raise ScenarioError(f"--grid damping: expected values > 0, got {rng!r}")
-    if name != "damping" and np.any(values < 0):
-        raise ScenarioError(f"--grid {name}: expected values >= 0, got {rng!r}")
+        raise ScenarioError(f"--grid {name}: expected finite values, got {rng[:60]!r}")
+    low, high, closed = GRID_RANGES[name]
+    bad = values[(values < low) | (values > high) | ((values == low) & (not closed))]
+    if bad.size:
+        bound = f"{'[' if closed else '('}{low:g}, {high:g}]"
+        raise ScenarioError(f"--grid {name}: expected values in {bound}, got {bad[0]:g}")
     return name, values
 
 
-def run_sweep(scenario, spec: MonteCarloSpec, grids: list[tuple[str, np.ndarray]], out: str | Path,
-              workers: int = 1, backend: str = "local", scheduler: str | None = None, resume: bool = False,
-              on_chunk: Callable[[int, int], None] | None = None) -> MonteCarloOutcome:
-    """Monte Carlo runs over a parameter grid; writes a robustness map and a table.
-
-    Outputs in ``out``: ``results.sqlite`` (every trial, keyed by grid point), ``sweep.csv`` and
-    ``sweep.json`` (one row per point: parameters, success rate, Wilson interval, failure causes,
-    plan feasibility) and ``robustness_map.png``.
-    """
-    import itertools
-
-    out = Path(out)
-    scenario_data = scenario.echo()
+def prepare_sweep(scenario, grids: list[tuple[str, np.ndarray]], out: str | Path, spec: MonteCarloSpec | None = None,
+                  trials: int | None = None, seed: int | None = None, chunk_size: int | None = None,
+                  resume: bool = False, overwrite: bool = False) -> MonteCarloJob:
+    """Check a sweep (grids, output folder, every point's plan) before anything is computed or written."""
     names = [g[0] for g in grids]
     if len(set(names)) != len(names):
         raise ScenarioError(f"--grid: each parameter may appear once, got {', '.join(names)}")
-    grid_desc = [[n, list(map(float, v))] for n, v in grids]
-    store = ResultStore(out / "results.sqlite", fingerprint(scenario_data, spec, grid_desc), resume)
+    points = math.prod(len(v) for _, v in grids)
+    if points > MAX_GRID_POINTS:
+        raise ScenarioError(f"--grid: {points} grid points; a sweep has at most {MAX_GRID_POINTS}")
+    return _prepare(scenario, out, "sweep", grids, spec, trials, seed, chunk_size, resume, overwrite)
+
+
+def run_sweep(job: MonteCarloJob, workers: int = 1, backend: str = "local", scheduler: str | None = None,
+              on_chunk: Callable[[int, int], None] | None = None) -> MonteCarloOutcome:
+    """Monte Carlo runs over a parameter grid; writes a robustness map and a table.
+
+    Outputs in ``OUT``: ``results.sqlite`` (every trial, keyed by grid point), ``sweep.csv`` and
+    ``sweep.json`` (one row per point: parameters, success rate, Wilson interval, failure causes,
+    plan feasibility) and ``robustness_map.png``.
+    """
+    if backend not in BACKENDS:
+        raise ScenarioError(f"--backend: expected one of {', '.join(BACKENDS)}, got {backend!r}")
+    scenario, spec, grids, out = job.scenario, job.spec, job.grids, job.claim.path
+    scenario_data = scenario.echo()
+    names = [g[0] for g in grids]
+    store = _start(job)
     try:
         points = list(itertools.product(*[v for _, v in grids]))
         tasks = []
@@ -395,6 +610,7 @@ def run_sweep(scenario, spec: MonteCarloSpec, grids: list[tuple[str, np.ndarray]
             tasks += [_Task(p_index, c, a, b, payload) for c, a, b in plan_chunks(spec.trials, spec.chunk_size)
                       if c not in done]
         _run_tasks(tasks, store, backend, workers, scheduler, on_chunk)
+        _check_complete(store, job)
         rows = []
         for p_index, values in enumerate(points):
             overrides = {n: float(v) for n, v in zip(names, values)}
@@ -409,12 +625,14 @@ def run_sweep(scenario, spec: MonteCarloSpec, grids: list[tuple[str, np.ndarray]
         from fieldassembly.outputs import write_text_atomic
         from fieldassembly.viz.montecarlo import plot_robustness_map
 
-        files = [out / "results.sqlite", write_text_atomic(out / "sweep.csv", csv),
+        grid_desc = [[n, list(map(float, v))] for n, v in grids]
+        files = [out / STORE, write_text_atomic(out / "sweep.csv", csv),
                  write_json_atomic(out / "sweep.json", {"grid": grid_desc, "points": rows, "seed": spec.seed,
                                                          "trials_per_point": spec.trials})]
         rates = np.array([r["success_rate"] for r in rows])
         files.append(plot_robustness_map([(n, v) for n, v in grids], rates, out / "robustness_map.png",
                                          f"{scenario.name}: success rate, {spec.trials} trials per point"))
-        return MonteCarloOutcome(out / "results.sqlite", {"points": rows}, tuple(files))
+        record_outputs(job.claim, list(STORE_FILES) + ["sweep.csv", "sweep.json", "robustness_map.png"])
+        return MonteCarloOutcome(out / STORE, {"points": rows}, tuple(files))
     finally:
         store.close()

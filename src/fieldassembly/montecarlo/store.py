@@ -12,7 +12,7 @@ journal), and ``--resume`` simply runs the chunks that are not in ``chunks``. Tr
     df = pd.read_sql("SELECT * FROM trials WHERE point = 0", con)
     df.groupby("cause").size()
 
-Tables: ``meta(key, value)``, ``points(point, parameters)``, ``chunks(point, chunk, start, stop)``
+Tables: ``meta(key, value)`` (the run's ``settings``, see :class:`ResultStore`), ``points(point, parameters)``, ``chunks(point, chunk, start, stop)``
 and ``trials`` with one row per trial (columns in :data:`TRIAL_COLUMNS`).
 """
 
@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fieldassembly.errors import ScenarioError
+from fieldassembly.errors import StoreError
 
 __all__ = ["ResultStore", "TRIAL_COLUMNS"]
 
@@ -48,28 +48,75 @@ CREATE TABLE IF NOT EXISTS trials (point INTEGER NOT NULL, trial INTEGER NOT NUL
 """
 
 
-class ResultStore:
-    """A run's SQLite store. Only the coordinating process writes to it."""
+def _differences(stored: dict, wanted: dict, prefix: str = "") -> list[str]:
+    """Dotted keys whose values differ between two settings mappings."""
+    out = []
+    for key in sorted(set(stored) | set(wanted)):
+        a, b = stored.get(key), wanted.get(key)
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += _differences(a, b, f"{prefix}{key}.")
+        elif a != b:
+            out.append(f"{prefix}{key}")
+    return out
 
-    def __init__(self, path: str | Path, fingerprint: str, resume: bool):
+
+class ResultStore:
+    """A run's SQLite store. Only the coordinating process writes to it.
+
+    Parameters
+    ----------
+    path : path
+        The SQLite file.
+    settings : dict
+        Everything that decides the run's trials and their chunking (scenario, Monte Carlo spec
+        including trials and chunk size, grid, package version). It is stored with the results; a
+        resumed run must bring exactly the same settings, or it is refused with the keys that differ.
+    resume : bool
+        Continue the run stored at ``path`` (which must exist) instead of starting a new one (which
+        must not).
+    """
+
+    def __init__(self, path: str | Path, settings: dict, resume: bool):
         self.path = Path(path)
         exists = self.path.exists()
         if exists and not resume:
-            raise ScenarioError(f"--out: {self.path} already holds results; pass --resume to continue that run "
-                                "or choose another --out")
+            raise StoreError(f"--out: {self.path} already holds results; pass --resume to continue that run "
+                             "or choose another --out")
         if resume and not exists:
-            raise ScenarioError(f"--resume: there is no run to resume at {self.path}")
+            raise StoreError(f"--resume: there is no run to resume at {self.path}")
+        text = json.dumps(settings, sort_keys=True)
+        if resume:
+            stored = self.read_settings(self.path)
+            if stored != json.loads(text):
+                keys = _differences(stored, json.loads(text))
+                raise StoreError(f"--resume: {self.path} holds a run with other settings ({', '.join(keys[:6])}"
+                                 f"{' …' if len(keys) > 6 else ''} differ); resume with the same scenario and "
+                                 "options, or start a new run in another --out")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.con = sqlite3.connect(self.path, timeout=60.0)
         self.con.execute("PRAGMA journal_mode=DELETE")
         self.con.execute("PRAGMA synchronous=FULL")
         self.con.executescript(_SCHEMA)
-        row = self.con.execute("SELECT value FROM meta WHERE key = 'fingerprint'").fetchone()
-        if row is None:
+        if not resume:
             with self.con:
-                self.con.execute("INSERT INTO meta VALUES ('fingerprint', ?)", (fingerprint,))
-        elif row[0] != fingerprint:
-            raise ScenarioError(f"--resume: {self.path} holds a different run (other scenario, settings or seed)")
+                self.con.execute("INSERT OR REPLACE INTO meta VALUES ('settings', ?)", (text,))
+
+    @staticmethod
+    def read_settings(path: str | Path) -> dict:
+        """The settings a store was created with (read-only; raises StoreError if it is not a store)."""
+        path = Path(path)
+        try:
+            con = sqlite3.connect(f"file:{path}?mode=ro", uri=True, timeout=60.0)
+            try:
+                row = con.execute("SELECT value FROM meta WHERE key = 'settings'").fetchone()
+            finally:
+                con.close()
+        except sqlite3.Error as exc:
+            raise StoreError(f"--resume: {path} is not a result store of this version ({exc})") from None
+        if row is None:
+            raise StoreError(f"--resume: {path} holds no run settings (written by another version); start a new "
+                             "run in another --out")
+        return json.loads(row[0])
 
     def set_meta(self, key: str, value) -> None:
         with self.con:

@@ -61,7 +61,7 @@ from shapely.geometry import MultiPolygon, Polygon, box
 from shapely.geometry.base import BaseGeometry
 
 from fieldassembly.errors import UncertaintyError
-from fieldassembly.geometry import Part, Pose, rotation_matrix
+from fieldassembly.geometry import Part, Pose, convex_decomposition, drop_collinear, rotation_matrix
 from fieldassembly.uncertainty.model import UncertaintyModel, nonnegative, positive
 
 __all__ = [
@@ -347,130 +347,8 @@ def _cross(u: np.ndarray, v: np.ndarray) -> float:
     return float(u[0] * v[1] - u[1] * v[0])
 
 
-def _drop_collinear(ring: np.ndarray, rel: float = 1e-12) -> np.ndarray:
-    """Remove repeated and collinear vertices of an open ring."""
-    pts = [p for i, p in enumerate(ring) if i == 0 or not np.array_equal(p, ring[i - 1])]
-    if len(pts) > 1 and np.array_equal(pts[0], pts[-1]):
-        pts.pop()
-    changed = True
-    while changed and len(pts) > 3:
-        changed = False
-        for i in range(len(pts)):
-            p, q, r = pts[i - 1], pts[i], pts[(i + 1) % len(pts)]
-            u, v = q - p, r - q
-            if abs(_cross(u, v)) <= rel * float(np.hypot(*u) * np.hypot(*v)) and float(u @ v) >= 0:
-                pts.pop(i)
-                changed = True
-                break
-    return np.asarray(pts, dtype=float)
-
-
-def _hertel_mehlhorn(polygon: Polygon) -> list[np.ndarray]:
-    triangles = shapely.constrained_delaunay_triangles(polygon)
-    index: dict[tuple[float, float], int] = {}
-    coords: list[np.ndarray] = []
-
-    def vid(xy) -> int:
-        key = (float(xy[0]), float(xy[1]))
-        if key not in index:
-            index[key] = len(coords)
-            coords.append(np.array(key))
-        return index[key]
-
-    pieces: dict[int, list[int]] = {}
-    floor = 1e-14 * polygon.area
-    for tri in triangles.geoms:
-        if tri.area <= floor:
-            continue
-        ring = np.asarray(tri.exterior.coords)[:3]
-        ids = [vid(p) for p in ring]
-        a, b, c = (coords[i] for i in ids)
-        if _cross(b - a, c - a) < 0:
-            ids.reverse()
-        pieces[len(pieces)] = ids
-    owner: dict[tuple[int, int], int] = {}
-    for pid, ids in pieces.items():
-        for k in range(3):
-            owner[(ids[k], ids[(k + 1) % 3])] = pid
-
-    def convex(ids: list[int]) -> bool:
-        # every turn to the left and one full turn in total: a spike (a turn of almost pi that
-        # folds back) passes the first test alone
-        ring = np.array([coords[i] for i in ids])
-        return _is_convex(ring)
-
-    diagonals = [(i, j) for (i, j) in list(owner) if i < j and (j, i) in owner]
-    for i, j in diagonals:
-        if (i, j) not in owner or (j, i) not in owner:
-            continue
-        pa, pb = owner[(i, j)], owner[(j, i)]
-        if pa == pb:
-            continue
-        a, b = pieces[pa], pieces[pb]
-        ka = a.index(j)
-        a_rot = a[ka:] + a[:ka]          # j ... i
-        kb = b.index(i)
-        b_rot = b[kb:] + b[:kb]          # i ... j
-        merged = a_rot + b_rot[1:-1]
-        if not convex(merged):
-            continue
-        for k in range(len(b)):
-            owner[(b[k], b[(k + 1) % len(b)])] = pa
-        del owner[(i, j)], owner[(j, i)]
-        pieces[pa] = merged
-        del pieces[pb]
-    out = [_drop_collinear(np.array([coords[i] for i in ids])) for ids in pieces.values()]
-    if abs(sum(_ring_area(p) for p in out) - polygon.area) > 1e-9 * polygon.area:
-        # the triangulation of nearly collinear chains can leave flat, overlapping triangles;
-        # the plain triangles still tile the polygon
-        return [np.asarray(t.exterior.coords)[:3] for t in triangles.geoms if t.area > floor]
-    return out
-
-
-def _ring_area(ring: np.ndarray) -> float:
-    x, y = ring[:, 0], ring[:, 1]
-    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
-
-
-def convex_decomposition(geometry: Polygon | MultiPolygon) -> list[np.ndarray]:
-    """Split a polygon (holes allowed) into convex pieces by Hertel–Mehlhorn.
-
-    Parameters
-    ----------
-    geometry : Polygon or MultiPolygon
-
-    Returns
-    -------
-    list of (N, 2) arrays
-        Counter-clockwise, open, convex rings whose union is the input and whose interiors are
-        disjoint. A convex input comes back as one piece.
-    """
-    out: list[np.ndarray] = []
-    for poly in _polygons(geometry):
-        poly = shapely.orient_polygons(poly)
-        if not poly.interiors:
-            ring = _drop_collinear(np.asarray(poly.exterior.coords)[:-1])
-            if abs(poly.area - poly.convex_hull.area) <= 1e-14 * poly.area and _is_convex(ring):
-                out.append(ring)
-                continue
-        out.extend(_hertel_mehlhorn(poly))
-    return [p for p in out if len(p) >= 3]
-
-
-def _is_convex(ring: np.ndarray) -> bool:
-    """Counter-clockwise and convex: no right turn, and the turns add up to one full turn."""
-    e = np.roll(ring, -1, axis=0) - ring
-    f = np.roll(e, -1, axis=0)
-    cross = e[:, 0] * f[:, 1] - e[:, 1] * f[:, 0]
-    dot = np.einsum("ij,ij->i", e, f)
-    scale = np.hypot(e[:, 0], e[:, 1]) * np.hypot(f[:, 0], f[:, 1])
-    if np.any(cross < -1e-12 * scale):
-        return False
-    return abs(float(np.arctan2(cross, dot).sum()) - 2.0 * math.pi) <= 1e-9
-
-
 def _convex_ccw(points: np.ndarray) -> np.ndarray:
-    ring = _drop_collinear(np.asarray(points, dtype=float))
+    ring = drop_collinear(np.asarray(points, dtype=float))
     if len(ring) >= 3:
         area = 0.5 * float(np.sum(ring[:, 0] * np.roll(ring[:, 1], -1) - np.roll(ring[:, 0], -1) * ring[:, 1]))
         if area < 0:
@@ -518,7 +396,7 @@ def minkowski_sum_convex(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         else:
             i += 1
             j += 1
-    return _drop_collinear(np.asarray(out))
+    return drop_collinear(np.asarray(out))
 
 
 def minkowski_sum(a: Polygon | MultiPolygon, b: Polygon | MultiPolygon) -> Polygon | MultiPolygon:

@@ -1,0 +1,325 @@
+"""Reading scenario text within documented budgets: file checks, YAML 1.2 and TOML.
+
+Every limit here is documented in ``docs/scenario.md`` ("Limits"):
+
+* the file must be a regular file (not a folder, FIFO, device or socket), at most
+  :data:`MAX_SCENARIO_BYTES` bytes (the environment variable ``FIELDASSEMBLY_MAX_SCENARIO_BYTES``
+  overrides it), UTF-8 text without NUL bytes;
+* YAML is read with the YAML 1.2 core schema for scalars — ``1e3`` is a float, ``017`` is 17,
+  ``0o17`` is 15, ``1:30``, ``yes`` and ``on`` are strings, only ``true``/``false`` are booleans —
+  duplicate keys are rejected, merge keys (``<<: *base``) are accepted, keys must be text;
+* aliases are limited: at most :data:`MAX_ALIASES` of them, at most :data:`MAX_NODES` nodes once
+  every alias is expanded (a "billion laughs" file is refused before anything is built), and at
+  most :data:`MAX_DEPTH` levels of nesting;
+* TOML is read with :mod:`tomllib` under the same size, depth and node limits.
+
+Errors never embed the input's text or ``repr`` beyond a short, bounded excerpt.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import stat
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import yaml
+from yaml.composer import Composer
+from yaml.constructor import SafeConstructor
+from yaml.nodes import MappingNode, ScalarNode, SequenceNode
+from yaml.parser import Parser
+from yaml.reader import Reader
+from yaml.resolver import BaseResolver
+from yaml.scanner import Scanner
+
+from fieldassembly.errors import ScenarioError
+
+__all__ = [
+    "MAX_SCENARIO_BYTES",
+    "MAX_ALIASES",
+    "MAX_NODES",
+    "MAX_DEPTH",
+    "scenario_size_limit",
+    "read_text_file",
+    "parse_yaml",
+    "parse_toml",
+    "parse_text",
+    "brief",
+]
+
+MAX_SCENARIO_BYTES = 4 * 1024 * 1024
+"""Largest scenario file read, in bytes, unless ``FIELDASSEMBLY_MAX_SCENARIO_BYTES`` says otherwise."""
+MAX_ALIASES = 1000
+"""Most YAML aliases (``*name``) in one file."""
+MAX_NODES = 1_000_000
+"""Most YAML or TOML nodes (scalars, lists, mappings) once every alias is expanded."""
+MAX_DEPTH = 64
+"""Deepest nesting of lists and mappings."""
+
+SIZE_VARIABLE = "FIELDASSEMBLY_MAX_SCENARIO_BYTES"
+
+
+def brief(value: Any, limit: int = 60) -> str:
+    """A short description of a value for an error message; never the repr of a large structure."""
+    if isinstance(value, dict):
+        return f"a mapping of {len(value)} item{'s' if len(value) != 1 else ''}"
+    if isinstance(value, (list, tuple)):
+        return f"a list of {len(value)} item{'s' if len(value) != 1 else ''}"
+    if isinstance(value, (str, bool, int, float)) or value is None:
+        text = repr(value if not isinstance(value, str) or len(value) <= limit else value[:limit] + "…")
+        return text if len(text) <= limit + 3 else text[:limit] + "…"
+    return f"a {type(value).__name__}"
+
+
+def scenario_size_limit() -> int:
+    """The byte limit on scenario files: :data:`MAX_SCENARIO_BYTES` or the environment's override."""
+    raw = os.environ.get(SIZE_VARIABLE)
+    if raw is None:
+        return MAX_SCENARIO_BYTES
+    try:
+        value = int(raw)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise ScenarioError(f"{SIZE_VARIABLE}: expected a whole number of bytes >= 1, got {brief(raw)}")
+    return value
+
+
+def read_text_file(path: str | Path, max_bytes: int | None = None) -> str:
+    """Read a UTF-8 text file within the byte limit, refusing anything that is not a regular file.
+
+    Raises
+    ------
+    ScenarioError
+        Missing, unreadable, not a regular file, too large, not UTF-8, or containing NUL bytes.
+    """
+    path = Path(path)
+    limit = scenario_size_limit() if max_bytes is None else max_bytes
+    try:
+        # O_NONBLOCK: opening a FIFO must not wait for a writer; it is then refused by fstat
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    except IsADirectoryError:
+        raise ScenarioError(f"{path}: is a folder; expected a scenario file") from None
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read the scenario file ({exc.strerror or exc})") from None
+    try:
+        info = os.fstat(fd)
+        if stat.S_ISDIR(info.st_mode):
+            raise ScenarioError(f"{path}: is a folder; expected a scenario file")
+        if not stat.S_ISREG(info.st_mode):
+            raise ScenarioError(f"{path}: is not a regular file (a FIFO, device or socket); expected a scenario file")
+        if info.st_size > limit:
+            raise ScenarioError(f"{path}: is {info.st_size} bytes; scenario files are limited to {limit} bytes "
+                                f"(set {SIZE_VARIABLE} to raise the limit)")
+        os.set_blocking(fd, True)
+        with os.fdopen(fd, "rb", closefd=False) as fh:
+            data = fh.read(limit + 1)
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read the scenario file ({exc.strerror or exc})") from None
+    finally:
+        os.close(fd)
+    if len(data) > limit:
+        raise ScenarioError(f"{path}: is more than {limit} bytes; scenario files are limited to {limit} bytes "
+                            f"(set {SIZE_VARIABLE} to raise the limit)")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{path}: is not UTF-8 text (byte 0x{data[exc.start]:02x} at offset {exc.start}); "
+                            "save the scenario as UTF-8") from None
+    if "\x00" in text:
+        raise ScenarioError(f"{path}: contains NUL bytes; expected a text file")
+    return text
+
+
+# ----------------------------------------------------------------------------------------------
+# YAML 1.2 core schema with limits
+# ----------------------------------------------------------------------------------------------
+
+
+class _Resolver12(BaseResolver):
+    """Implicit tags of the YAML 1.2 core schema (plus merge keys), instead of PyYAML's YAML 1.1."""
+
+
+_Resolver12.yaml_implicit_resolvers = {}
+for _tag, _pattern, _first in (
+    ("tag:yaml.org,2002:bool", r"^(?:true|True|TRUE|false|False|FALSE)$", "tTfF"),
+    ("tag:yaml.org,2002:null", r"^(?:~|null|Null|NULL|)$", ["~", "n", "N", ""]),
+    ("tag:yaml.org,2002:int", r"^(?:[-+]?[0-9]+|0o[0-7]+|0x[0-9a-fA-F]+)$", "-+0123456789"),
+    ("tag:yaml.org,2002:float",
+     r"^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$",
+     "-+0123456789."),
+    ("tag:yaml.org,2002:merge", r"^(?:<<)$", "<"),
+):
+    _Resolver12.add_implicit_resolver(_tag, re.compile(_pattern), list(_first))
+
+
+class _Constructor12(SafeConstructor):
+    """SafeConstructor with YAML 1.2 integers and floats, text keys and duplicate-key detection."""
+
+    def construct_yaml_int(self, node):  # type: ignore[override]
+        value = self.construct_scalar(node)
+        if value.startswith("0o"):
+            return int(value[2:], 8)
+        if value.startswith("0x"):
+            return int(value[2:], 16)
+        return int(value, 10)
+
+    def construct_yaml_float(self, node):  # type: ignore[override]
+        value = self.construct_scalar(node).lower()
+        if value.endswith(".inf"):
+            return -math.inf if value.startswith("-") else math.inf
+        if value == ".nan":
+            return math.nan
+        return float(value)
+
+    def construct_mapping(self, node, deep=False):  # type: ignore[override]
+        seen = set()
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            line = key_node.start_mark.line + 1
+            if not isinstance(key_node, ScalarNode):
+                raise ScenarioError(f"line {line}: expected a text key, got a {'list' if isinstance(key_node, SequenceNode) else 'mapping'}")
+            key = key_node.value
+            if key in seen:
+                raise ScenarioError(f"{key}: duplicate key (line {line})")
+            seen.add(key)
+        mapping = super().construct_mapping(node, deep=deep)
+        for key in mapping:
+            if not isinstance(key, str):
+                raise ScenarioError(f"{brief(key)}: expected a text key (line {node.start_mark.line + 1})")
+        return mapping
+
+
+_Constructor12.add_constructor("tag:yaml.org,2002:int", _Constructor12.construct_yaml_int)
+_Constructor12.add_constructor("tag:yaml.org,2002:float", _Constructor12.construct_yaml_float)
+_Constructor12.add_constructor("tag:yaml.org,2002:map", _Constructor12.construct_yaml_map)
+
+
+class _Composer12(Composer):
+    """A composer that counts aliases and nesting while it builds the node graph."""
+
+    def compose_node(self, parent, index):  # type: ignore[override]
+        if self.check_event(yaml.AliasEvent):
+            self.alias_count += 1
+            if self.alias_count > MAX_ALIASES:
+                mark = self.peek_event().start_mark
+                raise ScenarioError(f"line {mark.line + 1}: more than {MAX_ALIASES} YAML aliases; "
+                                    "aliases are limited (docs/scenario.md, Limits)")
+        self.depth += 1
+        if self.depth > MAX_DEPTH:
+            mark = self.peek_event().start_mark
+            raise ScenarioError(f"line {mark.line + 1}: nested more than {MAX_DEPTH} levels deep; "
+                                "nesting is limited (docs/scenario.md, Limits)")
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self.depth -= 1
+
+
+class _Loader12(Reader, Scanner, Parser, _Composer12, _Constructor12, _Resolver12):
+    """Safe YAML loader: YAML 1.2 scalars, limited aliases and depth, no Python tags."""
+
+    def __init__(self, stream):
+        Reader.__init__(self, stream)
+        Scanner.__init__(self)
+        Parser.__init__(self)
+        _Composer12.__init__(self)
+        _Constructor12.__init__(self)
+        _Resolver12.__init__(self)
+        self.alias_count = 0
+        self.depth = 0
+
+
+def _expanded_size(root) -> int:
+    """Number of nodes with every alias expanded, computed on the shared node graph (memoized).
+
+    Raises ScenarioError for a recursive alias (an anchor used inside its own value).
+    """
+    sizes: dict[int, int] = {}
+    open_nodes: set[int] = set()
+    stack = [(root, False)]
+    while stack:
+        node, ready = stack.pop()
+        key = id(node)
+        if isinstance(node, ScalarNode):
+            sizes[key] = 1
+            continue
+        children = [c for pair in node.value for c in pair] if isinstance(node, MappingNode) else list(node.value)
+        if ready:
+            open_nodes.discard(key)
+            sizes[key] = min(1 + sum(sizes[id(c)] for c in children), MAX_NODES + 1)
+            continue
+        if key in sizes:
+            continue
+        if key in open_nodes:
+            raise ScenarioError(f"line {node.start_mark.line + 1}: a recursive YAML alias (an anchor used inside "
+                                "its own value)")
+        open_nodes.add(key)
+        stack.append((node, True))
+        stack.extend((c, False) for c in children if id(c) not in sizes)
+    return sizes[id(root)]
+
+
+def parse_yaml(text: str, source: str = "scenario") -> Any:
+    """Parse YAML text with the YAML 1.2 core schema and the limits of this module."""
+    loader = _Loader12(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        size = _expanded_size(node)
+        if size > MAX_NODES:
+            raise ScenarioError(f"{source}: more than {MAX_NODES} values once its aliases are expanded; "
+                                "aliases are limited (docs/scenario.md, Limits)")
+        return loader.construct_document(node)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ScenarioError(f"{source}: malformed YAML{where}: {brief(problem, 120)[1:-1]}") from None
+    except RecursionError:
+        raise ScenarioError(f"{source}: nested too deeply; nesting is limited to {MAX_DEPTH} levels") from None
+    finally:
+        loader.dispose()
+
+
+def _check_tree(data: Any, source: str) -> None:
+    """Depth and size limits on parsed data (TOML has no aliases, but may nest deeply)."""
+    count = 0
+    stack = [(data, 1)]
+    while stack:
+        value, depth = stack.pop()
+        count += 1
+        if count > MAX_NODES:
+            raise ScenarioError(f"{source}: more than {MAX_NODES} values; scenario files are limited "
+                                "(docs/scenario.md, Limits)")
+        if depth > MAX_DEPTH:
+            raise ScenarioError(f"{source}: nested more than {MAX_DEPTH} levels deep; nesting is limited "
+                                "(docs/scenario.md, Limits)")
+        if isinstance(value, dict):
+            stack.extend((v, depth + 1) for v in value.values())
+        elif isinstance(value, list):
+            stack.extend((v, depth + 1) for v in value)
+
+
+def parse_toml(text: str, source: str = "scenario") -> Any:
+    """Parse TOML text under the depth and size limits of this module."""
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{source}: malformed TOML: {brief(str(exc), 120)[1:-1]}") from None
+    except RecursionError:
+        raise ScenarioError(f"{source}: nested too deeply; nesting is limited to {MAX_DEPTH} levels") from None
+    _check_tree(data, source)
+    return data
+
+
+def parse_text(text: str, suffix: str, source: str) -> Any:
+    """Parse scenario text by its file suffix: ``.toml`` as TOML, anything else as YAML."""
+    if suffix == ".toml":
+        return parse_toml(text, source)
+    return parse_yaml(text, source)

@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test install bench clean
+.PHONY: demo test check install bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -19,8 +19,13 @@ install: $(STAMP)
 demo: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/fieldassembly run --out out --overwrite
 
+# every test and the doctests of the package
 test: $(STAMP)
-	MPLBACKEND=Agg $(BIN)/python -m pytest -q -n 2
+	MPLBACKEND=Agg $(BIN)/python -m pytest -q -n 2 --doctest-modules src/fieldassembly tests
+
+# a fast subset for development: no test marked slow
+check: $(STAMP)
+	MPLBACKEND=Agg $(BIN)/python -m pytest -q -n 2 -m "not slow" --doctest-modules src/fieldassembly tests
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/wrench_and_stage.py

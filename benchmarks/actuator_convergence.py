@@ -7,7 +7,7 @@ Prints, for a sequence of pitches h:
 2. the centering residual: distance from the radial center to where the array's exact force
    vanishes, worst over the same placements, and its order;
 3. the pitch at which the three-stage assembly (radial centering, FadeOut curl, FadeOut push, from
-   :func:`fieldassembly.friction.three_stage_sequence`) run on arrays stops meeting the peg/slot
+   :func:`fieldassembly.friction_study.three_stage_sequence`) run on arrays stops meeting the peg/slot
    clearance;
 4. a Luntz–Messner–Choset case: an orientation stable in the continuous elliptic field that the
    array makes unstable.
@@ -23,11 +23,12 @@ import numpy as np
 from scipy import optimize
 
 from fieldassembly.actuators import ActuatorArray
-from fieldassembly.analysis import equilibria, reference_shapes
+from fieldassembly.shapes import reference_shapes
+from fieldassembly.statics import equilibria
 from fieldassembly.closed_form import rotation_angle
 from fieldassembly.dynamics import IntegratorSettings, simulate
 from fieldassembly.fields import Curl, Elliptic, FadeOut, Radial
-from fieldassembly.friction import three_stage_sequence
+from fieldassembly.friction_study import three_stage_sequence
 from fieldassembly.geometry import Part, Pose
 
 SETTINGS = IntegratorSettings(rtol=1e-10, atol=1e-12)

@@ -13,7 +13,8 @@ from shapely.geometry import box
 
 from fieldassembly import InvalidFieldError, Part, Pose
 from fieldassembly.actuators import ActuatorArray, clip_batch
-from fieldassembly.analysis import equilibria, reference_shapes
+from fieldassembly.shapes import reference_shapes
+from fieldassembly.statics import equilibria
 from fieldassembly.closed_form import rotation_angle
 from fieldassembly.dynamics import IntegratorSettings, simulate
 from fieldassembly.fields import (

@@ -15,18 +15,11 @@ from shapely import affinity
 from shapely.geometry import Polygon, box
 
 from fieldassembly import InvalidFieldError, InvalidGeometryError, Part
-from fieldassembly.analysis import (
-    UnitRadial,
-    equilibria,
-    hull_symmetry,
-    orientation_landscape,
-    orientation_strategies,
-    plan_squeezes,
-    radial_integrals,
-    reference_shapes,
-    rotational_symmetry,
-    squeeze_function,
-)
+from fieldassembly.fields import UnitRadial
+from fieldassembly.orientation import orientation_strategies, plan_squeezes, squeeze_function
+from fieldassembly.polygons import hull_symmetry, radial_integrals, rotational_symmetry
+from fieldassembly.shapes import reference_shapes
+from fieldassembly.statics import equilibria, orientation_landscape
 from fieldassembly.dynamics import IntegratorSettings, simulate
 from fieldassembly.fields import (
     Affine,
@@ -203,7 +196,7 @@ def test_squeeze_stable_equilibrium_holds_in_a_long_simulation():
 
 def test_squeeze_potential_and_torque_are_consistent():
     # -dU/dtheta = tau at fixed centroid and -dU/dc = F, by central differences of the exact energy
-    from fieldassembly.analysis import _Model, _potential_terms
+    from fieldassembly.statics import PotentialModel as _Model, potential_terms as _potential_terms
 
     part = SHAPES["T_slot"]
     model = _Model(part, _potential_terms(squeeze(0.3, magnitude=1.7) + Radial(0.4)))
@@ -225,7 +218,7 @@ def test_squeeze_potential_and_torque_are_consistent():
 @given(random_star, st.floats(-math.pi, math.pi), st.floats(-0.3, 0.3), st.floats(-0.3, 0.3))
 def test_energy_gradient_is_the_exact_wrench_for_random_parts(star, theta, cx, cy):
     # invariant: -dU/d(c, theta) = (F, T) for a sum of every kind of potential term
-    from fieldassembly.analysis import _Model, _potential_terms
+    from fieldassembly.statics import PotentialModel as _Model, potential_terms as _potential_terms
 
     part = Part(star)
     fld = squeeze(0.4) + Elliptic(0.7, 1.9, center=(0.1, 0.0)) + UnitRadial(0.5, center=(0.2, -0.1))

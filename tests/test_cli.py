@@ -11,7 +11,7 @@ import yaml
 from fieldassembly.cli import main
 from fieldassembly.outputs import MANIFEST
 from fieldassembly.scenario import DEFAULT_EXAMPLE, example_text, list_examples, load_scenario
-from fieldassembly.runner import OUTPUT_FILES
+from fieldassembly.jobs import OUTPUT_FILES
 
 BASE = yaml.safe_load(example_text("rectangle_in_slot"))
 

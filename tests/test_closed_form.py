@@ -107,17 +107,17 @@ def test_first_order_response_matches_ode(profile):
                                              (0.7, 0.545), (1.0, 0.670), (2.0, 0.878)])
 def test_active_phase_fraction_table(ratio, expected):
     # NOTES.md table of d1/d against k/rho
-    assert cf.active_phase_fraction(ratio, 1.0) == pytest.approx(expected, abs=6e-4)
+    assert cf.active_phase_fraction(1.0, ratio) == pytest.approx(expected, abs=6e-4)
     # independent: closed-form response at the end of the active phase over the total
     res = cf.first_order_response(1.0, math.pi / 2, 1.0, ratio, FadeOut())
-    assert cf.active_phase_fraction(ratio, 1.0) == pytest.approx(float(res.displacement) / res.total, rel=1e-12)
+    assert cf.active_phase_fraction(1.0, ratio) == pytest.approx(float(res.displacement) / res.total, rel=1e-12)
 
 
 def test_active_phase_threshold_of_notes():
     # NOTES.md: d2/d > 1/2 (d1/d < 1/2) holds only for k/rho < 0.6131
-    assert cf.active_phase_fraction(0.6130, 1.0) < 0.5 < cf.active_phase_fraction(0.6132, 1.0)
+    assert cf.active_phase_fraction(1.0, 0.6130) < 0.5 < cf.active_phase_fraction(1.0, 0.6132)
     # the time scale enters through a = k tau / rho
-    assert cf.active_phase_fraction(1.0, 1.0, tau=0.5) == pytest.approx(cf.active_phase_fraction(0.5, 1.0))
+    assert cf.active_phase_fraction(1.0, 1.0, tau=0.5) == pytest.approx(cf.active_phase_fraction(1.0, 0.5))
 
 
 @pytest.mark.parametrize(

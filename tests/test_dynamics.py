@@ -11,7 +11,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 from shapely.geometry import Polygon
 
-from fieldassembly import Part, Pose, SimulationError, simulate, simulate_many
+from fieldassembly import InvalidFieldError, Part, Pose, simulate, simulate_many
 from fieldassembly import closed_form as cf
 from fieldassembly.fields import Constant, Curl, FadeOut, HalfPlane, Push, Radial
 from tests.conftest import random_star
@@ -161,11 +161,11 @@ def test_profile_breakpoints_restart_integration(l_part):
 )
 def test_bad_simulation_input(unit_square, kwargs, words):
     args = dict(damping=0.3, duration=1.0) | kwargs
-    with pytest.raises(SimulationError) as info:
+    with pytest.raises(InvalidFieldError) as info:
         simulate(unit_square, Radial(1.0), (0, 0, 0), **args)
     assert words in str(info.value)
 
 
 def test_bad_field_type(unit_square):
-    with pytest.raises(SimulationError, match="field: expected a Field, got str"):
+    with pytest.raises(InvalidFieldError, match="field: expected a Field, got str"):
         simulate(unit_square, "radial", (0, 0, 0), damping=0.3, duration=1.0)

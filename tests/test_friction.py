@@ -10,19 +10,18 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from fieldassembly import InvalidFieldError, Part, Pose, SimulationError
-from fieldassembly.analysis import reference_shapes
+from fieldassembly.shapes import reference_shapes
 from fieldassembly.fields import Curl, FadeOut, FunctionField, Push, Radial, UserProfile, Wrench
 from fieldassembly.friction import (
     CoulombFriction,
     FrictionSettings,
-    assembly_errors,
     friction_wrench,
     holding_ratio,
     radial_dead_zone,
     radial_stop_position,
     simulate_with_friction,
-    three_stage_sequence,
 )
+from fieldassembly.friction_study import errors_under_friction, three_stage_sequence
 
 from tests.conftest import random_star
 
@@ -110,7 +109,7 @@ def test_holding_ratio_lies_between_the_outer_box_and_the_inner_diamond():
     # contains the diamond spanned by (±S, 0) and (0, ±min_q ∫|p - q|) (convexity), which bounds it
     from scipy import optimize
 
-    from fieldassembly.analysis import radial_integrals
+    from fieldassembly.polygons import radial_integrals
 
     part = SHAPES["L"]
     rings_c = [r - part.centroid for r in part.rings_local]
@@ -214,7 +213,7 @@ def test_three_stage_sequence_is_planned_from_the_closed_forms():
 
 def test_final_errors_grow_with_mu_and_the_centering_error_stays_in_the_dead_zone():
     part = SHAPES["L"]
-    rows = assembly_errors(part, Pose(1.0, 0.8, 0.3), Pose(0.5, -0.2, 2.0), [0.0, 0.01, 0.05], damping=0.3)
+    rows = errors_under_friction(part, Pose(1.0, 0.8, 0.3), Pose(0.5, -0.2, 2.0), [0.0, 0.01, 0.05], damping=0.3)
     assert rows[0].position_error < 1e-5 and abs(rows[0].orientation_error) < 1e-5
     assert rows[0].position_error < rows[1].position_error < rows[2].position_error
     assert abs(rows[0].orientation_error) < abs(rows[1].orientation_error) < abs(rows[2].orientation_error)
@@ -238,10 +237,10 @@ def test_bad_friction_inputs_raise():
     with pytest.raises(InvalidFieldError, match="'static' or 'kinetic'"):
         radial_dead_zone(CoulombFriction(0.1, 0.1), 1.0, 1.0, kind="rolling")
     with pytest.raises(InvalidFieldError, match="static_ratio: expected >= 1"):
-        assembly_errors(UNIT, (0, 0, 0), (1, 0, 0), [0.1], static_ratio=0.5)
-    with pytest.raises(SimulationError, match="damping: expected a finite number > 0"):
+        errors_under_friction(UNIT, (0, 0, 0), (1, 0, 0), [0.1], static_ratio=0.5)
+    with pytest.raises(InvalidFieldError, match="damping: expected a finite number > 0"):
         simulate_with_friction(UNIT, Radial(1.0), (0, 0, 0), 0.0, CoulombFriction(0.1, 0.1), 1.0)
-    with pytest.raises(SimulationError, match="friction: expected a CoulombFriction"):
+    with pytest.raises(InvalidFieldError, match="friction: expected a CoulombFriction"):
         simulate_with_friction(UNIT, Radial(1.0), (0, 0, 0), 1.0, 0.1, 1.0)
-    with pytest.raises(SimulationError, match="stop_speed: expected a number > 0"):
+    with pytest.raises(InvalidFieldError, match="stop_speed: expected a number > 0"):
         FrictionSettings(stop_speed=0.0)

@@ -137,8 +137,8 @@ def test_convex_cell_clip_with_hole(holed_square):
         (dict(vertices=[[0, 0], [1, 1], [1, 0], [0, 1]]), "self-intersects at (0.5, 0.5)"),
         (dict(vertices=[[0, 0], [1, 1], [2, 2]]), "zero area"),
         (dict(vertices=[[0, 0], [4, 0], [4, 4], [0, 4]], holes=[[[5, 5], [6, 5], [6, 6]]]), "hole lies outside the shell"),
-        (dict(vertices=[[0, 0], [1, 0], [0, 1]], density=0.0), "density must be finite and > 0"),
-        (dict(vertices=[[0, 0], [1, 0], [0, 1]], density=-2.0), "density must be finite and > 0"),
+        (dict(vertices=[[0, 0], [1, 0], [0, 1]], density=0.0), "density: expected a finite number > 0"),
+        (dict(vertices=[[0, 0], [1, 0], [0, 1]], density=-2.0), "density: expected a finite number > 0"),
         (dict(vertices="abc"), "expected a list of [x, y] pairs"),
     ],
 )

@@ -23,7 +23,7 @@ import pytest
 import yaml
 
 from fieldassembly.cli import main
-from fieldassembly.errors import ScenarioError, SimulationError
+from fieldassembly.errors import InvalidFieldError, ScenarioError, SimulationError
 from fieldassembly.loading import MAX_NODES, parse_yaml
 from fieldassembly.outputs import MANIFEST, PARTIAL_MARKER
 from fieldassembly.scenario import example_text
@@ -579,7 +579,7 @@ def test_a_scaled_scenario_plans_and_runs_like_the_original(example, factor):
             # eq. (17): gamma = d k / G scales with the length; beta (eqs. 6, 15) does not
             expected = value * factor if key.startswith("gamma") else value
             assert b.magnitudes[key] == pytest.approx(expected, rel=1e-9)
-    results = [execute(p, sc.to_problem()) for p, sc in zip(plans, (base, big))]
+    results = [execute(sc.to_problem(), p) for p, sc in zip(plans, (base, big))]
     assert results[0].success and results[1].success
     # the final error scales with the length (to 1e-3 of the tolerance it is judged against)
     tol = base.tolerance.position
@@ -603,7 +603,7 @@ def test_integrator_failures_are_simulation_errors():
     sq = Part([[0, 0], [1, 0], [1, 1], [0, 1]])
     with pytest.raises(SimulationError, match="integration failed at t = "):
         simulate(sq, Radial(1.0), (1e300, 1e300, 0.0), damping=0.3, duration=10)
-    with pytest.raises(SimulationError, match="IntegratorSettings.rtol"):
+    with pytest.raises(InvalidFieldError, match="IntegratorSettings.rtol"):
         IntegratorSettings(rtol=1e-30)
     with pytest.raises(SimulationError, match="budget of 50 steps"):
         simulate(sq, Radial(1.0), (3.0, 0.0, 0.0), damping=0.01, duration=1000,
@@ -656,7 +656,7 @@ def test_every_accepted_numeric_input_plans_and_runs(damping, density1, density2
             event(f"refused: {type(exc).__name__}")
             return
         try:
-            result = execute(plan, problem, IntegratorSettings(rtol=rtol, atol=atol,
+            result = execute(problem, plan, IntegratorSettings(rtol=rtol, atol=atol,
                                                                overlap_tolerance=problem.tolerance.overlap))
         except SimulationError as exc:
             assert "budget" in str(exc) or "integration failed" in str(exc)

@@ -15,12 +15,12 @@ import pytest
 
 from fieldassembly.execution import execute
 from fieldassembly.montecarlo.batch import run_batch
-from fieldassembly.montecarlo.runner import (parse_grid, prepare_montecarlo, prepare_sweep, run_montecarlo, run_settings,
-                                            run_sweep, wilson_interval)
+from fieldassembly.jobs import prepare_montecarlo, prepare_sweep, run_montecarlo, run_sweep, scenario_uncertainty
+from fieldassembly.montecarlo.runner import parse_grid, run_settings, wilson_interval
 from fieldassembly.montecarlo.sampling import ErrorModel, MonteCarloSpec, draw_trials, trial_plan, trial_problem
 from fieldassembly.montecarlo.store import TRIAL_COLUMNS, ResultStore
 from fieldassembly.planning import plan_assembly
-from fieldassembly.errors import OutputError, ScenarioError, StoreError
+from fieldassembly.errors import MonteCarloError, OutputError, StoreError
 from fieldassembly.scenario import load_example
 
 def _mc(scenario, spec, out, resume=False, overwrite=False, **options):
@@ -42,7 +42,7 @@ def test_batch_engine_equals_per_trial_engine(example, first):
     trials = draw_trials(problem, plan, NOISY, first, min(first + 13, 25))
     batch = run_batch(problem, plan, trials)
     for row in range(len(trials)):
-        ref = execute(trial_plan(plan, problem, trials, row), trial_problem(problem, trials, row))
+        ref = execute(trial_problem(problem, trials, row), trial_plan(plan, problem, trials, row))
         for role in ("inserting", "inserted"):
             np.testing.assert_allclose(batch.final_poses[role][row], ref.final_poses[role].as_array(), atol=1e-9,
                                        rtol=0)
@@ -62,7 +62,7 @@ def test_batch_engine_takes_straddling_trials_to_the_exact_engine():
     trials = draw_trials(problem, plan, spec, 0, 3)
     batch = run_batch(problem, plan, trials)
     assert batch.exact.all() and batch.violated.all() and not batch.success.any()
-    ref = execute(trial_plan(plan, problem, trials, 0), trial_problem(problem, trials, 0))
+    ref = execute(trial_problem(problem, trials, 0), trial_plan(plan, problem, trials, 0))
     np.testing.assert_allclose(batch.final_poses["inserting"][0], ref.final_poses["inserting"].as_array(), atol=1e-12)
 
 
@@ -79,7 +79,7 @@ def test_trial_draws_depend_only_on_seed_and_index():
 
 
 def test_uniform_initial_positions_cover_the_allowed_region():
-    from fieldassembly.planning import allowed_centroids
+    from fieldassembly.problem import allowed_centroids
 
     problem = load_example("rectangle_in_slot").to_problem()
     plan = plan_assembly(problem)
@@ -105,7 +105,7 @@ def test_run_writes_summary_store_and_histograms(tmp_path):
     sc = load_example("rectangle_in_slot")
     spec = MonteCarloSpec(trials=300, seed=1, chunk_size=100, sensing_error=ErrorModel(0.0004))
     outcome = _mc(sc, spec, tmp_path / "mc")
-    s = outcome.summary
+    s = outcome.to_dict()
     assert s["trials"] == 300 and sum(s["failures"].values()) + s["successes"] == 300
     assert 0 < s["success_rate"] < 1
     assert s["wilson_95"][0] < s["success_rate"] < s["wilson_95"][1]
@@ -195,7 +195,7 @@ def test_sweep_writes_map_and_table(tmp_path):
     spec = MonteCarloSpec(trials=40, seed=3, chunk_size=40)
     grids = [parse_grid("damping=0.3:0.6:2"), parse_grid("sensing_sigma=0,0.002")]
     outcome = run_sweep(prepare_sweep(sc, grids, tmp_path / "sw", spec))
-    rows = outcome.summary["points"]
+    rows = outcome.points
     assert len(rows) == 4
     assert {r["damping"] for r in rows} == {0.3, 0.6}
     exact = [r for r in rows if r["sensing_sigma"] == 0]
@@ -213,7 +213,7 @@ def test_sweep_writes_map_and_table(tmp_path):
                                          ("damping=1:2", "START:STOP:COUNT"),
                                          ("damping=a:b:c", "comma list of numbers")])
 def test_bad_grid(text, words):
-    with pytest.raises(ScenarioError) as info:
+    with pytest.raises(MonteCarloError) as info:
         parse_grid(text)
     assert words in str(info.value)
 
@@ -223,14 +223,14 @@ def test_guaranteed_starts_all_reach_the_goal(tmp_path):
     sc = load_example("rectangle_in_slot")
     spec = MonteCarloSpec(trials=1000, seed=21, chunk_size=500, sensing_error=ErrorModel(0.004, "bounded"),
                           push_error=ErrorModel(0.001))
-    g = _mc(sc, spec, tmp_path / "g", figures=False).summary["guarantee"]
+    g = _mc(sc, spec, tmp_path / "g", figures=False).guarantee
     assert g["applies"]
     assert 0 < g["inside"] < 1000  # P2's sensing error swings P1's start about P2 out of the disk
     assert g["inside_succeeded"] == g["inside"] and g["counterexamples"] == []
 
 
 def test_counterexample_file_reproduces_a_trial(tmp_path):
-    from fieldassembly.montecarlo.runner import counterexample_yaml
+    from fieldassembly.jobs import counterexample_yaml
     from fieldassembly.scenario import parse_scenario
     import yaml
 
@@ -264,7 +264,7 @@ def test_goal_entry_is_judged_for_batch_and_exact_trials():
     sc = load_example("rectangle_in_slot")
     problem = sc.to_problem()
     plan = plan_assembly(problem)
-    goal = sc.uncertainty_report(problem, plan).cspace.goal_region
+    goal = scenario_uncertainty(sc, problem, plan).cspace.goal_region
     trials = draw_trials(problem, plan, MonteCarloSpec(seed=3), 0, 4)
     batch = run_batch(problem, plan, trials, goal=goal)
     exact = run_batch(problem, plan, trials, goal=goal, force_exact=True)

@@ -10,16 +10,9 @@ import pytest
 from fieldassembly import Part, Pose
 from fieldassembly import closed_form as cf
 from fieldassembly.execution import execute
-from fieldassembly.planning import (
-    AssemblyProblem,
-    AssemblySpec,
-    PlannerSettings,
-    Tolerance,
-    Workspace,
-    allowed_centroids,
-    plan_assembly,
-    wrap_angle,
-)
+from fieldassembly.geometry import wrap_angle
+from fieldassembly.planning import PlannerSettings, plan_assembly
+from fieldassembly.problem import AssemblyProblem, AssemblySpec, Tolerance, Workspace, allowed_centroids
 from fieldassembly.scenario import list_examples, load_example
 from fieldassembly.shapes import make_shape
 
@@ -30,7 +23,7 @@ def test_every_example_plans_executes_and_succeeds(name):
     problem = sc.to_problem()
     plan = plan_assembly(problem, sc.planner_settings())
     assert plan.feasible, plan.reason
-    result = execute(plan, problem)
+    result = execute(problem, plan)
     assert result.success, (result.failure, result.errors, result.warnings)
     assert result.errors.position <= problem.tolerance.position
     assert result.errors.orientation <= problem.tolerance.orientation
@@ -93,7 +86,7 @@ def test_inserting_part_may_be_in_the_right_half_plane():
     assert plan.inserting_side == "right" and plan.feasible, plan.reason
     push = plan.stage("horizontal push").fields["right"].parameters
     assert push["angle"] == math.pi
-    assert execute(plan, problem).success
+    assert execute(problem, plan).success
 
 
 def close_to_line_problem() -> AssemblyProblem:
@@ -120,10 +113,10 @@ def test_active_phase_condition_is_detected_and_repaired():
     assert adjusted.magnitudes["gamma_x"] == pytest.approx(
         cf.push_gamma_for_distance(unadjusted.stage("horizontal push").fields["left"].parameters["distance"],
                                    1.0, cf.FadeOut(tau=tau)), rel=1e-14)
-    good = execute(adjusted, problem)
+    good = execute(problem, adjusted)
     assert good.success, good.failure
     # the check is not cosmetic: the unadjusted plan straddles the line while pushed and falls short
-    bad = execute(unadjusted, problem)
+    bad = execute(problem, unadjusted)
     assert not bad.success
     assert any(v.part == "inserting" and v.stage == "horizontal push" for v in bad.violations)
     assert bad.errors.position > problem.tolerance.position  # it falls short of the assembly pose
@@ -153,7 +146,7 @@ def test_centering_overshoot_is_repaired_by_lowering_the_radial_stiffness():
     worst = problem.with_changes(inserting_pose=part.pose_from_centroid((xmin, ymin), 0.0))
     for plan, should_violate in ((unadjusted, True), (adjusted, False)):
         one_stage = plan.__class__(**{**plan.__dict__, "stages": plan.stages[:1]})
-        result = execute(one_stage, worst)
+        result = execute(worst, one_stage)
         violated = any(v.part == "inserting" for v in result.violations)
         assert violated == should_violate
 
@@ -212,9 +205,9 @@ def test_execution_reports_overlap():
     stronger = field.field.__class__(**{**field.field.__dict__, "gamma": field.field.gamma * 1.2})
     stages = plan.stages[:-1] + (push.__class__(**{**push.__dict__, "fields": {
         "left": field.__class__(field.kind, stronger, field.parameters), "right": push.fields["right"]}}),)
-    result = execute(plan.__class__(**{**plan.__dict__, "stages": stages}), problem)
+    result = execute(problem, plan.__class__(**{**plan.__dict__, "stages": stages}))
     assert not result.success and result.failure == "overlap"
-    assert result.overlap["stage"] == "horizontal push" and result.overlap["max_area"] > 0
+    assert result.overlap.stage == "horizontal push" and result.overlap.max_area > 0
 
 
 def test_tolerance_validation():

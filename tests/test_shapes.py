@@ -30,7 +30,7 @@ def test_shape_areas():
         ("blob", {}, "unknown library shape 'blob'"),
         ("peg", {"tab_width": 3.0}, "tab [-0.5, 2.5] must lie strictly within the body height"),
         ("slot_block", {"slot_depth": 5.0}, "slot_depth 5 must be less than width 4"),
-        ("rectangle", {"width": -1.0}, "width must be a finite number > 0, got -1.0"),
+        ("rectangle", {"width": -1.0}, "width: expected a finite number > 0, got -1.0"),
         ("rectangle", {"colour": 1.0}, "unknown parameter(s) colour"),
         ("t_slot", {"neck_width": 3.5}, "expected neck_width < head_width < height"),
     ],

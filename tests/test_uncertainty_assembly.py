@@ -11,7 +11,9 @@ from shapely.geometry import Point
 from fieldassembly.cli import main
 from fieldassembly.montecarlo.batch import run_batch
 from fieldassembly.montecarlo.sampling import ErrorModel, MonteCarloSpec, draw_trials
-from fieldassembly.planning import plan_assembly, wrap_angle
+from fieldassembly.geometry import wrap_angle
+from fieldassembly.jobs import scenario_uncertainty
+from fieldassembly.planning import plan_assembly
 from fieldassembly.scenario import load_example
 from fieldassembly.uncertainty import PointRobotWorld, sample_cone_directions
 from fieldassembly.uncertainty.assembly import SourceErrors, analyze_uncertainty, verify_guarantee_by_simulation
@@ -21,7 +23,7 @@ def example_report(name):
     sc = load_example(name)
     problem = sc.to_problem()
     plan = plan_assembly(problem, sc.planner_settings())
-    return problem, plan, sc.uncertainty_report(problem, plan)
+    return problem, plan, scenario_uncertainty(sc, problem, plan)
 
 
 def test_gross_and_precise_examples():
@@ -126,9 +128,9 @@ def test_preimage_command_writes_report_and_figure(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("args, words", [
-    (["--position-uncertainty", "-0.1"], "expected a number >= 0, got -0.1"),
+    (["--position-uncertainty", "-0.1"], "expected a finite number >= 0, got -0.1"),
     (["--velocity-uncertainty", "1.5708"], "expected a cone half-angle in [0, pi/2)"),
-    (["--orientation-uncertainty", "-1"], "expected a number >= 0"),
+    (["--orientation-uncertainty", "-1"], "expected a finite number >= 0"),
 ])
 def test_preimage_bad_input(tmp_path, capsys, args, words):
     out = tmp_path / "pre"

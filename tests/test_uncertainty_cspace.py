@@ -19,16 +19,14 @@ from fieldassembly.uncertainty import (
     build_cspace,
     c_obstacle,
     classify_assembly,
-    convex_decomposition,
     enlarge_robot,
     erode,
     goal_kernel,
-    minkowski_sum,
-    minkowski_sum_convex,
     paper_box,
     robot_polygon,
     size_difference_rate,
 )
+from fieldassembly.polygons import convex_decomposition, minkowski_sum, minkowski_sum_convex
 from tests.conftest import random_star
 
 FAST = settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -437,9 +435,9 @@ def test_bad_threshold_and_model_are_rejected():
         notch_cspace(UncertaintyModel(), precision_threshold=1.5)
     with pytest.raises(UncertaintyError, match=r"model: expected an UncertaintyModel, got dict"):
         build_cspace(SQUARE, NOTCHED, Pose(0, 0, 0), Pose(-0.5, 2.0, 0.0), {"r": 0.1})
-    with pytest.raises(UncertaintyError, match=r"half_width \(phi\): expected a number >= 0"):
+    with pytest.raises(UncertaintyError, match=r"half_width \(phi\): expected a finite number >= 0"):
         enlarge_robot(SQUARE, 0.0, -0.1)
-    with pytest.raises(UncertaintyError, match=r"radius \(r\): expected a number >= 0"):
+    with pytest.raises(UncertaintyError, match=r"radius \(r\): expected a finite number >= 0"):
         goal_kernel(box(0, 0, 1, 1), -0.1)
-    with pytest.raises(UncertaintyError, match=r"part_area \(S_p\): expected a number > 0"):
+    with pytest.raises(UncertaintyError, match=r"part_area \(S_p\): expected a finite number > 0"):
         size_difference_rate(1.0, 0.0)

@@ -49,7 +49,7 @@ def test_model_keeps_its_values():
         (dict(velocity_uncertainty=2.0), ["velocity_uncertainty", "pi/2 or wider"]),
         (dict(friction=-1.0), ["friction", ">= 0"]),
         (dict(position_uncertainty=float("nan")), ["position_uncertainty", "finite"]),
-        (dict(position_uncertainty="abc"), ["position_uncertainty", "expected a number", "'abc'"]),
+        (dict(position_uncertainty="abc"), ["position_uncertainty", "expected a finite number >= 0", "'abc'"]),
     ],
 )
 def test_model_rejects_bad_values(kwargs, words):
@@ -99,7 +99,7 @@ def test_relative_errors_are_validated(name, value, words):
 
 
 def test_laws_reject_a_zero_damping():
-    with pytest.raises(UncertaintyError, match=r"damping: expected a number > 0, got 0"):
+    with pytest.raises(UncertaintyError, match=r"damping: expected a finite number > 0, got 0"):
         push_error(1.0, 0.0)
 
 

@@ -1,6 +1,7 @@
 """fieldassembly: plan, simulate and verify two-part assembly with programmable force fields.
 
-Conventions (frames, units, state layout, the paper's symbols): ``docs/conventions.md``.
+Conventions (frames, units, state layout, the paper's symbols, argument order, layers):
+``docs/conventions.md``.
 """
 
 from fieldassembly.dynamics import (
@@ -15,40 +16,56 @@ from fieldassembly.errors import (
     FieldAssemblyError,
     InvalidFieldError,
     InvalidGeometryError,
+    MonteCarloError,
+    OutputError,
     PlanningError,
     ScenarioError,
     SimulationError,
+    StoreError,
     UncertaintyError,
 )
 from fieldassembly.execution import ExecutionResult, execute
-from fieldassembly.geometry import Part, Pose
+from fieldassembly.geometry import Part, Pose, wrap_angle
+from fieldassembly.judge import AssemblyErrors, FailureCause, judge
 from fieldassembly.planning import (
+    PAPER_STRATEGY,
     AssemblyPlan,
-    AssemblyProblem,
-    AssemblySpec,
+    FieldKind,
     PlannerSettings,
-    Tolerance,
-    Workspace,
+    StageKind,
+    StagePlanner,
+    Strategy,
     plan_assembly,
 )
+from fieldassembly.problem import AssemblyProblem, AssemblySpec, Role, Side, Tolerance, Workspace
 from fieldassembly.scenario import Scenario, load_example, load_scenario
 from fieldassembly.shapes import make_shape
-
-__version__ = "0.1.0"
+from fieldassembly.version import __version__
 
 __all__ = [
     "Part",
     "Pose",
+    "wrap_angle",
     "make_shape",
+    "Role",
+    "Side",
     "AssemblyProblem",
     "AssemblySpec",
     "Workspace",
     "Tolerance",
     "PlannerSettings",
     "AssemblyPlan",
+    "StageKind",
+    "FieldKind",
+    "StagePlanner",
+    "Strategy",
+    "PAPER_STRATEGY",
     "plan_assembly",
     "execute",
     "ExecutionResult",
+    "AssemblyErrors",
+    "FailureCause",
+    "judge",
     "Scenario",
     "load_scenario",
     "load_example",
@@ -62,8 +79,11 @@ __all__ = [
     "InvalidGeometryError",
     "InvalidFieldError",
     "SimulationError",
-    "ScenarioError",
     "PlanningError",
     "UncertaintyError",
+    "MonteCarloError",
+    "StoreError",
+    "ScenarioError",
+    "OutputError",
     "__version__",
 ]

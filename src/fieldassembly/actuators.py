@@ -39,6 +39,7 @@ import numpy as np
 from scipy import special
 
 from fieldassembly.errors import InvalidFieldError
+from fieldassembly.validators import nonnegative, positive
 from fieldassembly.fields import AffineField, Field, FieldSum, Region, Wrench
 from fieldassembly.geometry import Part, Pose, ring_moments
 
@@ -194,26 +195,6 @@ def _gauss_square(order: int) -> tuple[np.ndarray, np.ndarray]:
     return np.stack([xx.ravel(), yy.ravel()], axis=-1), ww.ravel()
 
 
-def _positive(value, name: str) -> float:
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise InvalidFieldError(f"{name}: expected a number > 0, got {value!r}") from None
-    if not math.isfinite(out) or out <= 0.0:
-        raise InvalidFieldError(f"{name}: expected a finite number > 0, got {value!r}")
-    return out
-
-
-def _nonnegative(value, name: str) -> float:
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise InvalidFieldError(f"{name}: expected a number >= 0, got {value!r}") from None
-    if not math.isfinite(out) or out < 0.0:
-        raise InvalidFieldError(f"{name}: expected a finite number >= 0, got {value!r}")
-    return out
-
-
 @dataclass(frozen=True, eq=False)
 class ActuatorArray(Field):
     """A grid of actuators of pitch ``h``, each exerting one constant force per unit area on its cell.
@@ -288,7 +269,7 @@ class ActuatorArray(Field):
     def __post_init__(self) -> None:
         if not isinstance(self.field, Field):
             raise InvalidFieldError(f"ActuatorArray.field: expected a Field, got {type(self.field).__name__}")
-        pitch = _positive(self.pitch, "ActuatorArray.pitch")
+        pitch = positive(self.pitch, "ActuatorArray.pitch")
         try:
             xmin, xmax, ymin, ymax = (float(v) for v in self.extent)
         except (TypeError, ValueError):
@@ -317,9 +298,9 @@ class ActuatorArray(Field):
         if self.rule not in RULES:
             raise InvalidFieldError(f"ActuatorArray.rule: expected one of {RULES}, got {self.rule!r}")
         if self.saturation is not None:
-            object.__setattr__(self, "saturation", _positive(self.saturation, "ActuatorArray.saturation"))
-        gain_noise = _nonnegative(self.gain_noise, "ActuatorArray.gain_noise")
-        angle_noise = _nonnegative(self.angle_noise, "ActuatorArray.angle_noise")
+            object.__setattr__(self, "saturation", positive(self.saturation, "ActuatorArray.saturation"))
+        gain_noise = nonnegative(self.gain_noise, "ActuatorArray.gain_noise")
+        angle_noise = nonnegative(self.angle_noise, "ActuatorArray.angle_noise")
         if not isinstance(self.quadrature_order, int) or not 1 <= self.quadrature_order <= 20:
             raise InvalidFieldError(
                 f"ActuatorArray.quadrature_order: expected an integer in [1, 20], got {self.quadrature_order!r}"

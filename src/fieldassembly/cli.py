@@ -1,4 +1,4 @@
-"""The ``fieldassembly`` command: argument parsing only; the work is done by the library.
+"""The ``fieldassembly`` command: argument parsing only; every command calls one job of :mod:`fieldassembly.jobs`.
 
 Exit codes (the contract, also in the README and tested for every command):
 
@@ -31,8 +31,8 @@ import typer
 from rich.console import Console
 from typer.exceptions import TyperException
 
+from fieldassembly import jobs
 from fieldassembly.errors import FieldAssemblyError
-from fieldassembly.outputs import to_jsonable
 
 app = typer.Typer(
     name="fieldassembly",
@@ -80,16 +80,6 @@ def _options(debug: bool = typer.Option(False, "--debug", help="Show the traceba
     _state["debug"] = debug
 
 
-def _load(scenario: Optional[Path], example: Optional[str]):
-    from fieldassembly.scenario import DEFAULT_EXAMPLE, load_example, load_scenario
-
-    if scenario is not None and example is not None:
-        raise UserError("give either a SCENARIO file or --example NAME, not both")
-    if scenario is not None:
-        return load_scenario(scenario)
-    return load_example(example or DEFAULT_EXAMPLE)
-
-
 def _status(message: str):
     return err.status(message, spinner="dots")
 
@@ -102,6 +92,10 @@ OverwriteOpt = typer.Option(False, "--overwrite",
                             help="Replace this command's own earlier outputs in --out (never anything else).")
 
 
+def _print_json(data) -> None:
+    out.print_json(json.dumps(jobs.to_jsonable(data)))
+
+
 @_command
 def run(scenario: Optional[Path] = ScenarioArg, example: Optional[str] = ExampleOpt,
         out_dir: Path = typer.Option(Path("out"), "--out", "-o", help="Output folder (new, empty, or --overwrite)."),
@@ -109,15 +103,12 @@ def run(scenario: Optional[Path] = ScenarioArg, example: Optional[str] = Example
         gif: bool = typer.Option(True, "--gif/--no-gif", help="Render assembly.gif."),
         as_json: bool = JsonOpt) -> None:
     """Plan, execute and write report.json, snapshots.png, fields.png, trajectory.png and assembly.gif."""
-    from fieldassembly.outputs import claim_output_directory
-    from fieldassembly.runner import run_assembly
-
-    sc = _load(scenario, example)
-    claim = claim_output_directory(out_dir, "run", overwrite=overwrite)
+    sc = jobs.load(scenario, example)
+    claim = jobs.claim_output_directory(out_dir, "run", overwrite=overwrite)
     with _status("starting") as status:
-        outcome = run_assembly(sc, claim, gif=gif, progress=lambda m: status.update(m))
+        outcome = jobs.run_assembly(sc, claim, gif=gif, progress=lambda m: status.update(m))
     if as_json:
-        out.print_json(json.dumps(to_jsonable(outcome.report)))
+        _print_json(outcome.report)
     else:
         out.print(outcome.plan.table(), markup=False)
         res = outcome.result
@@ -136,12 +127,9 @@ def run(scenario: Optional[Path] = ScenarioArg, example: Optional[str] = Example
 def plan(scenario: Optional[Path] = ScenarioArg, example: Optional[str] = ExampleOpt,
          as_json: bool = JsonOpt) -> None:
     """Print the plan as a table in the spirit of the paper's Table 1 (exit 1 when it is not feasible)."""
-    from fieldassembly.planning import plan_assembly
-
-    sc = _load(scenario, example)
-    result = plan_assembly(sc.to_problem(), sc.planner_settings())
+    result = jobs.plan_scenario(jobs.load(scenario, example))
     if as_json:
-        out.print_json(json.dumps(to_jsonable(result.to_dict())))
+        _print_json(result.to_dict())
     else:
         out.print(result.table(), markup=False)
     if not result.feasible:
@@ -151,15 +139,10 @@ def plan(scenario: Optional[Path] = ScenarioArg, example: Optional[str] = Exampl
 @_command
 def validate(scenario: Path = typer.Argument(..., help="Scenario file to check.")) -> None:
     """Check a scenario file: schema, polygons, half planes, overlaps, the workspace and the budgets."""
-    from fieldassembly.planning import plan_assembly
-    from fieldassembly.scenario import load_scenario
-
-    sc = load_scenario(scenario)
-    problem = sc.to_problem()
-    result = plan_assembly(problem, sc.planner_settings())
-    feasible = "feasible" if result.feasible else f"not feasible ({result.reason})"
-    out.print(f"{scenario}: valid scenario '{sc.name}' (inserting part in the {problem.inserting_side} half plane); "
-              f"plan {feasible}", markup=False)
+    checked = jobs.validate_scenario(scenario)
+    feasible = "feasible" if checked.plan.feasible else f"not feasible ({checked.plan.reason})"
+    out.print(f"{scenario}: valid scenario '{checked.scenario.name}' (inserting part in the "
+              f"{checked.problem.inserting_side} half plane); plan {feasible}", markup=False)
 
 
 @_command
@@ -168,32 +151,19 @@ def examples(export: Optional[str] = typer.Option(None, "--export", help="Write 
                                                                   "an existing file is never replaced."),
              as_json: bool = JsonOpt) -> None:
     """List the built-in examples, or export one to edit."""
-    from fieldassembly.outputs import new_file_path, write_text_atomic
-    from fieldassembly.scenario import DEFAULT_EXAMPLE, example_text, list_examples
-
     if export is not None:
-        text = example_text(export)
-        target = to or Path(f"{export}.yaml")
-        if target.is_dir() and not target.is_symlink():
-            target = target / f"{export}.yaml"
-        write_text_atomic(new_file_path(target, "--to"), text, exclusive=True)
+        target = jobs.export_example(export, to)
         out.print(f"wrote {target}", markup=False)
         return
-    listing = list_examples()
+    default, listing = jobs.example_listing()
     if as_json:
-        out.print_json(json.dumps({"default": DEFAULT_EXAMPLE, "examples": listing}))
+        out.print_json(json.dumps({"default": default, "examples": listing}))
         return
     width = max(len(n) for n in listing)
     for name, desc in listing.items():
-        mark = "*" if name == DEFAULT_EXAMPLE else " "
+        mark = "*" if name == default else " "
         out.print(f"{mark} {name.ljust(width)}  {desc}", markup=False)
     out.print("(* the default scenario)", markup=False)
-
-
-def _nonnegative_option(name: str, value: Optional[float], upper: float = math.inf) -> None:
-    if value is not None and not (math.isfinite(value) and 0 <= value < upper):
-        bound = "" if upper == math.inf else f" and < {upper:g}"
-        raise UserError(f"{name}: expected a finite number >= 0{bound}, got {value}")
 
 
 @_command
@@ -209,42 +179,22 @@ def preimage(scenario: Optional[Path] = ScenarioArg, example: Optional[str] = Ex
              overwrite: bool = OverwriteOpt,
              as_json: bool = JsonOpt) -> None:
     """Section 4: C-obstacle, goal kernel, Erdmann preimage of the final push, and the guarantee."""
-    from fieldassembly.outputs import claim_output_directory
-    from fieldassembly.runner import run_preimage
-
-    sc = _load(scenario, example)
-    claim = claim_output_directory(out_dir, "preimage", overwrite=overwrite)
+    sc = jobs.load(scenario, example)
+    claim = jobs.claim_output_directory(out_dir, "preimage", overwrite=overwrite)
     with _status("computing the preimage"):
-        _, report, files = run_preimage(sc, claim, position_uncertainty=position_uncertainty,
-                                        orientation_uncertainty=orientation_uncertainty,
-                                        velocity_uncertainty=velocity_uncertainty, friction=friction)
-    d = report.to_dict()
+        outcome = jobs.run_preimage(sc, claim, position_uncertainty=position_uncertainty,
+                                    orientation_uncertainty=orientation_uncertainty,
+                                    velocity_uncertainty=velocity_uncertainty, friction=friction)
+    d = outcome.report.to_dict()
     if as_json:
-        out.print_json(json.dumps(to_jsonable(d)))
+        _print_json(d)
         return
     m = d["model"]
     out.print(f"model: r = {m['position_uncertainty']:.4g}, phi = {m['orientation_uncertainty']:.4g}, "
               f"eps = {m['velocity_uncertainty']:.4g}, mu = {m['friction']:.4g}", markup=False)
     out.print(f"delta = {d['size_difference_rate']:.4g}: {d['classification']} assembly", markup=False)
     out.print(("GUARANTEED" if d["guaranteed"] else "NOT GUARANTEED") + f": {d['reason']}", markup=False)
-    out.print(f"wrote {', '.join(str(f) for f in files)}", markup=False)
-
-
-def _shape_from_spec(spec: str):
-    """``NAME`` or ``NAME:key=value,key=value`` of the shape library."""
-    from fieldassembly.shapes import make_shape
-
-    name, _, rest = spec.partition(":")
-    params = {}
-    for item in filter(None, (p.strip() for p in rest.split(","))):
-        key, sep, value = item.partition("=")
-        if not sep:
-            raise UserError(f"--shape: expected key=value in {item[:40]!r}")
-        try:
-            params[key.strip()] = float(value)
-        except ValueError:
-            raise UserError(f"--shape: expected a number for {key.strip()[:40]!r}, got {value[:40]!r}") from None
-    return make_shape(name.strip(), **params)
+    out.print(f"wrote {', '.join(str(f) for f in outcome.files)}", markup=False)
 
 
 @_command
@@ -259,9 +209,6 @@ def orient(scenario: Optional[Path] = typer.Argument(None, help="Scenario file w
            overwrite: bool = OverwriteOpt,
            as_json: bool = JsonOpt) -> None:
     """Compare curl, squeeze, elliptic and radial-plus-gravity fields at orienting one part."""
-    from fieldassembly.analysis import orientation_strategies, strategies_markdown
-    from fieldassembly.outputs import claim_output_directory
-
     if not math.isfinite(target):
         raise UserError(f"--target: expected a finite angle in radians, got {target}")
     if not (math.isfinite(damping) and 1e-6 <= damping <= 1e6):
@@ -269,40 +216,27 @@ def orient(scenario: Optional[Path] = typer.Argument(None, help="Scenario file w
     if shape is not None:
         if scenario is not None or example is not None:
             raise UserError("give either --shape or a scenario (file or --example), not both")
-        part = _shape_from_spec(shape)
+        part = jobs.shape_from_spec(shape)
     else:
         if part_role not in ("inserting", "inserted"):
             raise UserError(f"--part: expected 'inserting' or 'inserted', got {part_role[:40]!r}")
-        part = _load(scenario, example).build_part(part_role)
-    claim = None if out_dir is None else claim_output_directory(out_dir, "orient", overwrite=overwrite)
+        part = jobs.load(scenario, example).build_part(part_role)
+    claim = None if out_dir is None else jobs.claim_output_directory(out_dir, "orient", overwrite=overwrite)
     with _status(f"comparing strategies for {part.name}"):
-        comparison = orientation_strategies(part, target, damping=damping)
-    rows = [{"strategy": s.strategy, "reaches_target": s.reaches_target, "coverage": s.coverage,
-             "outcomes": s.outcomes, "steps": s.steps, "duration": s.duration, "needs_sensing": s.needs_sensing,
-             "from_orientations": [list(iv) for iv in s.from_orientations], "note": s.note}
-            for s in comparison.strategies]
-    files = []
-    if claim is not None:
-        from fieldassembly.outputs import output_directory, write_json_atomic, write_text_atomic
-        from fieldassembly.viz.orientation import plot_orientation_landscapes
-
-        with output_directory(claim) as tmp:
-            write_text_atomic(tmp / "strategies.md", strategies_markdown({part.name: comparison}))
-            write_json_atomic(tmp / "strategies.json", {"part": part.name, "target": target, "strategies": rows})
-            plot_orientation_landscapes(part).savefig(tmp / "orientation.png")
-        files = [claim.path / n for n in ("strategies.md", "strategies.json", "orientation.png")]
+        outcome = jobs.run_orient(part, target, damping, claim)
     if as_json:
-        out.print_json(json.dumps(to_jsonable({"part": part.name, "target": target, "strategies": rows})))
+        _print_json(outcome.to_dict())
         return
+    comparison = outcome.comparison
     out.print(f"{part.name}: symmetry {comparison.symmetry}, hull symmetry {comparison.hull_symmetry}, "
               f"squeeze period {comparison.squeeze_period:.4f} rad; target {target:.4g} rad", markup=False)
-    for r in rows:
+    for r in outcome.rows:
         duration = "-" if r["duration"] is None else f"{r['duration']:.2f}"
         out.print(f"  {r['strategy']:15s} reaches={str(r['reaches_target']):5s} coverage={100 * r['coverage']:5.1f}% "
                   f"outcomes={r['outcomes']} steps={r['steps']} time={duration} sensing={r['needs_sensing']}",
                   markup=False)
-    if files:
-        out.print(f"wrote {', '.join(str(f) for f in files)}", markup=False)
+    if outcome.files:
+        out.print(f"wrote {', '.join(str(f) for f in outcome.files)}", markup=False)
 
 
 def _progress(total: int, label: str):
@@ -333,35 +267,14 @@ MonteCarloOptions = dict(
 )
 
 
-def _run_options(trials, seed, workers, oversubscribe, backend, chunk_size) -> int:
-    """Check the Monte Carlo options before anything is computed or written; return the worker count."""
-    from fieldassembly.montecarlo.runner import BACKENDS
-    from fieldassembly.scenario import MAX_TRIALS
-
-    if trials is not None and not 1 <= trials <= MAX_TRIALS:
-        raise UserError(f"--trials: expected an integer in [1, {MAX_TRIALS}], got {trials}")
-    if seed is not None and not 0 <= seed < 2 ** 63:
-        raise UserError(f"--seed: expected an integer in [0, 2^63), got {seed}")
-    if chunk_size is not None and not 1 <= chunk_size <= 1_000_000:
-        raise UserError(f"--chunk-size: expected an integer in [1, 1000000], got {chunk_size}")
-    if backend not in BACKENDS:
-        raise UserError(f"--backend: expected one of {', '.join(BACKENDS)}, got {backend[:40]!r}")
-    cpus = os.cpu_count() or 1
-    if workers < 1:
-        raise UserError(f"--workers: expected an integer >= 1, got {workers}")
-    if workers > cpus and not oversubscribe:
-        raise UserError(f"--workers: {workers} workers on {cpus} CPUs; use at most {cpus} or add --oversubscribe")
-    if workers > 256:
-        raise UserError(f"--workers: expected at most 256, got {workers}")
-    return workers
-
-
-def _interrupted_run(job, total: int) -> Interrupted:
-    from fieldassembly.montecarlo.runner import stored_trials
-
-    done = stored_trials(job.store_path) if job.store_path.is_file() else 0
-    return Interrupted(f"interrupted: {done} of {total} trials are stored in {job.claim.path}; run the same command "
-                       "with --resume to continue")
+def _run_with_progress(job, total: int, label: str, call):
+    progress, advance = _progress(total, label)
+    progress.update(progress.task_ids[0], completed=job.stored)
+    try:
+        with progress:
+            return call(advance)
+    except KeyboardInterrupt:
+        raise Interrupted(jobs.interrupted_message(job)) from None
 
 
 @_command
@@ -377,37 +290,31 @@ def montecarlo(scenario: Optional[Path] = ScenarioArg, example: Optional[str] = 
                                                            help="Exit 1 when the success rate is below this."),
                as_json: bool = JsonOpt) -> None:
     """Monte Carlo trials of the plan: success rate (Wilson 95%), failure causes, error histograms."""
-    from fieldassembly.montecarlo.runner import prepare_montecarlo, run_montecarlo
-
-    workers = _run_options(trials, seed, workers, oversubscribe, backend, chunk_size)
-    _nonnegative_option("--min-success", min_success, 1.0 + 1e-12)
+    jobs.check_run_options(trials, seed, workers, oversubscribe, backend, chunk_size)
+    if min_success is not None and not (math.isfinite(min_success) and 0 <= min_success <= 1):
+        raise UserError(f"--min-success: expected a number in [0, 1], got {min_success}")
     if resume and overwrite:
         raise UserError("give either --resume or --overwrite, not both")
-    sc = _load(scenario, example)
-    job = prepare_montecarlo(sc, out_dir, trials=trials, seed=seed, chunk_size=chunk_size, resume=resume,
-                             overwrite=overwrite)
-    progress, advance = _progress(job.spec.trials, "trials")
-    progress.update(progress.task_ids[0], completed=job.stored)
-    try:
-        with progress:
-            outcome = run_montecarlo(job, workers=workers, backend=backend, scheduler=scheduler, on_chunk=advance)
-    except KeyboardInterrupt:
-        raise _interrupted_run(job, job.spec.trials) from None
+    sc = jobs.load(scenario, example)
+    job = jobs.prepare_montecarlo(sc, out_dir, trials=trials, seed=seed, chunk_size=chunk_size, resume=resume,
+                                  overwrite=overwrite)
+    outcome = _run_with_progress(job, job.spec.trials, "trials", lambda advance: jobs.run_montecarlo(
+        job, workers=workers, backend=backend, scheduler=scheduler, on_chunk=advance))
     summary = outcome.summary
     if as_json:
-        out.print_json(json.dumps(to_jsonable(summary)))
+        _print_json(outcome.to_dict())
     else:
-        lo, hi = summary["wilson_95"]
-        out.print(f"{summary['successes']} of {summary['trials']} trials succeeded: rate "
-                  f"{summary['success_rate']:.4f} (Wilson 95% [{lo:.4f}, {hi:.4f}])", markup=False)
-        for cause, count in summary["failures"].items():
+        lo, hi = summary.wilson_95
+        out.print(f"{summary.successes} of {summary.trials} trials succeeded: rate "
+                  f"{summary.success_rate:.4f} (Wilson 95% [{lo:.4f}, {hi:.4f}])", markup=False)
+        for cause, count in summary.failures.items():
             out.print(f"  {cause}: {count}", markup=False)
-        if "guarantee" in summary:
-            g = summary["guarantee"]
+        if outcome.guarantee is not None:
+            g = outcome.guarantee
             out.print(f"  started inside the guaranteed disk: {g['inside']}, of which succeeded: "
                       f"{g['inside_succeeded']}", markup=False)
         out.print(f"wrote {', '.join(str(f) for f in outcome.files)}", markup=False)
-    if min_success is not None and summary["success_rate"] < min_success:
+    if min_success is not None and summary.success_rate < min_success:
         raise typer.Exit(EXIT_FAILED)
 
 
@@ -423,28 +330,18 @@ def sweep(scenario: Optional[Path] = ScenarioArg, example: Optional[str] = Examp
           scheduler: Optional[str] = MonteCarloOptions["scheduler"], resume: bool = MonteCarloOptions["resume"],
           chunk_size: Optional[int] = MonteCarloOptions["chunk"], as_json: bool = JsonOpt) -> None:
     """Monte Carlo over a parameter grid: a robustness map (heatmap of the success rate) and a table."""
-    from fieldassembly.montecarlo.runner import parse_grid, prepare_sweep, run_sweep
-
-    workers = _run_options(trials, seed, workers, oversubscribe, backend, chunk_size)
+    jobs.check_run_options(trials, seed, workers, oversubscribe, backend, chunk_size)
     if resume and overwrite:
         raise UserError("give either --resume or --overwrite, not both")
-    grids = [parse_grid(g) for g in grid]
-    if not 1 <= len(grids) <= 2:
-        raise UserError(f"--grid: expected one or two grids, got {len(grids)}")
-    sc = _load(scenario, example)
-    job = prepare_sweep(sc, grids, out_dir, trials=trials, seed=seed, chunk_size=chunk_size, resume=resume,
-                        overwrite=overwrite)
-    total = job.spec.trials * job.points
-    progress, advance = _progress(total, "sweep")
-    progress.update(progress.task_ids[0], completed=job.stored)
-    try:
-        with progress:
-            outcome = run_sweep(job, workers=workers, backend=backend, scheduler=scheduler, on_chunk=advance)
-    except KeyboardInterrupt:
-        raise _interrupted_run(job, total) from None
-    rows = outcome.summary["points"]
+    grids = [jobs.parse_grid(g) for g in grid]
+    sc = jobs.load(scenario, example)
+    job = jobs.prepare_sweep(sc, grids, out_dir, trials=trials, seed=seed, chunk_size=chunk_size, resume=resume,
+                             overwrite=overwrite)
+    outcome = _run_with_progress(job, job.spec.trials * job.points, "sweep", lambda advance: jobs.run_sweep(
+        job, workers=workers, backend=backend, scheduler=scheduler, on_chunk=advance))
+    rows = outcome.points
     if as_json:
-        out.print_json(json.dumps(to_jsonable(rows)))
+        _print_json(rows)
         return
     names = [g[0] for g in grids]
     out.print("  ".join(f"{n:>14s}" for n in names) + "   success   wilson 95%", markup=False)

@@ -11,6 +11,12 @@ reciprocal, ``G`` the integral of the time profile.
   ``d = gamma G / k``. Both are independent of rho, shape and size.
 * The finite-time response ``theta(t)``, ``d(t)`` for the FadeOut and Constant profiles, and by
   quadrature for any other profile, and the active-phase fraction ``d1/d``.
+* Every settle time of the package: :func:`centering_settle_time` (second order, every regime),
+  :func:`first_order_settle_time` (a turn or slide under a FadeOut profile), and the slowest decay
+  rate of a damped mode, :func:`slowest_decay_rate`.
+
+Argument order: the part's ``density`` first, then ``damping``, then the field's magnitude or
+stiffness and the profile (``docs/conventions.md``).
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ from scipy import integrate, optimize
 
 from fieldassembly.errors import InvalidFieldError
 from fieldassembly.fields import Constant, FadeOut, Profile
+from fieldassembly.validators import positive
 
 __all__ = [
     "PAPER_PROFILE",
@@ -43,6 +50,8 @@ __all__ = [
     "decay_response",
     "oscillator_response",
     "active_phase_fraction",
+    "first_order_settle_time",
+    "slowest_decay_rate",
 ]
 
 SETTLE_DOUBLINGS = 200
@@ -50,16 +59,6 @@ SETTLE_DOUBLINGS = 200
 
 PAPER_PROFILE = FadeOut()
 """The profile of eqs. (11) and (16): 1 - sin t on [0, pi/2]."""
-
-
-def _positive(value, name: str) -> float:
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise InvalidFieldError(f"{name}: expected a number > 0, got {value!r}") from None
-    if not math.isfinite(out) or out <= 0:
-        raise InvalidFieldError(f"{name}: expected a finite number > 0, got {value!r}")
-    return out
 
 
 def _profile_integral(profile: Profile) -> float:
@@ -74,7 +73,7 @@ def _profile_integral(profile: Profile) -> float:
 
 def damping_reciprocal(damping: float, profile: Profile = PAPER_PROFILE) -> float:
     """eta = G / k; for the paper's profile eta = (pi - 2) / (2 k) (eq. 15)."""
-    return _profile_integral(profile) / _positive(damping, "damping")
+    return _profile_integral(profile) / positive(damping, "damping")
 
 
 def rotation_angle(beta: float, damping: float, profile: Profile = PAPER_PROFILE) -> float:
@@ -112,9 +111,9 @@ def push_gamma_for_distance(distance: float, damping: float, profile: Profile = 
 
 def damping_ratio(density: float, damping: float, stiffness: float = 1.0) -> float:
     """zeta = k / (2 sqrt(rho beta)) (NOTES.md, correction 1)."""
-    rho = _positive(density, "density")
-    k = _positive(damping, "damping")
-    beta = _positive(stiffness, "stiffness")
+    rho = positive(density, "density")
+    k = positive(damping, "damping")
+    beta = positive(stiffness, "stiffness")
     return k / (2.0 * math.sqrt(rho * beta))
 
 
@@ -159,9 +158,9 @@ def centering(x0: float, t, density: float, damping: float, stiffness: float = 1
     For v0 = 0 and beta = 1 this is the corrected eq. (9). Critically damped:
     ``x = exp(-a t) (x0 + (v0 + a x0) t)``. Overdamped: a sum of two real exponentials.
     """
-    rho = _positive(density, "density")
-    k = _positive(damping, "damping")
-    beta = _positive(stiffness, "stiffness")
+    rho = positive(density, "density")
+    k = positive(damping, "damping")
+    beta = positive(stiffness, "stiffness")
     t = np.asarray(t, dtype=float)
     a = k / (2.0 * rho)
     w0_sq = beta / rho
@@ -193,9 +192,9 @@ def centering_overshoot(density: float, damping: float, stiffness: float = 1.0) 
     ``exp(-k pi / (2 rho lam))`` when underdamped (NOTES.md), 0 otherwise: a critically damped or
     overdamped part released from rest never crosses the center.
     """
-    rho = _positive(density, "density")
-    k = _positive(damping, "damping")
-    beta = _positive(stiffness, "stiffness")
+    rho = positive(density, "density")
+    k = positive(damping, "damping")
+    beta = positive(stiffness, "stiffness")
     if centering_regime(rho, k, beta) != "underdamped":
         return 0.0
     lam = math.sqrt(4.0 * rho * beta - k * k) / (2.0 * rho)
@@ -211,10 +210,10 @@ def centering_settle_time(x0: float, tolerance: float, density: float, damping: 
     found by a bracketed root. Otherwise x has at most one extremum, and the last crossing is
     bracketed from a dense grid and refined.
     """
-    tol = _positive(tolerance, "tolerance")
-    rho = _positive(density, "density")
-    k = _positive(damping, "damping")
-    beta = _positive(stiffness, "stiffness")
+    tol = positive(tolerance, "tolerance")
+    rho = positive(density, "density")
+    k = positive(damping, "damping")
+    beta = positive(stiffness, "stiffness")
     a = k / (2.0 * rho)
 
     def pos(s: float) -> float:
@@ -296,8 +295,8 @@ def first_order_response(magnitude: float, t, density: float, damping: float,
     FadeOut and Constant profiles are solved in closed form; any other profile by adaptive
     quadrature of the convolution (accuracy about 1e-10).
     """
-    rho = _positive(density, "density")
-    k = _positive(damping, "damping")
+    rho = positive(density, "density")
+    k = positive(damping, "damping")
     t = np.asarray(t, dtype=float)
     a = k / rho
     c = float(magnitude) / rho
@@ -399,19 +398,100 @@ def _response_by_quadrature(c: float, a: float, t: np.ndarray, profile: Profile)
     return disp.reshape(t.shape), vel.reshape(t.shape)
 
 
-def active_phase_fraction(damping: float, density: float, tau: float = 1.0) -> float:
+def active_phase_fraction(density: float, damping: float, tau: float = 1.0) -> float:
     """d1/d: the share of a FadeOut push's distance covered while the field is on.
 
     With ``a = k tau / rho`` (time scale ``tau`` folded in) NOTES.md gives::
 
         d1/d = [pi/(2a) + (1-a)/(1+a²) - (1/a + 1/(1+a²)) (1 - e^{-a pi/2})/a] / ((pi/2 - 1)/a)
 
-    >>> round(active_phase_fraction(0.3, 1.0), 3)
+    >>> round(active_phase_fraction(1.0, 0.3), 3)
     0.291
     """
-    k = _positive(damping, "damping")
-    rho = _positive(density, "density")
-    a = k * _positive(tau, "tau") / rho
+    k = positive(damping, "damping")
+    rho = positive(density, "density")
+    a = k * positive(tau, "tau") / rho
     numerator = (math.pi / (2 * a) + (1 - a) / (1 + a * a)
                  - (1 / a + 1 / (1 + a * a)) * (-math.expm1(-a * math.pi / 2)) / a)
     return numerator / ((math.pi / 2 - 1) / a)
+
+
+def first_order_settle_time(magnitude, density, damping, profile: Profile, tolerance: float,
+                            not_before_end: bool = True):
+    """When the remaining turn or slide of a first-order response stays below ``tolerance`` for good.
+
+    The response of ``u'' + a u' = (m/rho) g(t)`` from rest (eq. 12, ``a = k/rho``) to a profile that
+    ends at ``T`` decays freely afterwards: its rate falls as ``e^{-a t}``, so the remaining
+    displacement is ``|u'(T)| / a`` at ``T`` and the settle time follows in closed form,
+    ``T + ln(remaining / tolerance) / a``.
+
+    Parameters
+    ----------
+    magnitude : float or array
+        beta (curl) or gamma (push); with a FadeOut profile, arrays give one settle time per element
+        (per trial).
+    density, damping : float or array
+        rho and k, > 0.
+    profile : Profile
+        Any profile with a finite support; FadeOut in closed form, others through
+        :func:`first_order_response`.
+    tolerance : float
+        Length (push) or radians (curl), > 0.
+    not_before_end : bool
+        With True (the planner's stage durations) the result is at least the end of the profile:
+        it must run its course. With False the exact first time is returned, which lies before the
+        end when the remaining displacement there is already below the tolerance (the response of a
+        FadeOut profile of one sign moves one way only, so the remaining displacement only falls).
+    """
+    tol = positive(tolerance, "tolerance")
+    end = profile.end()
+    if not math.isfinite(end):
+        raise InvalidFieldError(f"profile {profile!r}: a settle time needs a profile that ends")
+    if isinstance(profile, FadeOut):
+        density = np.asarray(density, dtype=float)
+        a = np.asarray(damping, dtype=float) / density
+        c = np.asarray(magnitude, dtype=float) / density
+        _, rate = fadeout_response(c, a, profile.tau, end, profile.t0)
+    else:
+        a = np.asarray(damping / density, dtype=float)
+        rate = np.asarray(first_order_response(magnitude, end, density, damping, profile).rate)
+    remaining = np.abs(rate) / a
+    out = np.where(remaining > tol, end + np.log(np.maximum(remaining, tol) / tol) / a, end)
+    if not not_before_end:
+        out = np.array(out, dtype=float)
+        flat, shape = out.reshape(-1), out.shape
+        mags = np.broadcast_to(np.asarray(magnitude, dtype=float), shape).reshape(-1)
+        rhos = np.broadcast_to(np.asarray(density, dtype=float), shape).reshape(-1)
+        ks = np.broadcast_to(np.asarray(damping, dtype=float), shape).reshape(-1)
+        rem = np.broadcast_to(remaining, shape).reshape(-1)
+        start = max(profile.support[0], 0.0)
+        for i in np.flatnonzero(rem <= tol):
+            total = float(mags[i]) * profile.integral / float(ks[i])
+
+            def left(t: float, i=i, total=total) -> float:
+                moved = first_order_response(mags[i], t, rhos[i], ks[i], profile).displacement
+                return abs(total - float(moved)) - tol
+
+            flat[i] = start if left(start) <= 0 else optimize.brentq(
+                left, start, end, xtol=1e-12 * max(1.0, end), rtol=4 * np.finfo(float).eps)
+        out = flat.reshape(shape)
+    return out[()] if np.ndim(out) == 0 else out
+
+
+def slowest_decay_rate(damping_rate: float, natural_frequency_sq: float) -> float:
+    """Decay rate of the slowest mode of ``x'' + a x' + w0² x = 0``.
+
+    ``a/2`` when the mode is underdamped or critical (``a² <= 4 w0²``); otherwise the slow real
+    root ``a/2 - sqrt(a²/4 - w0²)``, written ``w0² / (a/2 + sqrt(a²/4 - w0²))`` so that it does not
+    cancel when ``a >> w0``. With ``w0² = 0`` (no stiffness) the slowest mode does not decay: 0.
+
+    >>> slowest_decay_rate(0.3, 1.0)
+    0.15
+    """
+    a = float(damping_rate)
+    w0_sq = float(natural_frequency_sq)
+    half = 0.5 * a
+    disc = half * half - w0_sq
+    if disc <= 0.0:
+        return half
+    return w0_sq / (half + math.sqrt(disc))

@@ -26,9 +26,10 @@ import numpy as np
 from scipy.integrate import DOP853
 from scipy.optimize import brentq
 
-from fieldassembly.errors import InvalidGeometryError, SimulationError
+from fieldassembly.errors import InvalidFieldError, InvalidGeometryError, SimulationError
 from fieldassembly.fields import Field
 from fieldassembly.geometry import Part, Pose, rotation_matrix
+from fieldassembly.validators import integer, number, positive
 
 __all__ = [
     "IntegratorSettings",
@@ -72,6 +73,11 @@ class IntegratorSettings:
     max_steps : int
         Budget of accepted steps for one call of :func:`simulate_many`; reaching it raises
         :class:`~fieldassembly.errors.SimulationError` instead of running on.
+
+    Raises
+    ------
+    InvalidFieldError
+        For a setting outside its range.
     """
 
     rtol: float = 1e-11
@@ -82,19 +88,18 @@ class IntegratorSettings:
     max_steps: int = 100_000
 
     def __post_init__(self) -> None:
-        for name in ("rtol", "atol", "max_step", "overlap_tolerance"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and value > 0):
-                raise SimulationError(f"IntegratorSettings.{name}: expected a number > 0, got {value!r}")
-        if not MIN_RTOL <= self.rtol <= MAX_TOL:
-            raise SimulationError(f"IntegratorSettings.rtol: expected a number in [{MIN_RTOL:g}, {MAX_TOL:g}], "
+        rtol = positive(self.rtol, "IntegratorSettings.rtol", InvalidFieldError)
+        if not MIN_RTOL <= rtol <= MAX_TOL:
+            raise InvalidFieldError(f"IntegratorSettings.rtol: expected a number in [{MIN_RTOL:g}, {MAX_TOL:g}], "
                                   f"got {self.rtol!r}")
-        if not self.atol <= MAX_TOL:
-            raise SimulationError(f"IntegratorSettings.atol: expected a number in (0, {MAX_TOL:g}], got {self.atol!r}")
-        for name in ("max_restarts", "max_steps"):
-            value = getattr(self, name)
-            if not (isinstance(value, int) and value >= 1):
-                raise SimulationError(f"IntegratorSettings.{name}: expected an integer >= 1, got {value!r}")
+        atol = positive(self.atol, "IntegratorSettings.atol", InvalidFieldError)
+        if atol > MAX_TOL:
+            raise InvalidFieldError(f"IntegratorSettings.atol: expected a number in (0, {MAX_TOL:g}], got {self.atol!r}")
+        if not (isinstance(self.max_step, (int, float)) and self.max_step > 0):
+            raise InvalidFieldError(f"IntegratorSettings.max_step: expected a number > 0, got {self.max_step!r}")
+        positive(self.overlap_tolerance, "IntegratorSettings.overlap_tolerance", InvalidFieldError)
+        integer(self.max_restarts, "IntegratorSettings.max_restarts", 1, error=InvalidFieldError)
+        integer(self.max_steps, "IntegratorSettings.max_steps", 1, error=InvalidFieldError)
 
 
 @dataclass(frozen=True)
@@ -161,6 +166,12 @@ class Trajectory:
         ``(x, y, theta, vx, vy, omega)`` of the centroid at each time.
     events : tuple of IntegrationEvent
         Where the integrator restarted.
+    status : int
+        0 when the full duration was simulated, 1 when a terminal user event stopped the run.
+    message : str
+    t_events, y_events : tuples of arrays
+        Per user event, the times where it occurred and the stacked states there (as in
+        :func:`scipy.integrate.solve_ivp`).
     """
 
     part: Part
@@ -169,6 +180,10 @@ class Trajectory:
     events: tuple[IntegrationEvent, ...] = ()
     _dense: tuple = field(default=(), repr=False)
     _index: int = field(default=0, repr=False)
+    status: int = 0
+    message: str = "the full duration was simulated"
+    t_events: tuple = ()
+    y_events: tuple = ()
 
     @property
     def poses(self) -> np.ndarray:
@@ -196,8 +211,9 @@ class Trajectory:
     def state_at(self, time) -> np.ndarray:
         """State(s) at arbitrary time(s) from the integrator's dense output (8th order)."""
         t = np.atleast_1d(np.asarray(time, dtype=float))
-        if np.any(t < self.times[0] - 1e-12) or np.any(t > self.times[-1] + 1e-12):
-            raise SimulationError(
+        slack = 1e-12 * max(1.0, abs(float(self.times[-1])))
+        if np.any(t < self.times[0] - slack) or np.any(t > self.times[-1] + slack):
+            raise InvalidFieldError(
                 f"state_at: time outside [{self.times[0]}, {self.times[-1]}]: {t.min()}..{t.max()}"
             )
         out = np.empty((len(t), STATE_SIZE))
@@ -232,12 +248,19 @@ class MultiTrajectory:
     overlaps : tuple of OverlapReport
         One per pair of parts that overlapped; empty when none did.
     events : tuple of IntegrationEvent
+        Where the integrator restarted (profile breakpoints, region-boundary crossings).
+    status, message, t_events, y_events
+        The run's outcome and the user events, as for :class:`Trajectory`.
     """
 
     times: np.ndarray
     trajectories: tuple[Trajectory, ...]
     overlaps: tuple[OverlapReport, ...]
     events: tuple[IntegrationEvent, ...]
+    status: int = 0
+    message: str = "the full duration was simulated"
+    t_events: tuple = ()
+    y_events: tuple = ()
 
     @property
     def overlapped(self) -> bool:
@@ -289,19 +312,21 @@ class _System:
         return np.concatenate(out)
 
 
-def _check_damping(damping) -> float:
-    try:
-        k = float(damping)
-    except (TypeError, ValueError):
-        raise SimulationError(f"damping: expected a number > 0, got {damping!r}") from None
-    if not math.isfinite(k) or k <= 0:
-        raise SimulationError(f"damping: expected a finite number > 0, got {damping!r}")
-    return k
+class _Terminal(Exception):
+    """A terminal user event: unwinds the integration loops (internal control flow only)."""
+
+
+def _event_flags(event) -> tuple[bool, float]:
+    return bool(getattr(event, "terminal", False)), float(getattr(event, "direction", 0.0))
 
 
 def _integrate(system: _System, y0: np.ndarray, t0: float, t1: float, settings: IntegratorSettings,
-               on_step=None):
-    """Integrate from t0 to t1 restarting at breakpoints and boundary crossings."""
+               on_step=None, user_events=()):
+    """Integrate from t0 to t1 restarting at breakpoints and boundary crossings.
+
+    Returns ``(times, states, dense, restarts, status, t_events, y_events)``: status 0 when t1 was
+    reached, 1 when a terminal user event stopped the run.
+    """
     stops = sorted({t for t in system.field.breakpoints() if t0 < t < t1} | {t1})
     times = [t0]
     states = [y0.copy()]
@@ -313,6 +338,10 @@ def _integrate(system: _System, y0: np.ndarray, t0: float, t1: float, settings: 
     t, y = t0, y0.copy()
     restarts = 0
     steps = 0
+    flags = [_event_flags(ev) for ev in user_events]
+    values = [float(ev(t0, y0)) for ev in user_events]
+    t_events: list[list[float]] = [[] for _ in user_events]
+    y_events: list[list[np.ndarray]] = [[] for _ in user_events]
 
     def advance(solver) -> None:
         """One DOP853 step, within the step budget, with a failure turned into a SimulationError."""
@@ -330,6 +359,34 @@ def _integrate(system: _System, y0: np.ndarray, t0: float, t1: float, settings: 
             raise SimulationError(f"integration failed at t = {solver.t:.6g}: the state is no longer finite "
                                   "(a pose or velocity overflowed)")
 
+    def record(t_prev, y_prev, t_new, y_new, interp) -> None:
+        """Record one step; locate user events on its dense output; stop at a terminal one."""
+        found = []
+        for i, ev in enumerate(user_events):
+            g1 = float(ev(t_new, y_new))
+            g0 = values[i]
+            terminal, direction = flags[i]
+            rising, falling = g0 < 0.0 <= g1, g0 > 0.0 >= g1
+            if (rising and direction >= 0) or (falling and direction <= 0):
+                root = brentq(lambda s, ev=ev: float(ev(s, interp(s))), t_prev, t_new, xtol=1e-14,
+                              rtol=4 * np.finfo(float).eps) if g1 != 0.0 else t_new
+                found.append((root, i, terminal))
+            values[i] = g1
+        stop = min((root for root, _, terminal in found if terminal), default=None)
+        for root, i, _ in sorted(found):
+            if stop is None or root <= stop:
+                t_events[i].append(root)
+                y_events[i].append(np.asarray(interp(root), dtype=float))
+        if stop is not None:
+            t_new, y_new = stop, np.asarray(interp(stop), dtype=float)
+        dense.append((t_prev, t_new, interp))
+        times.append(t_new)
+        states.append(np.array(y_new, dtype=float))
+        if on_step is not None:
+            on_step(t_prev, y_prev, t_new, y_new, interp)
+        if stop is not None:
+            raise _Terminal
+
     def run_plain(t_a, y_a, t_b):
         """Integrate a stretch known to be free of crossings; record its steps."""
         solver = DOP853(system.rhs, t_a, y_a, t_b, rtol=settings.rtol, atol=atol,
@@ -337,70 +394,68 @@ def _integrate(system: _System, y0: np.ndarray, t0: float, t1: float, settings: 
         while solver.status == "running":
             t_prev, y_prev = solver.t, solver.y.copy()
             advance(solver)
-            dense.append((t_prev, solver.t, solver.dense_output()))
-            times.append(solver.t)
-            states.append(solver.y.copy())
-            if on_step is not None:
-                on_step(t_prev, y_prev, solver.t, solver.y, dense[-1][2])
+            record(t_prev, y_prev, solver.t, solver.y.copy(), solver.dense_output())
         return solver.y.copy()
 
-    for t_stop in stops:
-        signs = np.sign(system.distances(y))
-        while t < t_stop:
-            solver = DOP853(system.rhs, t, y, t_stop, rtol=settings.rtol, atol=atol,
-                            max_step=settings.max_step)
-            crossed = False
-            while solver.status == "running":
-                t_prev, y_prev = solver.t, solver.y.copy()
-                advance(solver)
-                new_d = system.distances(solver.y)
-                new_signs = np.sign(new_d)
-                changed = np.flatnonzero((new_signs != signs) & (new_signs != 0))
-                if changed.size == 0:
-                    dense.append((t_prev, solver.t, solver.dense_output()))
-                    times.append(solver.t)
-                    states.append(solver.y.copy())
-                    if on_step is not None:
-                        on_step(t_prev, y_prev, solver.t, solver.y, dense[-1][2])
-                    signs = np.where(new_signs != 0, new_signs, signs)
-                    continue
-                interp = solver.dense_output()
-                t_cross = solver.t
-                for idx in changed:
-                    f = lambda s, idx=idx: system.distances(interp(s))[idx]
-                    fa, fb = f(t_prev), f(solver.t)
-                    if fa == 0.0 or fa * fb > 0:
+    status = 0
+    try:
+        for t_stop in stops:
+            signs = np.sign(system.distances(y))
+            while t < t_stop:
+                solver = DOP853(system.rhs, t, y, t_stop, rtol=settings.rtol, atol=atol,
+                                max_step=settings.max_step)
+                crossed = False
+                while solver.status == "running":
+                    t_prev, y_prev = solver.t, solver.y.copy()
+                    advance(solver)
+                    new_d = system.distances(solver.y)
+                    new_signs = np.sign(new_d)
+                    changed = np.flatnonzero((new_signs != signs) & (new_signs != 0))
+                    if changed.size == 0:
+                        record(t_prev, y_prev, solver.t, solver.y.copy(), solver.dense_output())
+                        signs = np.where(new_signs != 0, new_signs, signs)
                         continue
-                    root = brentq(f, t_prev, solver.t, xtol=1e-14, rtol=4 * np.finfo(float).eps)
-                    t_cross = min(t_cross, root)
-                restarts += 1
-                if restarts > settings.max_restarts:
-                    raise SimulationError(
-                        f"more than {settings.max_restarts} boundary restarts before t = {t_cross:.6g}; "
-                        "a part is chattering on a region boundary"
-                    )
-                if t_cross > t_prev:
-                    y = run_plain(t_prev, y_prev, t_cross)
-                else:
-                    y = y_prev
-                t = t_cross
-                at_cross = system.distances(y)
-                near = np.abs(at_cross) <= touch
-                signs = np.where(near & (new_signs != 0), new_signs, np.sign(at_cross))
-                signs = np.where(signs == 0, new_signs, signs)
-                events.append(IntegrationEvent(t, "boundary", "a vertex crossed a region boundary"))
-                crossed = True
-                break
-            if not crossed:
-                t, y = solver.t, solver.y.copy()
-        if t_stop < t1:
-            events.append(IntegrationEvent(t_stop, "breakpoint", "field profile kink"))
-    return np.asarray(times), np.asarray(states), tuple(dense), tuple(events)
+                    interp = solver.dense_output()
+                    t_cross = solver.t
+                    for idx in changed:
+                        f = lambda s, idx=idx: system.distances(interp(s))[idx]
+                        fa, fb = f(t_prev), f(solver.t)
+                        if fa == 0.0 or fa * fb > 0:
+                            continue
+                        root = brentq(f, t_prev, solver.t, xtol=1e-14, rtol=4 * np.finfo(float).eps)
+                        t_cross = min(t_cross, root)
+                    restarts += 1
+                    if restarts > settings.max_restarts:
+                        raise SimulationError(
+                            f"more than {settings.max_restarts} boundary restarts before t = {t_cross:.6g}; "
+                            "a part is chattering on a region boundary"
+                        )
+                    if t_cross > t_prev:
+                        y = run_plain(t_prev, y_prev, t_cross)
+                    else:
+                        y = y_prev
+                    t = t_cross
+                    at_cross = system.distances(y)
+                    near = np.abs(at_cross) <= touch
+                    signs = np.where(near & (new_signs != 0), new_signs, np.sign(at_cross))
+                    signs = np.where(signs == 0, new_signs, signs)
+                    events.append(IntegrationEvent(t, "boundary", "a vertex crossed a region boundary"))
+                    crossed = True
+                    break
+                if not crossed:
+                    t, y = solver.t, solver.y.copy()
+            if t_stop < t1:
+                events.append(IntegrationEvent(t_stop, "breakpoint", "field profile kink"))
+    except _Terminal:
+        status = 1
+    return (np.asarray(times), np.asarray(states), tuple(dense), tuple(events), status,
+            tuple(np.asarray(v, dtype=float) for v in t_events),
+            tuple(np.asarray(v, dtype=float).reshape(len(v), len(y0)) for v in y_events))
 
 
 def simulate(part: Part, field: Field, pose, damping: float, duration: float,
              velocity=(0.0, 0.0, 0.0), t_start: float = 0.0,
-             settings: IntegratorSettings | None = None) -> Trajectory:
+             settings: IntegratorSettings | None = None, events=()) -> Trajectory:
     """Simulate one part under a field.
 
     Parameters
@@ -419,10 +474,13 @@ def simulate(part: Part, field: Field, pose, damping: float, duration: float,
     t_start : float
         Time at which the run starts (the profiles' clock).
     settings : IntegratorSettings, optional
+    events : sequence of callables
+        User events, as in :func:`scipy.integrate.solve_ivp` (see :func:`simulate_many`).
 
     Returns
     -------
     Trajectory
+        Its ``status``, ``message``, ``t_events`` and ``y_events`` report the run and the events.
 
     Examples
     --------
@@ -433,53 +491,63 @@ def simulate(part: Part, field: Field, pose, damping: float, duration: float,
     3.14159
     """
     result = simulate_many([part], field, [pose], damping, duration, velocities=[velocity],
-                           t_start=t_start, settings=settings)
+                           t_start=t_start, settings=settings, events=events)
     return result.trajectories[0]
 
 
 def simulate_many(parts: Sequence[Part], field: Field, poses, damping: float, duration: float,
-                  velocities=None, t_start: float = 0.0,
-                  settings: IntegratorSettings | None = None) -> MultiTrajectory:
+                  velocities=None, t_start: float = 0.0, settings: IntegratorSettings | None = None,
+                  events=()) -> MultiTrajectory:
     """Simulate several non-interacting parts under one world field and watch for overlaps.
 
     Parameters are those of :func:`simulate`, one pose (and velocity) per part. Parts do not
     interact; when two overlap, the first time and the largest area are reported in
     :attr:`MultiTrajectory.overlaps`.
+
+    ``events`` are callables ``g(t, y)`` of the time and the stacked state (``6 × parts`` values,
+    ``docs/conventions.md``), in the manner of :func:`scipy.integrate.solve_ivp`: a sign change of
+    ``g`` within a step is located on the step's dense output (``brentq``, to 1e-14); an optional
+    attribute ``direction`` (+1 rising only, -1 falling only, 0 both) filters them, and an event
+    whose attribute ``terminal`` is true stops the run there. The result's ``status`` is 0 when the
+    full duration was simulated and 1 when a terminal event stopped it; ``t_events`` and
+    ``y_events`` list, per event, the times and states where it occurred.
     """
     settings = settings or IntegratorSettings()
-    k = _check_damping(damping)
+    k = positive(damping, "damping", InvalidFieldError)
     parts = list(parts)
     for i, p in enumerate(parts):
         if not isinstance(p, Part):
             raise InvalidGeometryError(f"parts[{i}]: expected a Part, got {type(p).__name__}")
     if not isinstance(field, Field):
-        raise SimulationError(f"field: expected a Field, got {type(field).__name__}")
-    try:
-        duration = float(duration)
-    except (TypeError, ValueError):
-        raise SimulationError(f"duration: expected a number > 0, got {duration!r}") from None
-    if not math.isfinite(duration) or duration <= 0:
-        raise SimulationError(f"duration: expected a finite number > 0, got {duration!r}")
+        raise InvalidFieldError(f"field: expected a Field, got {type(field).__name__}")
+    duration = positive(duration, "duration", InvalidFieldError)
     poses = list(poses)
     if len(poses) != len(parts):
-        raise SimulationError(f"poses: expected {len(parts)} poses, got {len(poses)}")
+        raise InvalidFieldError(f"poses: expected {len(parts)} poses, got {len(poses)}")
+    events = tuple(events)
+    for i, ev in enumerate(events):
+        if not callable(ev):
+            raise InvalidFieldError(f"events[{i}]: expected a callable g(t, y), got {type(ev).__name__}")
     velocities = [(0.0, 0.0, 0.0)] * len(parts) if velocities is None else list(velocities)
     y0 = np.concatenate([state_from_pose(p, q, v) for p, q, v in zip(parts, poses, velocities)])
     system = _System(parts, field, k)
     watcher = _OverlapWatcher(parts, settings.overlap_tolerance) if len(parts) > 1 else None
     if watcher is not None:
         watcher.check_start(float(t_start), y0)
-    t0 = float(t_start)
-    times, states, dense, events = _integrate(
+    t0 = number(t_start, "t_start", InvalidFieldError)
+    times, states, dense, restarts, status, t_events, y_events = _integrate(
         system, y0, t0, t0 + duration, settings,
-        on_step=None if watcher is None else watcher.on_step,
+        on_step=None if watcher is None else watcher.on_step, user_events=events,
     )
+    message = ("the full duration was simulated" if status == 0 else
+               f"a terminal event stopped the run at t = {times[-1]:.9g}")
     trajectories = tuple(
-        Trajectory(p, times, states[:, STATE_SIZE * i:STATE_SIZE * (i + 1)], events, dense, i)
+        Trajectory(p, times, states[:, STATE_SIZE * i:STATE_SIZE * (i + 1)], restarts, dense, i, status, message,
+                   t_events, y_events)
         for i, p in enumerate(parts)
     )
     overlaps = () if watcher is None else watcher.reports()
-    return MultiTrajectory(times, trajectories, overlaps, events)
+    return MultiTrajectory(times, trajectories, overlaps, restarts, status, message, t_events, y_events)
 
 
 class _OverlapWatcher:

@@ -1,25 +1,31 @@
-"""Every error this package raises, in one tree.
+"""Every error this package raises, in one tree: one error type per layer.
 
 ::
 
     FieldAssemblyError                 base of every error raised here
-    ├── InvalidGeometryError (ValueError)   a polygon, hole, density or pose that is not usable
-    ├── InvalidFieldError (ValueError)      a field, profile or region with bad parameters
-    ├── SimulationError (RuntimeError)      the integrator could not reach the requested time
-    ├── ScenarioError (ValueError)          a scenario file that is malformed or inconsistent;
-    │                                       the message starts with the key path
-    ├── PlanningError (ValueError)          inputs the planner cannot even start from
-    ├── UncertaintyError (ValueError)       bad uncertainty bounds, goals or starts
-    ├── OutputError (ValueError)            an output path that is refused (it holds a user's files,
-    │                                       it is a file, a link, '.', '..', home or root) or that
-    │                                       cannot be written
-    └── StoreError (ValueError)             a Monte Carlo store that does not belong to the run being
-                                            resumed (other scenario, settings, chunking or seed)
+    ├── InvalidGeometryError (ValueError)   base layer: a polygon, hole, pose or shape that is not usable
+    ├── InvalidFieldError (ValueError)      physics layer: a field, profile, region, or a physical
+    │                                       parameter (damping, density, stiffness, duration, tolerance)
+    │                                       of the closed forms and the engines, outside its range
+    ├── SimulationError (RuntimeError)      physics layer: an engine could not reach the requested
+    │                                       time (its step budget ran out, the state overflowed)
+    ├── PlanningError (ValueError)          assembly layer: a problem, settings or budget the planner
+    │                                       cannot start from (a plan that cannot succeed is no error)
+    ├── UncertaintyError (ValueError)       studies: bad uncertainty bounds, goals or starts
+    ├── MonteCarloError (ValueError)        studies: a bad Monte Carlo model, grid or backend
+    │   └── StoreError                      a result store that does not belong to the run being
+    │                                       resumed (the message names the settings that differ)
+    ├── ScenarioError (ValueError)          file format: a scenario file that is unreadable, malformed
+    │                                       or inconsistent; the message starts with the key path
+    └── OutputError (ValueError)            jobs: an output path that is refused (it holds a user's
+                                            files, is a file, a link, '.', '..', home or root) or that
+                                            cannot be written
 
 A plan that cannot succeed is *not* an error: :func:`fieldassembly.plan_assembly` returns it as a
-normal result with its reason. Errors are for input that is wrong.
+normal result with its reason. Errors are for input that is wrong, or beyond a documented budget.
 
-Every message says what was expected, what came, and where (a vertex index, a key path).
+Every message says what was expected, what came, and where (a vertex index, a key path). The
+checks themselves are written once, in :mod:`fieldassembly.validators`.
 """
 
 from __future__ import annotations
@@ -29,11 +35,12 @@ __all__ = [
     "InvalidGeometryError",
     "InvalidFieldError",
     "SimulationError",
-    "ScenarioError",
     "PlanningError",
     "UncertaintyError",
-    "OutputError",
+    "MonteCarloError",
     "StoreError",
+    "ScenarioError",
+    "OutputError",
 ]
 
 
@@ -46,18 +53,11 @@ class InvalidGeometryError(FieldAssemblyError, ValueError):
 
 
 class InvalidFieldError(FieldAssemblyError, ValueError):
-    """A field, time profile or region with parameters outside their range."""
+    """A field, time profile, region or physical parameter outside its range."""
 
 
 class SimulationError(FieldAssemblyError, RuntimeError):
-    """The integrator failed to reach the requested time."""
-
-
-class ScenarioError(FieldAssemblyError, ValueError):
-    """A scenario file that is malformed, has unknown keys, or is physically inconsistent.
-
-    The message starts with the key path, for example ``parts.inserting.density``.
-    """
+    """An engine failed to reach the requested time."""
 
 
 class PlanningError(FieldAssemblyError, ValueError):
@@ -68,11 +68,22 @@ class UncertaintyError(FieldAssemblyError, ValueError):
     """Uncertainty bounds, goals or starts that make the backprojection meaningless."""
 
 
+class MonteCarloError(FieldAssemblyError, ValueError):
+    """A Monte Carlo error model, grid, backend or run setting outside its range."""
+
+
+class StoreError(MonteCarloError):
+    """A Monte Carlo result store that cannot be resumed by this run: the message names the setting
+    that differs."""
+
+
+class ScenarioError(FieldAssemblyError, ValueError):
+    """A scenario file that is malformed, has unknown keys, or is physically inconsistent.
+
+    The message starts with the key path, for example ``parts.inserting.density``.
+    """
+
+
 class OutputError(FieldAssemblyError, ValueError):
     """An output path that is refused because writing there could destroy a user's data, or that
     cannot be written (permissions, a missing device)."""
-
-
-class StoreError(FieldAssemblyError, ValueError):
-    """A Monte Carlo result store that cannot be resumed by this run: the message names the setting
-    that differs."""

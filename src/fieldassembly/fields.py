@@ -30,6 +30,8 @@ from scipy import integrate, special
 from shapely.geometry import Polygon
 
 from fieldassembly.errors import InvalidFieldError
+from fieldassembly.polygons import radial_integrals
+from fieldassembly.validators import number, pair
 from fieldassembly.geometry import (
     Moments,
     Part,
@@ -61,31 +63,9 @@ __all__ = [
     "FunctionField",
     "FieldSum",
     "squeeze",
+    "UnitRadial",
     "affine_wrench",
-    "finite_number",
 ]
-
-
-def finite_number(value, name: str) -> float:
-    """``value`` as a finite float, or InvalidFieldError naming ``name``."""
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise InvalidFieldError(f"{name}: expected a number, got {value!r}") from None
-    if not math.isfinite(out):
-        raise InvalidFieldError(f"{name}: expected a finite number, got {value!r}")
-    return out
-
-
-def _vector(value, name: str) -> np.ndarray:
-    try:
-        out = np.asarray(value, dtype=float).reshape(2)
-    except (TypeError, ValueError):
-        raise InvalidFieldError(f"{name}: expected a pair (x, y), got {value!r}") from None
-    if not np.all(np.isfinite(out)):
-        raise InvalidFieldError(f"{name}: expected finite numbers, got {value!r}")
-    out.setflags(write=False)
-    return out
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> float:
@@ -159,7 +139,7 @@ class Constant(Profile):
     value: float = 1.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "value", finite_number(self.value, "Constant.value"))
+        object.__setattr__(self, "value", number(self.value, "Constant.value"))
 
     def __call__(self, t):
         return self.value * np.ones_like(np.asarray(t, dtype=float))[()]
@@ -188,8 +168,8 @@ class FadeOut(Profile):
     tau: float = 1.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "t0", finite_number(self.t0, "FadeOut.t0"))
-        tau = finite_number(self.tau, "FadeOut.tau")
+        object.__setattr__(self, "t0", number(self.t0, "FadeOut.t0"))
+        tau = number(self.tau, "FadeOut.tau")
         if tau <= 0:
             raise InvalidFieldError(f"FadeOut.tau: expected > 0, got {self.tau!r}")
         object.__setattr__(self, "tau", tau)
@@ -299,7 +279,7 @@ def _halfplane(normal, offset, name: str) -> tuple[np.ndarray, float]:
     norm = math.hypot(n[0], n[1])
     if not math.isfinite(norm) or norm == 0.0:
         raise InvalidFieldError(f"{name}.normal: expected a non-zero finite vector, got {normal!r}")
-    return n / norm, finite_number(offset, f"{name}.offset") / norm
+    return n / norm, number(offset, f"{name}.offset") / norm
 
 
 @dataclass(frozen=True)
@@ -545,8 +525,8 @@ class Radial(AffineField):
     region: Region | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "beta", finite_number(self.beta, "Radial.beta"))
-        object.__setattr__(self, "center", tuple(_vector(self.center, "Radial.center")))
+        object.__setattr__(self, "beta", number(self.beta, "Radial.beta"))
+        object.__setattr__(self, "center", tuple(pair(self.center, "Radial.center")))
         _profile(self.profile), _region(self.region)
 
     def affine(self):
@@ -564,8 +544,8 @@ class Curl(AffineField):
     region: Region | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "beta", finite_number(self.beta, "Curl.beta"))
-        object.__setattr__(self, "center", tuple(_vector(self.center, "Curl.center")))
+        object.__setattr__(self, "beta", number(self.beta, "Curl.beta"))
+        object.__setattr__(self, "center", tuple(pair(self.center, "Curl.center")))
         _profile(self.profile), _region(self.region)
 
     def affine(self):
@@ -583,8 +563,8 @@ class Push(AffineField):
     region: Region | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "gamma", finite_number(self.gamma, "Push.gamma"))
-        object.__setattr__(self, "angle", finite_number(self.angle, "Push.angle"))
+        object.__setattr__(self, "gamma", number(self.gamma, "Push.gamma"))
+        object.__setattr__(self, "angle", number(self.angle, "Push.angle"))
         _profile(self.profile), _region(self.region)
 
     def affine(self):
@@ -602,9 +582,9 @@ class Elliptic(AffineField):
     region: Region | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "alpha", finite_number(self.alpha, "Elliptic.alpha"))
-        object.__setattr__(self, "beta", finite_number(self.beta, "Elliptic.beta"))
-        object.__setattr__(self, "center", tuple(_vector(self.center, "Elliptic.center")))
+        object.__setattr__(self, "alpha", number(self.alpha, "Elliptic.alpha"))
+        object.__setattr__(self, "beta", number(self.beta, "Elliptic.beta"))
+        object.__setattr__(self, "center", tuple(pair(self.center, "Elliptic.center")))
         _profile(self.profile), _region(self.region)
 
     def affine(self):
@@ -623,9 +603,9 @@ class RadialGravity(AffineField):
     region: Region | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "beta", finite_number(self.beta, "RadialGravity.beta"))
-        object.__setattr__(self, "gravity", tuple(_vector(self.gravity, "RadialGravity.gravity")))
-        object.__setattr__(self, "center", tuple(_vector(self.center, "RadialGravity.center")))
+        object.__setattr__(self, "beta", number(self.beta, "RadialGravity.beta"))
+        object.__setattr__(self, "gravity", tuple(pair(self.gravity, "RadialGravity.gravity")))
+        object.__setattr__(self, "center", tuple(pair(self.center, "RadialGravity.center")))
         _profile(self.profile), _region(self.region)
 
     def affine(self):
@@ -649,11 +629,74 @@ class Affine(AffineField):
         a = a.copy()
         a.setflags(write=False)
         object.__setattr__(self, "matrix", a)
-        object.__setattr__(self, "offset", _vector(self.offset, "Affine.offset"))
+        object.__setattr__(self, "offset", pair(self.offset, "Affine.offset"))
         _profile(self.profile), _region(self.region)
 
     def affine(self):
         return np.asarray(self.matrix), np.asarray(self.offset)
+
+
+@dataclass(frozen=True)
+class UnitRadial(_Confinable, Field):
+    """Radial field of constant magnitude, ``f(p) = -beta g(t) (p - center)/|p - center|``.
+
+    This is the radial field of Kavraki and Lamiraux (paper ref. [8]) whose "pivot point" the paper
+    discusses. Its potential density is ``beta |p - center|``, so a part settles with its *pivot*
+    (the point minimizing ``∫ |p - q| dA``, the area's geometric median) on the center. The linear
+    radial field of eq. (6) has the centroid as pivot for every part and exerts no torque, so added
+    to gravity it cannot orient anything; this one can.
+
+    Parameters
+    ----------
+    beta : float
+        Force per unit area (magnitude of the field everywhere but the center).
+    center : (float, float)
+        The point all forces point to.
+    profile : Profile
+        Time factor g(t); Constant for a static field.
+    region : Region, optional
+        Confine the field to a convex region.
+
+    Notes
+    -----
+    All lines of action pass through the center, so the torque about the centroid is
+    ``T = (center - c) × F``; ``F = -beta ∮ |p - center| n ds`` is exact (:func:`fieldassembly.polygons.radial_integrals`).
+    """
+
+    beta: float = 1.0
+    center: tuple[float, float] = (0.0, 0.0)
+    profile: Profile = field(default_factory=Constant)
+    region: Region | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "beta", number(self.beta, "UnitRadial.beta"))
+        object.__setattr__(self, "center", tuple(pair(self.center, "UnitRadial.center")))
+        _profile(self.profile), _region(self.region)
+
+    def wrench(self, part: Part, pose, time: float) -> Wrench:
+        gain = float(self.profile(time))
+        if gain == 0.0:
+            return Wrench.zero()
+        pose = Pose.coerce(pose)
+        rings = part.rings_world(pose)
+        if self.region is not None:
+            rings = self.region.clip(rings)
+            if not rings:
+                return Wrench.zero()
+        center = np.asarray(self.center)
+        force = -self.beta * gain * radial_integrals(rings, center).direction
+        torque = _cross(center - part.centroid_world(pose), force)
+        return Wrench(force, torque)
+
+    def force_density(self, points_world, time: float) -> np.ndarray:
+        pts = np.asarray(points_world, dtype=float)
+        rel = pts - np.asarray(self.center)
+        dist = np.hypot(rel[..., 0], rel[..., 1])
+        unit = np.where(dist[..., None] > 0.0, rel / np.where(dist > 0.0, dist, 1.0)[..., None], 0.0)
+        values = -self.beta * float(self.profile(time)) * unit
+        if self.region is not None:
+            values = np.where(self.region.contains(pts)[..., None], values, 0.0)
+        return values
 
 
 def squeeze(angle: float, magnitude: float = 1.0, through=(0.0, 0.0), profile: Profile | None = None) -> "FieldSum":

@@ -13,7 +13,7 @@ Friction acts per unit area against the local sliding velocity ``v(p) = v_c + om
 * sticking (the part at rest): any ``f`` with ``|f| <= mu_s p`` at every point.
 
 For a rigid motion with instantaneous center ``q`` the friction resultants are exact integrals of
-the distance to ``q`` (:func:`fieldassembly.analysis.radial_integrals`); pure translation gives
+the distance to ``q`` (:func:`fieldassembly.polygons.radial_integrals`); pure translation gives
 ``F = -mu p S v/|v|`` with no torque. When ``q`` is far from the part (nearly pure translation) the
 closed forms cancel catastrophically, and the then-analytic integrand is integrated by Gauss
 quadrature instead, exact to rounding.
@@ -48,11 +48,8 @@ from scipy import optimize, special
 from shapely.geometry import Polygon
 from scipy.integrate import DOP853, LSODA, Radau
 
-from fieldassembly.analysis import radial_integrals
-from fieldassembly.closed_form import centering_settle_time, curl_beta_for_angle, first_order_response, push_gamma_for_distance
 from fieldassembly.errors import InvalidFieldError, InvalidGeometryError, SimulationError
 from fieldassembly.fields import (
-    finite_number,
     Constant,
     Curl,
     FadeOut,
@@ -64,6 +61,8 @@ from fieldassembly.fields import (
     Wrench,
 )
 from fieldassembly.geometry import Part, Pose, rotation_matrix
+from fieldassembly.polygons import radial_integrals
+from fieldassembly.validators import integer, nonnegative, number, positive
 
 __all__ = [
     "CoulombFriction",
@@ -75,11 +74,6 @@ __all__ = [
     "simulate_with_friction",
     "radial_dead_zone",
     "radial_stop_position",
-    "Stage",
-    "three_stage_sequence",
-    "StageErrors",
-    "AssemblyErrors",
-    "assembly_errors",
 ]
 
 
@@ -109,9 +103,9 @@ class CoulombFriction:
     gravity: float = 1.0
 
     def __post_init__(self) -> None:
-        mu_s = finite_number(self.static, "CoulombFriction.static")
-        mu_k = finite_number(self.kinetic, "CoulombFriction.kinetic")
-        g = finite_number(self.gravity, "CoulombFriction.gravity")
+        mu_s = number(self.static, "CoulombFriction.static")
+        mu_k = number(self.kinetic, "CoulombFriction.kinetic")
+        g = number(self.gravity, "CoulombFriction.gravity")
         if mu_s < 0 or mu_k < 0:
             raise InvalidFieldError(f"CoulombFriction: expected coefficients >= 0, got static={mu_s!r}, kinetic={mu_k!r}")
         if mu_k > mu_s:
@@ -143,6 +137,8 @@ class FrictionSettings:
         Time step (time units) of the scan for the end of a stick phase in a time-varying field.
     max_switches : int
         Cap on stick/slip switches.
+    max_steps : int
+        Budget of slip steps for one run; reaching it raises SimulationError.
     method : {"LSODA", "Radau", "DOP853"}
         Integrator of the slip phases. Slipping slowly is stiff: a velocity that deviates from the
         friction direction relaxes at the rate ``mu_k g / |v|``, unbounded as the part comes to rest,
@@ -157,16 +153,17 @@ class FrictionSettings:
     scan_step: float = 0.02
     max_switches: int = 10_000
     method: str = "LSODA"
+    max_steps: int = 200_000
 
     def __post_init__(self) -> None:
         for name in ("rtol", "atol", "max_step", "stop_speed", "scan_step"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and value > 0):
-                raise SimulationError(f"FrictionSettings.{name}: expected a number > 0, got {value!r}")
-        if not isinstance(self.max_switches, int) or self.max_switches < 1:
-            raise SimulationError(f"FrictionSettings.max_switches: expected an integer >= 1, got {self.max_switches!r}")
+                raise InvalidFieldError(f"FrictionSettings.{name}: expected a number > 0, got {value!r}")
+        integer(self.max_switches, "FrictionSettings.max_switches", 1)
+        integer(self.max_steps, "FrictionSettings.max_steps", 1)
         if self.method not in _SOLVERS:
-            raise SimulationError(f"FrictionSettings.method: expected one of {tuple(_SOLVERS)}, got {self.method!r}")
+            raise InvalidFieldError(f"FrictionSettings.method: expected one of {tuple(_SOLVERS)}, got {self.method!r}")
 
 
 _SOLVERS = {"LSODA": LSODA, "Radau": Radau, "DOP853": DOP853}
@@ -421,6 +418,7 @@ def _static_after(fld: Field, time: float) -> bool:
 
 class _FrictionSystem:
     def __init__(self, part: Part, fld: Field, damping: float, friction: CoulombFriction, settings: FrictionSettings):
+        self.steps = 0
         self.part = part
         self.field = fld
         self.damping = damping
@@ -504,18 +502,20 @@ def simulate_with_friction(part: Part, field: Field, pose, damping: float, frict
 
     Raises
     ------
+    InvalidFieldError
+        For bad damping or duration.
     SimulationError
-        For bad damping or duration, a failed step, or more than ``max_switches`` stick/slip
-        switches.
+        For a failed step, more than ``max_switches`` stick/slip switches, or more than ``max_steps``
+        slip steps.
     """
     if not isinstance(part, Part):
         raise InvalidGeometryError(f"part: expected a Part, got {type(part).__name__}")
     if not isinstance(field, Field):
-        raise SimulationError(f"field: expected a Field, got {type(field).__name__}")
+        raise InvalidFieldError(f"field: expected a Field, got {type(field).__name__}")
     if not isinstance(friction, CoulombFriction):
-        raise SimulationError(f"friction: expected a CoulombFriction, got {type(friction).__name__}")
-    k = _positive_sim(damping, "damping")
-    duration = _positive_sim(duration, "duration")
+        raise InvalidFieldError(f"friction: expected a CoulombFriction, got {type(friction).__name__}")
+    k = positive(damping, "damping")
+    duration = positive(duration, "duration")
     settings = settings or FrictionSettings()
     system = _FrictionSystem(part, field, k, friction, settings)
     pose = Pose.coerce(pose)
@@ -572,16 +572,6 @@ def simulate_with_friction(part: Part, field: Field, pose, damping: float, frict
     return FrictionTrajectory(part, np.asarray(times), np.asarray(states), tuple(phases), stuck)
 
 
-def _positive_sim(value, name: str) -> float:
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise SimulationError(f"{name}: expected a number > 0, got {value!r}") from None
-    if not math.isfinite(out) or out <= 0:
-        raise SimulationError(f"{name}: expected a finite number > 0, got {value!r}")
-    return out
-
-
 def _seed(direction: np.ndarray, speed: float, reach: float) -> np.ndarray:
     scaled = np.array([direction[0], direction[1], direction[2] * reach])
     norm = float(np.linalg.norm(scaled))
@@ -626,9 +616,13 @@ def _slip(system: _FrictionSystem, t: float, y: np.ndarray, t_end: float, stops:
         solver = _SOLVERS[s.method](system.rhs, t, y, t_stop, rtol=s.rtol, atol=s.atol, max_step=s.max_step)
         while solver.status == "running":
             t_prev, y_prev = solver.t, solver.y.copy()
-            solver.step()
+            system.steps += 1
+            if system.steps > s.max_steps:
+                raise SimulationError(f"the slip integration used its budget of {s.max_steps} steps before "
+                                      f"t = {solver.t:.6g} (FrictionSettings.max_steps)")
+            message = solver.step()
             if solver.status == "failed":
-                raise SimulationError(f"slip integration failed at t = {solver.t:.6g}: {solver.message}")
+                raise SimulationError(f"slip integration failed at t = {solver.t:.6g}: {message}")
             y_new = solver.y
             speed_prev, speed_new = system.speed(y_prev), system.speed(y_new)
             reversed_ = _twist_dot(system, y_prev, y_new) < 0.0
@@ -672,8 +666,8 @@ def radial_dead_zone(friction: CoulombFriction, density: float, beta: float = 1.
     """
     if kind not in ("static", "kinetic"):
         raise InvalidFieldError(f"kind: expected 'static' or 'kinetic', got {kind!r}")
-    rho = finite_number(density, "density")
-    b = finite_number(beta, "beta")
+    rho = number(density, "density")
+    b = number(beta, "beta")
     if rho <= 0 or b <= 0:
         raise InvalidFieldError(f"radial_dead_zone: expected density > 0 and beta > 0, got {density!r}, {beta!r}")
     mu = friction.static if kind == "static" else friction.kinetic
@@ -690,10 +684,10 @@ def radial_stop_position(x0: float, density: float, damping: float, friction: Co
     ``lam = sqrt(beta/rho - a²)``; the part sticks at the first turning point inside the static dead
     zone. Critically or over-damped, it creeps to ``s x_k`` without overshoot.
     """
-    rho = finite_number(density, "density")
-    k = finite_number(damping, "damping")
-    b = finite_number(beta, "beta")
-    x = finite_number(x0, "x0")
+    rho = number(density, "density")
+    k = number(damping, "damping")
+    b = number(beta, "beta")
+    x = number(x0, "x0")
     x_s = radial_dead_zone(friction, rho, b, "static")
     x_k = radial_dead_zone(friction, rho, b, "kinetic")
     a = k / (2.0 * rho)
@@ -706,180 +700,3 @@ def radial_stop_position(x0: float, density: float, damping: float, friction: Co
             return s * x_k
         x = s * x_k - (x - s * x_k) * math.exp(-a * math.pi / math.sqrt(disc))
     raise SimulationError("radial_stop_position: no stop after 100000 swings")
-
-
-# ----------------------------------------------------------------------------------------------
-# The three-stage sequence and its final errors under friction
-# ----------------------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Stage:
-    """One stage of the sequence: a field applied for a duration on the stage's own clock (t = 0 at its start)."""
-
-    name: str
-    field: Field
-    duration: float
-
-
-def _wrap_pi(angle: float) -> float:
-    return math.remainder(angle, 2.0 * math.pi)
-
-
-def three_stage_sequence(part: Part, start_pose, target_pose, damping: float, *, center=(0.0, 0.0),
-                         radial_beta: float = 1.0, tolerance: float = 1e-6) -> tuple[Stage, ...]:
-    """The paper's sequence built directly from fields: radial centering, a FadeOut curl, a FadeOut push.
-
-    Parameters
-    ----------
-    part : Part
-    start_pose, target_pose : Pose or (x, y, theta)
-        Where the part starts and where it should end.
-    damping : float
-        k > 0, used for the closed-form magnitudes (eqs. 15 and 17).
-    center : (float, float)
-        The radial and curl center o; the push then goes straight from o to the target centroid.
-    radial_beta : float
-        Radial stiffness.
-    tolerance : float
-        Frictionless residual (length or radians) each stage's duration is chosen to reach.
-
-    Returns
-    -------
-    tuple of Stage
-        ``centering`` (Radial), ``rotation`` (Curl with FadeOut, beta from eq. 15 for the shortest
-        turn), ``translation`` (Push with FadeOut, gamma from eq. 17), each on its own clock.
-    """
-    start = Pose.coerce(start_pose)
-    target = Pose.coerce(target_pose)
-    o = np.asarray(center, dtype=float)
-    rho = part.density
-    offset = float(np.hypot(*(part.centroid_world(start) - o)))
-    t1 = centering_settle_time(max(offset, tolerance), tolerance, rho, damping, radial_beta) if offset > tolerance else 1.0
-    turn = _wrap_pi(target.theta - start.theta)
-    profile = FadeOut()
-    beta_c = curl_beta_for_angle(turn, damping, profile)
-    t2 = _first_order_settle(beta_c, rho, damping, profile, tolerance)
-    goal = part.centroid_world(target) - o
-    distance = float(np.hypot(*goal))
-    gamma = push_gamma_for_distance(distance, damping, profile)
-    t3 = _first_order_settle(gamma, rho, damping, profile, tolerance)
-    return (
-        Stage("centering", Radial(radial_beta, center=tuple(o)), float(t1)),
-        Stage("rotation", Curl(beta_c, center=tuple(o), profile=profile), float(t2)),
-        Stage("translation", Push(gamma, math.atan2(goal[1], goal[0]), profile=profile), float(t3)),
-    )
-
-
-def _first_order_settle(magnitude: float, density: float, damping: float, profile: FadeOut, tolerance: float) -> float:
-    total = first_order_response(magnitude, 0.0, density, damping, profile).total
-    if abs(total) <= tolerance:
-        return profile.end()
-
-    def remaining(t: float) -> float:
-        return abs(total - float(first_order_response(magnitude, t, density, damping, profile).displacement)) - tolerance
-
-    hi = profile.end() + 1.0
-    while remaining(hi) > 0:
-        hi *= 2.0
-    return float(optimize.brentq(remaining, profile.end(), hi, xtol=1e-9)) if remaining(profile.end()) > 0 else profile.end()
-
-
-@dataclass(frozen=True)
-class StageErrors:
-    """Errors after one stage relative to what the frictionless stage achieves.
-
-    Attributes
-    ----------
-    name : str
-    position_error : float
-        Distance of the centroid from where it should be after this stage (length).
-    orientation_error : float
-        Signed angle error (radians).
-    stuck : bool
-        Whether the part ended the stage sticking.
-    """
-
-    name: str
-    position_error: float
-    orientation_error: float
-    stuck: bool
-
-
-@dataclass(frozen=True)
-class AssemblyErrors:
-    """Final errors of the three-stage sequence for one friction coefficient.
-
-    Attributes
-    ----------
-    mu : float
-        Kinetic coefficient; the static one is ``static_ratio * mu``.
-    stages : tuple of StageErrors
-    position_error, orientation_error : float
-        After the last stage.
-    centering_dead_zone : float
-        ``mu_s rho g / beta``, the closed-form bound on the centering error.
-    """
-
-    mu: float
-    stages: tuple[StageErrors, ...]
-    position_error: float
-    orientation_error: float
-    centering_dead_zone: float
-
-
-def assembly_errors(part: Part, start_pose, target_pose, mu_values: Sequence[float], *, damping: float = 0.3,
-                    static_ratio: float = 1.0, gravity: float = 1.0, center=(0.0, 0.0),
-                    radial_beta: float = 1.0, settings: FrictionSettings | None = None) -> list[AssemblyErrors]:
-    """Final errors of the radial–curl–push sequence as a function of the friction coefficient.
-
-    The sequence is planned for the frictionless part (:func:`three_stage_sequence`); each stage is
-    then run with friction on its own clock, handing over the end state.
-
-    Parameters
-    ----------
-    part : Part
-    start_pose, target_pose : Pose or (x, y, theta)
-    mu_values : sequence of float
-        Kinetic coefficients to evaluate (>= 0).
-    damping : float
-        k > 0.
-    static_ratio : float
-        ``mu_s / mu_k`` (>= 1).
-    gravity : float
-        Normal acceleration g > 0.
-    center, radial_beta
-        As in :func:`three_stage_sequence`.
-
-    Returns
-    -------
-    list of AssemblyErrors
-        One per coefficient, in order.
-    """
-    ratio = finite_number(static_ratio, "static_ratio")
-    if ratio < 1.0:
-        raise InvalidFieldError(f"static_ratio: expected >= 1 (mu_s >= mu_k), got {static_ratio!r}")
-    start = Pose.coerce(start_pose)
-    target = Pose.coerce(target_pose)
-    stages = three_stage_sequence(part, start, target, damping, center=center, radial_beta=radial_beta)
-    o = np.asarray(center, dtype=float)
-    goals = [(o, start.theta), (o, start.theta + _wrap_pi(target.theta - start.theta)),
-             (part.centroid_world(target), start.theta + _wrap_pi(target.theta - start.theta))]
-    out = []
-    for mu in mu_values:
-        mu = finite_number(mu, "mu_values[]")
-        if mu < 0:
-            raise InvalidFieldError(f"mu_values: expected coefficients >= 0, got {mu!r}")
-        friction = CoulombFriction(mu * ratio, mu, gravity)
-        pose, vel = start, np.zeros(3)
-        records = []
-        for stage, (goal_c, goal_theta) in zip(stages, goals):
-            traj = simulate_with_friction(part, stage.field, pose, damping, friction, stage.duration,
-                                          velocity=vel, settings=settings)
-            s = traj.final_state
-            pose, vel = traj.final_pose, s[3:]
-            records.append(StageErrors(stage.name, float(np.hypot(*(s[:2] - goal_c))),
-                                       float(_wrap_pi(s[2] - goal_theta)), traj.stuck))
-        out.append(AssemblyErrors(mu, tuple(records), records[-1].position_error, records[-1].orientation_error,
-                                  radial_dead_zone(friction, part.density, radial_beta)))
-    return out

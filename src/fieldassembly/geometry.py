@@ -9,10 +9,9 @@ where the true intersection has several pieces; their boundary integrals cancel 
 moments of the clipped ring are still exact. :func:`clip_rings_convex` repeats the half-plane clip
 for every edge of a convex cell.
 
-:func:`convex_decomposition` splits a polygon (holes allowed) into convex pieces by Hertel–Mehlhorn:
-a constrained Delaunay triangulation, then greedy removal of diagonals whose removal keeps both
-sides convex (at most four times the optimal count). It uses only the polygon's own vertices, so
-every boundary edge stays whole in exactly one piece.
+Angles: :func:`wrap_angle` is the one wrap of the package, into ``(-pi, pi]``: the shortest signed
+turn. Polygon operations beyond moments and clipping (decomposition, Minkowski sums, sweeps,
+symmetry, distance integrals) are in :mod:`fieldassembly.polygons`.
 """
 
 from __future__ import annotations
@@ -23,9 +22,10 @@ from typing import Iterable, Sequence
 
 import numpy as np
 import shapely
-from shapely.geometry import MultiPolygon, Polygon
+from shapely.geometry import Polygon
 
 from fieldassembly.errors import InvalidGeometryError
+from fieldassembly.validators import number, positive
 
 __all__ = [
     "Pose",
@@ -41,10 +41,43 @@ __all__ = [
     "clip_rings_convex",
     "convex_halfplanes",
     "signed_area",
-    "convex_decomposition",
-    "is_convex",
-    "drop_collinear",
+    "wrap_angle",
+    "wrap_angles",
+    "angle_in_period",
 ]
+
+
+def wrap_angle(angle: float) -> float:
+    """The equivalent angle in ``(-pi, pi]``: the shortest signed turn (a half turn is +pi).
+
+    >>> wrap_angle(3 * math.pi / 2)
+    -1.5707963267948966
+    """
+    wrapped = math.remainder(float(angle), 2 * math.pi)
+    return math.pi if wrapped == -math.pi else wrapped
+
+
+def angle_in_period(theta: float, period: float = 2 * math.pi) -> float:
+    """The representative of an orientation modulo ``period`` (a part's symmetry), in ``[0, period)``.
+
+    This is not a turn (use :func:`wrap_angle` for that): it names the class of orientations that a
+    part with that symmetry cannot tell apart.
+
+    >>> angle_in_period(-0.5, math.pi)
+    2.641592653589793
+    """
+    out = math.fmod(theta, period)
+    if out < 0.0:
+        out += period
+    return 0.0 if out >= period else out
+
+
+def wrap_angles(angles) -> np.ndarray:
+    """:func:`wrap_angle` of every element of an array (the same rounding, element by element)."""
+    return _WRAP(np.asarray(angles, dtype=float))[()]
+
+
+_WRAP = np.vectorize(wrap_angle, otypes=[float])
 
 
 def rotation_matrix(theta: float) -> np.ndarray:
@@ -69,14 +102,7 @@ class Pose:
 
     def __post_init__(self) -> None:
         for name in ("x", "y", "theta"):
-            value = getattr(self, name)
-            try:
-                value = float(value)
-            except (TypeError, ValueError):
-                raise InvalidGeometryError(f"pose.{name}: expected a number, got {value!r}") from None
-            if not math.isfinite(value):
-                raise InvalidGeometryError(f"pose.{name}: expected a finite number, got {value!r}")
-            object.__setattr__(self, name, value)
+            object.__setattr__(self, name, number(getattr(self, name), f"pose.{name}", InvalidGeometryError))
 
     @classmethod
     def coerce(cls, pose: "Pose | Sequence[float]") -> "Pose":
@@ -265,140 +291,6 @@ def clip_rings_convex(rings: Sequence[np.ndarray], cell_vertices: np.ndarray) ->
     return out
 
 
-def _cross2(u: np.ndarray, v: np.ndarray) -> float:
-    return float(u[0] * v[1] - u[1] * v[0])
-
-
-def drop_collinear(ring: np.ndarray, rel: float = 1e-12) -> np.ndarray:
-    """Remove repeated vertices, and vertices where an open ring runs straight on, from ``ring``."""
-    pts = [p for i, p in enumerate(ring) if i == 0 or not np.array_equal(p, ring[i - 1])]
-    if len(pts) > 1 and np.array_equal(pts[0], pts[-1]):
-        pts.pop()
-    changed = True
-    while changed and len(pts) > 3:
-        changed = False
-        for i in range(len(pts)):
-            p, q, r = pts[i - 1], pts[i], pts[(i + 1) % len(pts)]
-            u, v = q - p, r - q
-            if abs(_cross2(u, v)) <= rel * float(np.hypot(*u) * np.hypot(*v)) and float(u @ v) >= 0:
-                pts.pop(i)
-                changed = True
-                break
-    return np.asarray(pts, dtype=float)
-
-
-def is_convex(ring: np.ndarray) -> bool:
-    """Whether an open ring is counter-clockwise and convex.
-
-    No right turn (beyond a relative 1e-12), and the turns add up to one full turn: a spike, a
-    turn of almost pi that folds back, passes the first test alone.
-    """
-    e = np.roll(ring, -1, axis=0) - ring
-    f = np.roll(e, -1, axis=0)
-    cross = e[:, 0] * f[:, 1] - e[:, 1] * f[:, 0]
-    dot = np.einsum("ij,ij->i", e, f)
-    scale = np.hypot(e[:, 0], e[:, 1]) * np.hypot(f[:, 0], f[:, 1])
-    if np.any(cross < -1e-12 * scale):
-        return False
-    return abs(float(np.arctan2(cross, dot).sum()) - 2.0 * math.pi) <= 1e-9
-
-
-def _hertel_mehlhorn(polygon: Polygon) -> list[np.ndarray]:
-    triangles = shapely.constrained_delaunay_triangles(polygon)
-    index: dict[tuple[float, float], int] = {}
-    coords: list[np.ndarray] = []
-
-    def vid(xy) -> int:
-        key = (float(xy[0]), float(xy[1]))
-        if key not in index:
-            index[key] = len(coords)
-            coords.append(np.array(key))
-        return index[key]
-
-    pieces: dict[int, list[int]] = {}
-    floor = 1e-14 * polygon.area
-    for tri in triangles.geoms:
-        if tri.area <= floor:
-            continue
-        ring = np.asarray(tri.exterior.coords)[:3]
-        ids = [vid(p) for p in ring]
-        a, b, c = (coords[i] for i in ids)
-        if _cross2(b - a, c - a) < 0:
-            ids.reverse()
-        pieces[len(pieces)] = ids
-    owner: dict[tuple[int, int], int] = {}
-    for pid, ids in pieces.items():
-        for k in range(3):
-            owner[(ids[k], ids[(k + 1) % 3])] = pid
-
-    diagonals = [(i, j) for (i, j) in list(owner) if i < j and (j, i) in owner]
-    for i, j in diagonals:
-        if (i, j) not in owner or (j, i) not in owner:
-            continue
-        pa, pb = owner[(i, j)], owner[(j, i)]
-        if pa == pb:
-            continue
-        a, b = pieces[pa], pieces[pb]
-        ka = a.index(j)
-        a_rot = a[ka:] + a[:ka]          # j ... i
-        kb = b.index(i)
-        b_rot = b[kb:] + b[:kb]          # i ... j
-        merged = a_rot + b_rot[1:-1]
-        if not is_convex(np.array([coords[k] for k in merged])):
-            continue
-        for k in range(len(b)):
-            owner[(b[k], b[(k + 1) % len(b)])] = pa
-        del owner[(i, j)], owner[(j, i)]
-        pieces[pa] = merged
-        del pieces[pb]
-    out = [drop_collinear(np.array([coords[i] for i in ids])) for ids in pieces.values()]
-    if abs(sum(signed_area(p) for p in out) - polygon.area) > 1e-9 * polygon.area:
-        # the triangulation of nearly collinear chains can leave flat, overlapping triangles;
-        # the plain triangles still tile the polygon
-        return [np.asarray(t.exterior.coords)[:3] for t in triangles.geoms if t.area > floor]
-    return out
-
-
-def _polygon_parts(geometry) -> list[Polygon]:
-    """The non-empty polygons of a (multi)polygon or collection, dropping lines and points."""
-    if geometry is None or geometry.is_empty:
-        return []
-    if isinstance(geometry, Polygon):
-        return [geometry]
-    if hasattr(geometry, "geoms"):
-        return [p for g in geometry.geoms for p in _polygon_parts(g)]
-    return []
-
-
-def convex_decomposition(geometry: Polygon | MultiPolygon) -> list[np.ndarray]:
-    """Split a polygon (holes allowed) into convex pieces by Hertel–Mehlhorn.
-
-    Parameters
-    ----------
-    geometry : Polygon or MultiPolygon
-
-    Returns
-    -------
-    list of (N, 2) arrays
-        Counter-clockwise, open, convex rings whose union is the input and whose interiors are
-        disjoint. A convex input comes back as one piece. Only the input's own vertices are used,
-        so no boundary edge is split.
-
-    >>> len(convex_decomposition(Polygon([[0, 0], [3, 0], [3, 1], [1, 1], [1, 3], [0, 3]])))
-    2
-    """
-    out: list[np.ndarray] = []
-    for poly in _polygon_parts(geometry):
-        poly = shapely.orient_polygons(poly)
-        if not poly.interiors:
-            ring = drop_collinear(np.asarray(poly.exterior.coords)[:-1])
-            if abs(poly.area - poly.convex_hull.area) <= 1e-14 * poly.area and is_convex(ring):
-                out.append(ring)
-                continue
-        out.extend(_hertel_mehlhorn(poly))
-    return [p for p in out if len(p) >= 3]
-
-
 def _as_ring(points, where: str) -> np.ndarray:
     try:
         ring = np.asarray(points, dtype=float)
@@ -477,12 +369,7 @@ class Part:
 
     def __post_init__(self) -> None:
         where = f"part '{self.name}'"
-        try:
-            density = float(self.density)
-        except (TypeError, ValueError):
-            raise InvalidGeometryError(f"{where}: density must be a number, got {self.density!r}") from None
-        if not math.isfinite(density) or density <= 0.0:
-            raise InvalidGeometryError(f"{where}: density must be finite and > 0, got {self.density!r}")
+        density = positive(self.density, f"{where}: density", InvalidGeometryError)
         shell = _ccw(_as_ring(self.vertices, f"{where} vertices"))
         holes = tuple(
             _ccw(_as_ring(h, f"{where} hole {i}")) for i, h in enumerate(self.holes or ())

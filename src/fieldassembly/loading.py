@@ -36,6 +36,7 @@ from yaml.resolver import BaseResolver
 from yaml.scanner import Scanner
 
 from fieldassembly.errors import ScenarioError
+from fieldassembly.validators import describe
 
 __all__ = [
     "MAX_SCENARIO_BYTES",
@@ -47,7 +48,6 @@ __all__ = [
     "parse_yaml",
     "parse_toml",
     "parse_text",
-    "brief",
 ]
 
 MAX_SCENARIO_BYTES = 4 * 1024 * 1024
@@ -62,18 +62,6 @@ MAX_DEPTH = 64
 SIZE_VARIABLE = "FIELDASSEMBLY_MAX_SCENARIO_BYTES"
 
 
-def brief(value: Any, limit: int = 60) -> str:
-    """A short description of a value for an error message; never the repr of a large structure."""
-    if isinstance(value, dict):
-        return f"a mapping of {len(value)} item{'s' if len(value) != 1 else ''}"
-    if isinstance(value, (list, tuple)):
-        return f"a list of {len(value)} item{'s' if len(value) != 1 else ''}"
-    if isinstance(value, (str, bool, int, float)) or value is None:
-        text = repr(value if not isinstance(value, str) or len(value) <= limit else value[:limit] + "…")
-        return text if len(text) <= limit + 3 else text[:limit] + "…"
-    return f"a {type(value).__name__}"
-
-
 def scenario_size_limit() -> int:
     """The byte limit on scenario files: :data:`MAX_SCENARIO_BYTES` or the environment's override."""
     raw = os.environ.get(SIZE_VARIABLE)
@@ -84,7 +72,7 @@ def scenario_size_limit() -> int:
     except ValueError:
         value = 0
     if value < 1:
-        raise ScenarioError(f"{SIZE_VARIABLE}: expected a whole number of bytes >= 1, got {brief(raw)}")
+        raise ScenarioError(f"{SIZE_VARIABLE}: expected a whole number of bytes >= 1, got {describe(raw)}")
     return value
 
 
@@ -190,7 +178,7 @@ class _Constructor12(SafeConstructor):
         mapping = super().construct_mapping(node, deep=deep)
         for key in mapping:
             if not isinstance(key, str):
-                raise ScenarioError(f"{brief(key)}: expected a text key (line {node.start_mark.line + 1})")
+                raise ScenarioError(f"{describe(key)}: expected a text key (line {node.start_mark.line + 1})")
         return mapping
 
 
@@ -280,7 +268,7 @@ def parse_yaml(text: str, source: str = "scenario") -> Any:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ScenarioError(f"{source}: malformed YAML{where}: {brief(problem, 120)[1:-1]}") from None
+        raise ScenarioError(f"{source}: malformed YAML{where}: {describe(problem, 120)[1:-1]}") from None
     except RecursionError:
         raise ScenarioError(f"{source}: nested too deeply; nesting is limited to {MAX_DEPTH} levels") from None
     finally:
@@ -311,7 +299,7 @@ def parse_toml(text: str, source: str = "scenario") -> Any:
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{source}: malformed TOML: {brief(str(exc), 120)[1:-1]}") from None
+        raise ScenarioError(f"{source}: malformed TOML: {describe(str(exc), 120)[1:-1]}") from None
     except RecursionError:
         raise ScenarioError(f"{source}: nested too deeply; nesting is limited to {MAX_DEPTH} levels") from None
     _check_tree(data, source)

@@ -14,7 +14,6 @@ from __future__ import annotations
 import math
 import re
 import tomllib
-from dataclasses import replace
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -24,8 +23,10 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from fieldassembly.errors import FieldAssemblyError, ScenarioError
 from fieldassembly.geometry import Part, Pose
-from fieldassembly.loading import brief, parse_text, parse_yaml, read_text_file
-from fieldassembly.planning import AssemblyProblem, AssemblySpec, PlannerSettings, Tolerance, Workspace
+from fieldassembly.loading import parse_text, parse_yaml, read_text_file
+from fieldassembly.validators import describe
+from fieldassembly.planning import PlannerSettings
+from fieldassembly.problem import AssemblyProblem, AssemblySpec, Tolerance, Workspace
 from fieldassembly.shapes import make_shape
 
 __all__ = [
@@ -306,49 +307,6 @@ class Scenario(_Strict):
             )
         return problem
 
-    def monte_carlo_spec(self, **overrides):
-        """The ``monte_carlo`` section as a :class:`~fieldassembly.montecarlo.sampling.MonteCarloSpec`."""
-        from fieldassembly.montecarlo.sampling import ErrorModel, MonteCarloSpec
-
-        mc = self.monte_carlo
-        fe = mc.field_error
-        spec = MonteCarloSpec(
-            trials=mc.trials, seed=mc.seed, chunk_size=mc.chunk_size, initial_positions=mc.initial_positions,
-            initial_orientations=mc.initial_orientations,
-            sensing_error=ErrorModel(mc.sensing_error.scale, mc.sensing_error.distribution),
-            radial_error=ErrorModel(fe.radial, fe.distribution), curl_error=ErrorModel(fe.curl, fe.distribution),
-            push_error=ErrorModel(fe.push, fe.distribution),
-            damping_error=ErrorModel(mc.damping_error.scale, mc.damping_error.distribution),
-            timing_jitter=ErrorModel(mc.timing_jitter.scale, mc.timing_jitter.distribution),
-            actuator_pitch=mc.actuator_pitch,
-        )
-        return replace(spec, **{k: v for k, v in overrides.items() if v is not None})
-
-    def uncertainty_report(self, problem, plan, **overrides):
-        """Section 4 for this scenario's plan; CLI values in ``overrides`` win over the file's.
-
-        Keys given explicitly (``position_uncertainty``, ``orientation_uncertainty``,
-        ``velocity_uncertainty``) are used as given; the rest are propagated from
-        ``uncertainty.sources`` when it is present, else taken as 0.
-        """
-        from fieldassembly.uncertainty.assembly import SourceErrors, analyze_uncertainty
-        from fieldassembly.uncertainty.model import UncertaintyModel
-
-        section = self.uncertainty or UncertaintySection()
-        explicit = {k: getattr(section, k) for k in ("position_uncertainty", "orientation_uncertainty",
-                                                    "velocity_uncertainty")}
-        explicit.update({k: v for k, v in overrides.items() if k in explicit and v is not None})
-        friction = overrides.get("friction")
-        friction = section.friction if friction is None else friction
-        common = dict(friction=friction, goal_tolerance=section.goal_tolerance,
-                      precision_threshold=section.precision_threshold)
-        if section.sources is not None:
-            errors = SourceErrors(**section.sources.model_dump())
-            return analyze_uncertainty(problem, plan, errors=errors, explicit=explicit, **common)
-        model = UncertaintyModel(*(explicit[k] or 0.0 for k in ("position_uncertainty", "orientation_uncertainty",
-                                                                 "velocity_uncertainty")), friction)
-        return analyze_uncertainty(problem, plan, model, **{k: v for k, v in common.items() if k != "friction"})
-
     def planner_settings(self) -> PlannerSettings:
         return PlannerSettings(**self.planner.model_dump())
 
@@ -368,7 +326,7 @@ def _format_error(err: dict) -> str:
     got = err.get("input")
     if kind in ("value_error", "assertion_error"):
         return f"{loc or 'scenario'}: {msg}"
-    return f"{loc or 'scenario'}: {msg[0].lower() + msg[1:]}, got {brief(got)}"
+    return f"{loc or 'scenario'}: {msg[0].lower() + msg[1:]}, got {describe(got)}"
 
 
 def parse_scenario(data: Any, source: str = "scenario") -> Scenario:

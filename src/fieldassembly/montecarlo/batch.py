@@ -38,9 +38,11 @@ import numpy as np
 import shapely
 
 from fieldassembly import closed_form as cf
-from fieldassembly.execution import FAILURE_CAUSES, assembly_errors_batch, classify_outcome, execute
-from fieldassembly.montecarlo.sampling import ROLES, TrialSet, actuated_plan, stage_arrays, trial_plan, trial_problem
-from fieldassembly.planning import AssemblyPlan, AssemblyProblem
+from fieldassembly.execution import execute
+from fieldassembly.judge import FAILURE_CAUSES, AssemblyErrorsBatch, assembly_errors_batch, judge
+from fieldassembly.montecarlo.sampling import TrialSet, actuated_plan, stage_arrays, trial_plan, trial_problem
+from fieldassembly.planning import AssemblyPlan
+from fieldassembly.problem import ROLES, AssemblyProblem, Role
 
 __all__ = ["BatchResult", "run_batch", "seen_from_target", "centroids_of", "RK_STEPS"]
 
@@ -57,7 +59,8 @@ class BatchResult:
     index : trial indices
     final_poses : role -> (N, 3) frame poses at the end of the plan
     push_start : (N, 3) P1's frame pose at the start of the final horizontal push
-    errors : name -> (N,) final errors (see :func:`fieldassembly.execution.assembly_errors_batch`)
+    errors : AssemblyErrorsBatch
+        Final errors (see :func:`fieldassembly.judge.assembly_errors_batch`)
     success : (N,) bool
     cause : (N,) int, index into :data:`fieldassembly.execution.FAILURE_CAUSES` or -1
     violated, overlapped : (N,) bool
@@ -70,7 +73,7 @@ class BatchResult:
     index: np.ndarray
     final_poses: dict
     push_start: np.ndarray
-    errors: dict
+    errors: AssemblyErrorsBatch
     success: np.ndarray
     cause: np.ndarray
     violated: np.ndarray
@@ -367,9 +370,11 @@ def run_batch(problem: AssemblyProblem, plan: AssemblyPlan, trials: TrialSet, ex
     if goal is not None:
         shapely.prepare(goal)
     unit = np.linspace(0.0, 1.0, SAMPLES)[None, :]
-    for spec in arrays:
+    final_push = plan.final_push_index
+    for s_index, spec in enumerate(arrays):
         T = spec.duration
-        if spec.name == "horizontal push":
+        crossing = spec.crossing_after is not None
+        if s_index == final_push:
             push_start = _frame_poses(parts["inserting"], states["inserting"].c, states["inserting"].th)
         samples = {}
         starts = {}
@@ -411,10 +416,10 @@ def run_batch(problem: AssemblyProblem, plan: AssemblyPlan, trials: TrialSet, ex
                         break
             needs_exact[flagged] = True
             over = depth > 1e-9 * max(1.0, radius)
-            if role == "inserting" and spec.name == "horizontal push":
+            if role == "inserting" and crossing:
                 over &= active
             violated |= np.any(over, axis=1)
-            if role == "inserting" and spec.name == "horizontal push":
+            if role == "inserting" and s_index == final_push:
                 # the overlap can only change where the part has moved: keep the samples that are
                 # a hundredth of its radius (or a milliradian) past the last kept one, and the end
                 crossed = depth > 0
@@ -439,18 +444,16 @@ def run_batch(problem: AssemblyProblem, plan: AssemblyPlan, trials: TrialSet, ex
         row_plan = trial_plan(plan, problem, trials, int(row), arrays)
         if actuator_pitch is not None:
             row_plan = actuated_plan(row_plan, problem, actuator_pitch)
-        result = execute(row_plan, trial_problem(problem, trials, int(row)))
+        result = execute(trial_problem(problem, trials, int(row)), row_plan)
         for r in ROLES:
             final[r][row] = result.final_poses[r].as_array()
-        names = [s.name for s in result.stages]
-        before = names.index("horizontal push") - 1
-        push_start[row] = result.stages[before].end_poses["inserting"].as_array()
+        push_start[row] = result.stages[final_push - 1].end_poses[Role.INSERTING].as_array()
         violated[row] = bool(result.violations)
-        overlap_area[row] = result.overlap["max_area"] if result.overlap else 0.0
+        overlap_area[row] = result.overlap.max_area if result.overlap else 0.0
     overlapped = overlap_area > tol_overlap
     errors = assembly_errors_batch(problem, final["inserting"], final["inserted"])
-    success, cause = classify_outcome(violated, overlapped, errors["position"], errors["orientation"],
-                                      problem.tolerance)
+    verdict = judge(problem, violated, overlapped, errors.position, errors.orientation)
+    success, cause = np.atleast_1d(verdict.success), np.atleast_1d(verdict.cause)
     goal_first = (first_goal < never) & (first_goal <= first_overlap)
     if goal is not None and exact.any():
         # exact-engine trials: judged on their end state only (conservative)

@@ -28,16 +28,10 @@ from dataclasses import dataclass, field, fields, replace
 import numpy as np
 
 from fieldassembly import closed_form as cf
-from fieldassembly.errors import ScenarioError
-from fieldassembly.planning import (
-    AssemblyPlan,
-    AssemblyProblem,
-    HalfPlaneField,
-    StagePlan,
-    allowed_centroids,
-    settle_first_order,
-    wrap_angle,
-)
+from fieldassembly.errors import MonteCarloError
+from fieldassembly.geometry import wrap_angles
+from fieldassembly.planning import AssemblyPlan, HalfPlaneField
+from fieldassembly.problem import ROLES, AssemblyProblem, Role, allowed_centroids
 
 __all__ = [
     "ErrorModel",
@@ -51,9 +45,6 @@ __all__ = [
     "actuated_plan",
 ]
 
-ROLES = ("inserting", "inserted")
-
-
 @dataclass(frozen=True)
 class ErrorModel:
     """A zero-mean error: ``distribution`` is ``"gaussian"`` (scale = sigma) or ``"bounded"`` (uniform on ±scale)."""
@@ -63,9 +54,9 @@ class ErrorModel:
 
     def __post_init__(self) -> None:
         if self.distribution not in ("gaussian", "bounded"):
-            raise ScenarioError(f"distribution: expected 'gaussian' or 'bounded', got {self.distribution!r}")
+            raise MonteCarloError(f"distribution: expected 'gaussian' or 'bounded', got {self.distribution!r}")
         if not math.isfinite(self.scale) or self.scale < 0:
-            raise ScenarioError(f"scale: expected a finite number >= 0, got {self.scale!r}")
+            raise MonteCarloError(f"scale: expected a finite number >= 0, got {self.scale!r}")
 
     def draw(self, rng: np.random.Generator, size=None):
         if self.distribution == "gaussian":
@@ -92,17 +83,36 @@ class MonteCarloSpec:
 
     def __post_init__(self) -> None:
         if self.trials < 1:
-            raise ScenarioError(f"monte_carlo.trials: expected an integer >= 1, got {self.trials!r}")
+            raise MonteCarloError(f"monte_carlo.trials: expected an integer >= 1, got {self.trials!r}")
         if self.chunk_size < 1:
-            raise ScenarioError(f"monte_carlo.chunk_size: expected an integer >= 1, got {self.chunk_size!r}")
+            raise MonteCarloError(f"monte_carlo.chunk_size: expected an integer >= 1, got {self.chunk_size!r}")
         if self.initial_positions not in ("uniform", "nominal"):
-            raise ScenarioError(f"monte_carlo.initial_positions: expected 'uniform' or 'nominal', "
+            raise MonteCarloError(f"monte_carlo.initial_positions: expected 'uniform' or 'nominal', "
                                 f"got {self.initial_positions!r}")
         if self.initial_orientations not in ("fixed", "uniform"):
-            raise ScenarioError(f"monte_carlo.initial_orientations: expected 'fixed' or 'uniform', "
+            raise MonteCarloError(f"monte_carlo.initial_orientations: expected 'fixed' or 'uniform', "
                                 f"got {self.initial_orientations!r}")
         if self.actuator_pitch is not None and not (math.isfinite(self.actuator_pitch) and self.actuator_pitch > 0):
-            raise ScenarioError(f"monte_carlo.actuator_pitch: expected a number > 0, got {self.actuator_pitch!r}")
+            raise MonteCarloError(f"monte_carlo.actuator_pitch: expected a number > 0, got {self.actuator_pitch!r}")
+
+    @classmethod
+    def from_section(cls, section: dict) -> "MonteCarloSpec":
+        """The spec of a scenario's ``monte_carlo`` section, given as plain data (``docs/montecarlo.md``)."""
+        fe = section.get("field_error", {})
+        dist = fe.get("distribution", "gaussian")
+
+        def error(key: str) -> ErrorModel:
+            value = section.get(key, {})
+            return ErrorModel(value.get("scale", 0.0), value.get("distribution", "gaussian"))
+
+        return cls(trials=section.get("trials", 1000), seed=section.get("seed", 0),
+                   chunk_size=section.get("chunk_size", 500),
+                   initial_positions=section.get("initial_positions", "uniform"),
+                   initial_orientations=section.get("initial_orientations", "fixed"),
+                   sensing_error=error("sensing_error"),
+                   radial_error=ErrorModel(fe.get("radial", 0.0), dist), curl_error=ErrorModel(fe.get("curl", 0.0), dist),
+                   push_error=ErrorModel(fe.get("push", 0.0), dist), damping_error=error("damping_error"),
+                   timing_jitter=error("timing_jitter"), actuator_pitch=section.get("actuator_pitch"))
 
     def with_value(self, name: str, value: float) -> "MonteCarloSpec":
         """A copy with one error scale (``sensing_sigma``, ``curl_error``, …) set, for sweeps."""
@@ -110,7 +120,7 @@ class MonteCarloSpec:
         if key == "actuator_pitch":
             return replace(self, actuator_pitch=float(value) if value > 0 else None)
         if key not in {f.name for f in fields(self)} or not isinstance(getattr(self, key), ErrorModel):
-            raise ScenarioError(f"--grid: unknown parameter {name!r}")
+            raise MonteCarloError(f"--grid: unknown parameter {name!r}")
         return replace(self, **{key: replace(getattr(self, key), scale=float(value))})
 
 
@@ -170,7 +180,7 @@ def draw_trials(problem: AssemblyProblem, plan: AssemblyPlan, spec: MonteCarloSp
         durations[row] = np.maximum(nominal_durations + spec.timing_jitter.draw(rng, n_stages),
                                     0.1 * nominal_durations)
     if np.any(damping <= 0) or np.any(gains <= 0):
-        raise ScenarioError("monte_carlo: an error draw made a damping or a field gain <= 0; use smaller scales")
+        raise MonteCarloError("monte_carlo: an error draw made a damping or a field gain <= 0; use smaller scales")
     return TrialSet(np.arange(start, stop), centroid, theta, sensed, gains[:, 0], gains[:, 1], gains[:, 2],
                     damping, durations)
 
@@ -182,11 +192,7 @@ class StageArrays:
     name: str
     duration: np.ndarray                 # (N,)
     fields: dict                         # side -> (kind, {parameter: scalar or (N,) array})
-
-
-def wrap_angles(angle: np.ndarray) -> np.ndarray:
-    """Vectorized :func:`fieldassembly.planning.wrap_angle`."""
-    return np.vectorize(wrap_angle, otypes=[float])(angle)
+    crossing_after: float | None = None  # as StagePlan.crossing_after
 
 
 def stage_arrays(plan: AssemblyPlan, problem: AssemblyProblem, trials: TrialSet) -> list[StageArrays]:
@@ -201,26 +207,28 @@ def stage_arrays(plan: AssemblyPlan, problem: AssemblyProblem, trials: TrialSet)
     for s_index, stage in enumerate(plan.stages):
         duration = trials.durations[:, s_index].copy()
         settle = np.zeros(len(trials))
+        replanned = False
         sides = {}
         for side, hpf in stage.fields.items():
             p = dict(hpf.parameters)
             if "beta_r" in p:
                 p["beta_r"] = p["beta_r"] * trials.gain_radial
-            if hpf.kind.startswith("curl"):
+            if hpf.kind.has_curl:
                 role = next(r for r in ROLES if problem.side_of(r) == side)
                 profile = cf.FadeOut(tau=p["tau"])
                 turn = wrap_angles(plan.targets[role].theta - trials.sensed[role])
                 planned = turn / cf.damping_reciprocal(plan.damping, profile)
-                settle = np.maximum(settle, settle_first_order(planned, problem.part(role).density, plan.damping,
-                                                               profile, tol))
+                settle = np.maximum(settle, cf.first_order_settle_time(planned, problem.part(role).density,
+                                                                       plan.damping, profile, tol))
+                replanned = True
                 p["turn"] = turn
                 p["beta"] = planned * trials.gain_curl
             if "gamma" in p:
                 p["gamma"] = p["gamma"] * trials.gain_push
             sides[side] = (hpf.kind, p)
-        if stage.name == "rotation":
+        if replanned:
             duration = np.maximum(settle + duration - stage.duration, 0.1 * settle)
-        out.append(StageArrays(stage.name, duration, sides))
+        out.append(StageArrays(stage.name, duration, sides, stage.crossing_after))
     return out
 
 
@@ -239,8 +247,7 @@ def trial_plan(plan: AssemblyPlan, problem: AssemblyProblem, trials: TrialSet, r
         new_fields = {side: HalfPlaneField.build(kind, {k: _row(v, row) for k, v in params.items()},
                                                  ws.region(side))
                       for side, (kind, params) in spec.fields.items()}
-        stages.append(StagePlan(stage.name, new_fields, dict(stage.magnitudes), stage.profile,
-                                float(spec.duration[row]), stage.predicted_end))
+        stages.append(replace(stage, fields=new_fields, duration=float(spec.duration[row])))
     return replace(plan, stages=tuple(stages), damping=float(trials.damping[row]))
 
 

@@ -4,9 +4,9 @@ Conventions (frames, units, the paper's symbols): ``docs/conventions.md``.
 
 * :mod:`~fieldassembly.uncertainty.model`: the uncertainty model ``(r, phi, eps, mu)`` and the
   propagation of its sources to the start of the final push;
-* :mod:`~fieldassembly.uncertainty.cspace`: the robot enlarged for orientation uncertainty,
-  convex decomposition, Minkowski sums, the C-obstacle, the goal region and its kernel, and the
-  size difference rate;
+* :mod:`~fieldassembly.uncertainty.cspace`: the robot enlarged for orientation uncertainty, the
+  C-obstacle (by the Minkowski sums of :mod:`fieldassembly.polygons`), the goal region and its
+  kernel, and the size difference rate;
 * :mod:`~fieldassembly.uncertainty.backprojection`: Erdmann's backprojection under the
   generalized damper and the guarantee check;
 * :mod:`~fieldassembly.uncertainty.pointrobot`: an event-driven point-robot damper simulator, the
@@ -33,12 +33,9 @@ from fieldassembly.uncertainty.cspace import (
     build_cspace,
     c_obstacle,
     classify_assembly,
-    convex_decomposition,
     enlarge_robot,
     erode,
     goal_kernel,
-    minkowski_sum,
-    minkowski_sum_convex,
     paper_box,
     robot_polygon,
     size_difference_rate,
@@ -87,9 +84,6 @@ __all__ = [
     "EnlargedRobot",
     "enlarge_robot",
     "paper_box",
-    "convex_decomposition",
-    "minkowski_sum_convex",
-    "minkowski_sum",
     "c_obstacle",
     "erode",
     "goal_kernel",

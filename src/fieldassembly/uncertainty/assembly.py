@@ -19,10 +19,11 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
-from fieldassembly.closed_form import FadeOut
+from fieldassembly.fields import FadeOut
 from fieldassembly.dynamics import simulate_many
 from fieldassembly.errors import UncertaintyError
-from fieldassembly.planning import AssemblyPlan, AssemblyProblem, worst_offset
+from fieldassembly.planning import AssemblyPlan, StageKind
+from fieldassembly.problem import ROLES, AssemblyProblem, Role, worst_offset
 from fieldassembly.uncertainty.backprojection import FinalPushAnalysis, analyze_final_push
 from fieldassembly.uncertainty.cspace import CSpace, build_cspace
 from fieldassembly.uncertainty.model import (
@@ -32,7 +33,7 @@ from fieldassembly.uncertainty.model import (
     propagate_uncertainty,
 )
 
-__all__ = ["SourceErrors", "UncertaintyReport", "sources_from_plan", "analyze_uncertainty",
+__all__ = ["SourceErrors", "UncertaintyReport", "sources_from_plan", "analyze_uncertainty", "analyze_section",
            "verify_guarantee_by_simulation", "final_push_start"]
 
 
@@ -49,26 +50,25 @@ class SourceErrors:
 
 def final_push_start(problem: AssemblyProblem, plan: AssemblyPlan) -> np.ndarray:
     """Nominal world position of P1's centroid when the final horizontal push starts."""
-    names = [s.name for s in plan.stages]
-    before = plan.stages[names.index("horizontal push") - 1]
-    return problem.inserting.centroid_world(before.predicted_end["inserting"])
+    before = plan.stages[plan.final_push_index - 1]
+    return problem.inserting.centroid_world(before.predicted_end[Role.INSERTING])
 
 
 def sources_from_plan(problem: AssemblyProblem, plan: AssemblyPlan, errors: SourceErrors,
                       friction: float = 0.0) -> UncertaintySources:
     """The explicit numbers of :class:`UncertaintySources`, read off the plan's stages."""
-    roles = ("inserting", "inserted")
+    roles = ROLES
     ws = problem.workspace
     offsets = {role: worst_offset(problem.part(role), problem.sensed_theta(role),
                                   ws.half_bounds(problem.side_of(role)), ws.origin(problem.side_of(role)))
                for role in roles}
     m = plan.magnitudes
-    rotation = plan.stage("rotation")
-    names = [s.name for s in plan.stages]
-    to_push = sum(s.duration for s in plan.stages[names.index("rotation"):names.index("horizontal push")])
+    rotation = plan.stage(StageKind.ROTATION)
+    first = plan.stages.index(rotation)
+    to_push = sum(s.duration for s in plan.stages[first:plan.final_push_index])
     rot_tau = rotation.fields[plan.inserting_side].parameters["tau"]
-    push_tau = plan.stage("horizontal push").fields[plan.inserting_side].parameters["tau"]
-    c2 = problem.inserted.centroid_world(plan.targets["inserted"])
+    push_tau = plan.final_push.fields[plan.inserting_side].parameters["tau"]
+    c2 = problem.inserted.centroid_world(plan.targets[Role.INSERTED])
     lever = float(np.hypot(*(final_push_start(problem, plan) - c2)))
     return UncertaintySources(
         damping=plan.damping,
@@ -76,7 +76,7 @@ def sources_from_plan(problem: AssemblyProblem, plan: AssemblyPlan, errors: Sour
         density_inserted=problem.inserted.density,
         initial_offset_inserting=offsets["inserting"],
         initial_offset_inserted=offsets["inserted"],
-        centering_duration=plan.stage("centering").duration,
+        centering_duration=plan.stage(StageKind.CENTERING).duration,
         curl_beta_inserting=m["beta_1"],
         curl_beta_inserted=m["beta_2"],
         rotation_duration=to_push,
@@ -189,12 +189,36 @@ def analyze_uncertainty(problem: AssemblyProblem, plan: AssemblyPlan, model: Unc
     elif model is None:
         raise UncertaintyError("uncertainty: give a model (r, phi, eps) or the sources to propagate it from")
     start = final_push_start(problem, plan)
-    push = plan.stage("horizontal push").fields[plan.inserting_side].parameters
+    push = plan.final_push.fields[plan.inserting_side].parameters
     cspace = build_cspace(problem.inserting, problem.inserted, plan.targets["inserted"],
                           problem.assembly.relative_pose, model, goal_tolerance=goal_tolerance,
                           precision_threshold=precision_threshold)
     analysis = analyze_final_push(cspace, push["angle"], start)
     return UncertaintyReport(model, propagated, cspace, analysis, start, float(push["angle"]))
+
+
+def analyze_section(problem: AssemblyProblem, plan: AssemblyPlan, section: dict | None,
+                    **overrides) -> UncertaintyReport:
+    """Section 4 for a scenario's ``uncertainty`` section, given as plain data (``docs/scenario.md``).
+
+    Keys given explicitly (``position_uncertainty``, ``orientation_uncertainty``,
+    ``velocity_uncertainty``, ``friction``) are used as given, and values in ``overrides`` (the
+    command line's; None means not given) win over the section's; the rest are propagated from
+    ``sources`` when the section has them, else taken as 0.
+    """
+    section = dict(section or {})
+    keys = ("position_uncertainty", "orientation_uncertainty", "velocity_uncertainty")
+    explicit = {k: section.get(k) for k in keys}
+    explicit.update({k: v for k, v in overrides.items() if k in explicit and v is not None})
+    friction = overrides.get("friction")
+    friction = section.get("friction", 0.0) if friction is None else friction
+    common = dict(goal_tolerance=section.get("goal_tolerance"),
+                  precision_threshold=section.get("precision_threshold", 0.2))
+    if section.get("sources") is not None:
+        return analyze_uncertainty(problem, plan, errors=SourceErrors(**section["sources"]), explicit=explicit,
+                                   friction=friction, **common)
+    model = UncertaintyModel(*(explicit[k] or 0.0 for k in keys), friction)
+    return analyze_uncertainty(problem, plan, model, **common)
 
 
 def verify_guarantee_by_simulation(problem: AssemblyProblem, plan: AssemblyPlan, report: UncertaintyReport,
@@ -210,7 +234,7 @@ def verify_guarantee_by_simulation(problem: AssemblyProblem, plan: AssemblyPlan,
     but not as a failure, matching the preimage's model in which the goal is reached and held.
     """
     rng = np.random.default_rng(seed)
-    stage = plan.stage("horizontal push")
+    stage = plan.final_push
     field = stage.world_field()
     r = report.model.position_uncertainty
     phi = report.model.orientation_uncertainty

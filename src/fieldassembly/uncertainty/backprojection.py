@@ -59,8 +59,11 @@ from shapely.geometry.base import BaseGeometry
 from shapely.strtree import STRtree
 
 from fieldassembly.errors import UncertaintyError
-from fieldassembly.uncertainty.cspace import CSpace, _as_polygonal, _check_polygonal, _clean, _polygons, _scale
-from fieldassembly.uncertainty.model import cone_half_angle, finite_number, nonnegative
+from fieldassembly.geometry import angle_in_period, wrap_angle
+from fieldassembly.polygons import as_polygonal, check_polygonal, clean, polygon_parts, rings_of, scene_scale
+from fieldassembly.uncertainty.cspace import CSpace
+from fieldassembly import validators
+from fieldassembly.validators import nonnegative, number
 
 __all__ = [
     "EdgeContact",
@@ -97,7 +100,7 @@ def direction_vector(direction) -> np.ndarray:
     """
     arr = np.asarray(direction, dtype=float) if not isinstance(direction, (int, float)) else None
     if arr is None or arr.ndim == 0:
-        angle = finite_number(direction, "direction")
+        angle = number(direction, "direction", UncertaintyError)
         return np.array([math.cos(angle), math.sin(angle)])
     if arr.shape != (2,):
         raise UncertaintyError(f"direction: expected an angle or a 2-vector, got an array of shape {arr.shape}")
@@ -113,18 +116,9 @@ def _obstacles(obstacles) -> Polygon | MultiPolygon:
     if obstacles is None:
         return Polygon()
     if isinstance(obstacles, (list, tuple)):
-        geoms = [_check_polygonal(g, f"obstacles[{i}]") for i, g in enumerate(obstacles)]
-        return _as_polygonal(p for g in geoms for p in _polygons(g))
-    return _check_polygonal(obstacles, "obstacles", allow_empty=True)
-
-
-def _rings(geometry: BaseGeometry) -> list[np.ndarray]:
-    """Open rings of a polygonal geometry, oriented so that the region lies on their left."""
-    out = []
-    for poly in _polygons(shapely.orient_polygons(geometry) if not geometry.is_empty else geometry):
-        out.append(np.asarray(poly.exterior.coords)[:-1])
-        out.extend(np.asarray(r.coords)[:-1] for r in poly.interiors)
-    return out
+        geoms = [check_polygonal(g, f"obstacles[{i}]", UncertaintyError) for i, g in enumerate(obstacles)]
+        return as_polygonal(p for g in geoms for p in polygon_parts(g))
+    return check_polygonal(obstacles, "obstacles", UncertaintyError, allow_empty=True)
 
 
 def _segments(rings: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -144,16 +138,6 @@ def _angle(v) -> float:
     return math.atan2(v[1], v[0])
 
 
-def _wrap(x: float) -> float:
-    """Into [-pi, pi)."""
-    return (x + math.pi) % _TWO_PI - math.pi
-
-
-def _wrap0(x: float) -> float:
-    """Into [0, 2 pi)."""
-    return x % _TWO_PI
-
-
 class _Cone:
     """The velocity cone: center angle ``center``, half-angle ``half``, friction angle ``friction``."""
 
@@ -167,25 +151,25 @@ class _Cone:
 
     def pushes_along(self, normal_angle: float) -> bool:
         """Whether some ``v`` of the cone has ``v · n > 0`` (strictly, up to the parallel tolerance)."""
-        return abs(_wrap(normal_angle - self.center)) - self.half < math.pi / 2 - _PARALLEL
+        return abs(wrap_angle(normal_angle - self.center)) - self.half < math.pi / 2 - _PARALLEL
 
     def sticks_on_edge(self, normal_angle: float) -> bool:
         """Whether some ``v`` lies in the negated friction cone of an edge with outward normal ``n``."""
-        return abs(_wrap(normal_angle + math.pi - self.center)) <= self.half + self.friction + _STICK
+        return abs(wrap_angle(normal_angle + math.pi - self.center)) <= self.half + self.friction + _STICK
 
     def always_sticks_on_edge(self, normal_angle: float) -> bool:
-        return abs(_wrap(normal_angle + math.pi - self.center)) + self.half <= self.friction + _STICK
+        return abs(wrap_angle(normal_angle + math.pi - self.center)) + self.half <= self.friction + _STICK
 
     def meets_open_sector(self, start: float, sweep: float, reverse: bool = False) -> bool:
         """Whether the cone (or its negation) meets the open sector ``(start, start + sweep)``."""
         lo = self.center - self.half + (math.pi if reverse else 0.0)
-        o = _wrap0(lo - start)
+        o = angle_in_period(lo - start)
         width = 2.0 * self.half
         return (o < sweep - _PARALLEL and o + width > _PARALLEL) or (o + width > _TWO_PI + _PARALLEL)
 
     def within_closed_sector(self, start: float, sweep: float) -> list[tuple[float, float]]:
         """Arcs ``(a, w)`` of the cone that lie in the closed sector ``[start, start + sweep]``."""
-        o = _wrap0(self.center - self.half - start)
+        o = angle_in_period(self.center - self.half - start)
         width = 2.0 * self.half
         arcs = []
         for shift in (0.0, -_TWO_PI):
@@ -197,14 +181,14 @@ class _Cone:
 
 
 def _arcs_meet(a1: float, w1: float, a2: float, w2: float, slack: float) -> bool:
-    return _wrap0(a2 - a1) <= w1 + slack or _wrap0(a1 - a2) <= w2 + slack
+    return angle_in_period(a2 - a1) <= w1 + slack or angle_in_period(a1 - a2) <= w2 + slack
 
 
 def _arc_has_positive_dot(a: float, w: float, r: float) -> bool:
     """Whether some direction of the arc ``[a, a + w]`` has a positive component along angle ``r``."""
-    if _wrap0(r - a) <= w:
+    if angle_in_period(r - a) <= w:
         return True
-    gap = min(abs(_wrap(r - a)), abs(_wrap(r - a - w)))
+    gap = min(abs(wrap_angle(r - a)), abs(wrap_angle(r - a - w)))
     return gap < math.pi / 2 - _PARALLEL
 
 
@@ -327,7 +311,7 @@ def _window(direction: np.ndarray, geometries, half: float, scale: float) -> tup
     scene belongs to the preimage.
     """
     lateral = np.array([-direction[1], direction[0]])
-    pts = np.vstack([np.asarray(p.exterior.coords) for g in geometries for p in _polygons(g)])
+    pts = np.vstack([np.asarray(p.exterior.coords) for g in geometries for p in polygon_parts(g)])
     w = pts @ lateral
     s = pts @ direction
     width = float(w.max() - w.min())
@@ -413,7 +397,7 @@ def _classify_edges(rings: list[np.ndarray], cone: _Cone) -> tuple[EdgeContact, 
 def _slide_direction(cone: _Cone, normal: np.ndarray, tangent: np.ndarray) -> np.ndarray:
     # the pressing velocity closest to -n is a cone extreme (-n is outside the cone on a sliding
     # edge); every pressing velocity has a tangential part of its sign
-    toward = _wrap(_angle(-normal) - cone.center)
+    toward = wrap_angle(_angle(-normal) - cone.center)
     v = cone.left if toward > 0 else cone.right
     return tangent if float(v @ tangent) > 0 else -tangent
 
@@ -500,7 +484,7 @@ class _Arrangement:
                 for k in range(m):
                     q, nxt, prev = pts[k], pts[(k + 1) % m], pts[k - 1]
                     start = self.angle(q, nxt)
-                    sweep = _wrap0(self.angle(q, prev) - start) or _TWO_PI
+                    sweep = angle_in_period(self.angle(q, prev) - start) or _TWO_PI
                     self.sectors[q].append((fid, start, sweep, nxt, prev))
 
     def _match(self, lines, starts: np.ndarray, ends: np.ndarray) -> None:
@@ -610,7 +594,7 @@ def _exit_graph(arr: _Arrangement, cone: _Cone) -> tuple[dict, set]:
                     continue
                 nxt, prev = pts[(k + 1) % m], pts[k - 1]
                 start = arr.angle(q, nxt)
-                sweep = _wrap0(arr.angle(q, prev) - start) or _TWO_PI
+                sweep = angle_in_period(arr.angle(q, prev) - start) or _TWO_PI
                 if cone.meets_open_sector(start, sweep, reverse=True):
                     successors[node].add(("vertex", q))
 
@@ -712,13 +696,13 @@ def backproject(goal, obstacles, direction, cone_half_angle: float, friction: fl
     -------
     Backprojection
     """
-    eps = _cone_half_angle(cone_half_angle)
-    mu = nonnegative(friction, "friction (mu)")
+    eps = validators.cone_half_angle(cone_half_angle, "cone_half_angle (eps)", UncertaintyError)
+    mu = nonnegative(friction, "friction (mu)", UncertaintyError)
     d = direction_vector(direction)
     obst = _obstacles(obstacles)
-    goal_in = _check_polygonal(goal, "goal")
-    scale = _scale(obst, goal_in)
-    goal_free = _clean(goal_in.difference(obst), scale) if not obst.is_empty else goal_in
+    goal_in = check_polygonal(goal, "goal", UncertaintyError)
+    scale = scene_scale(obst, goal_in)
+    goal_free = clean(goal_in.difference(obst), scale) if not obst.is_empty else goal_in
     if goal_free.is_empty:
         raise UncertaintyError(
             f"goal: expected a goal with collision-free area, got one inside the C-obstacle "
@@ -727,15 +711,15 @@ def backproject(goal, obstacles, direction, cone_half_angle: float, friction: fl
     window, truncated = _window(d, [obst, goal_free], eps, scale)
     if not obst.is_empty:
         shapely.prepare(obst)
-    obst_rings = _rings(obst)
-    origins = _candidate_segments(obst_rings, _rings(goal_free), np.asarray(window.exterior.coords)[:-1], obst,
+    obst_rings = rings_of(obst)
+    origins = _candidate_segments(obst_rings, rings_of(goal_free), np.asarray(window.exterior.coords)[:-1], obst,
                                   cone, 1e-11 * scale)
     arr = _Arrangement(origins, obst, goal_free, scale)
     successors, bad = _exit_graph(arr, cone)
     failing = _failing(successors, bad)
     good = {fid for fid, kind in enumerate(arr.kinds)
             if kind == _GOAL or (kind == _FREE and ("face", fid) not in failing)}
-    preimage = _clean(shapely.unary_union([arr.faces[f] for f in sorted(good)]), scale)
+    preimage = clean(shapely.unary_union([arr.faces[f] for f in sorted(good)]), scale)
     return Backprojection(
         preimage=preimage,
         goal=goal_free,
@@ -749,10 +733,6 @@ def backproject(goal, obstacles, direction, cone_half_angle: float, friction: fl
         edges=_classify_edges(obst_rings, cone),
         face_count=len(arr.faces),
     )
-
-
-def _cone_half_angle(value) -> float:
-    return cone_half_angle(value, "cone_half_angle (eps)")
 
 
 def compute_backprojection(goal, obstacles, direction, cone_half_angle, friction=0.0):
@@ -843,7 +823,7 @@ class Guarantee:
 
 def _boundary_pieces_of(geometry) -> tuple[BoundaryPiece, ...]:
     out = []
-    for ring in _rings(geometry):
+    for ring in rings_of(geometry):
         for a, b in zip(ring, np.roll(ring, -1, axis=0)):
             out.append(BoundaryPiece(a.copy(), b.copy(), "boundary", "unlabelled preimage boundary"))
     return tuple(out)
@@ -873,7 +853,7 @@ def check_guarantee(preimage, start, radius: float, *, obstacles=None) -> Guaran
     UncertaintyError
         For a negative radius, a non-finite start, or a start inside the C-obstacle.
     """
-    r = nonnegative(radius, "check_guarantee.radius (r)")
+    r = nonnegative(radius, "check_guarantee.radius (r)", UncertaintyError)
     p = np.asarray(start, dtype=float)
     if p.shape != (2,) or not np.all(np.isfinite(p)):
         raise UncertaintyError(f"check_guarantee.start: expected a finite point (x, y), got {start!r}")
@@ -881,7 +861,7 @@ def check_guarantee(preimage, start, radius: float, *, obstacles=None) -> Guaran
         geometry, pieces = preimage.preimage, preimage.boundary
         obstacles = preimage.obstacles if obstacles is None else obstacles
     else:
-        geometry = _check_polygonal(preimage, "check_guarantee.preimage", allow_empty=True)
+        geometry = check_polygonal(preimage, "check_guarantee.preimage", UncertaintyError, allow_empty=True)
         pieces = _boundary_pieces_of(geometry)
     point = Point(p)
     if obstacles is not None and not obstacles.is_empty and obstacles.contains(point):

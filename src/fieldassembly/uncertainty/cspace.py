@@ -61,17 +61,26 @@ from shapely.geometry import MultiPolygon, Polygon, box
 from shapely.geometry.base import BaseGeometry
 
 from fieldassembly.errors import UncertaintyError
-from fieldassembly.geometry import Part, Pose, convex_decomposition, drop_collinear, rotation_matrix
-from fieldassembly.uncertainty.model import UncertaintyModel, nonnegative, positive
+from fieldassembly.geometry import Part, Pose, rotation_matrix
+from fieldassembly.polygons import (
+    EMPTY,
+    as_polygonal,
+    check_polygonal,
+    clean,
+    convex_decomposition,
+    minkowski_sum,
+    minkowski_sum_convex,
+    polygon_parts,
+    scene_scale,
+)
+from fieldassembly.uncertainty.model import UncertaintyModel
+from fieldassembly.validators import nonnegative, positive
 
 __all__ = [
     "robot_polygon",
     "EnlargedRobot",
     "enlarge_robot",
     "paper_box",
-    "convex_decomposition",
-    "minkowski_sum_convex",
-    "minkowski_sum",
     "c_obstacle",
     "erode",
     "goal_kernel",
@@ -81,77 +90,11 @@ __all__ = [
     "build_cspace",
 ]
 
-_EMPTY = Polygon()
 
 
 # ----------------------------------------------------------------------------------------------
 # Small geometry helpers
 # ----------------------------------------------------------------------------------------------
-
-
-def _polygons(geometry: BaseGeometry | None) -> list[Polygon]:
-    """The non-empty polygons of a (multi)polygon or collection, dropping lines and points."""
-    if geometry is None or geometry.is_empty:
-        return []
-    if isinstance(geometry, Polygon):
-        return [geometry]
-    if hasattr(geometry, "geoms"):
-        out: list[Polygon] = []
-        for g in geometry.geoms:
-            out.extend(_polygons(g))
-        return out
-    return []
-
-
-def _as_polygonal(polygons: Iterable[Polygon]) -> Polygon | MultiPolygon:
-    polys = [p for p in polygons if not p.is_empty and p.area > 0.0]
-    if not polys:
-        return _EMPTY
-    merged = shapely.unary_union(polys)
-    parts = _polygons(merged)
-    if len(parts) == 1:
-        return parts[0]
-    return MultiPolygon(parts) if parts else _EMPTY
-
-
-def _clean(geometry: BaseGeometry, scale: float) -> Polygon | MultiPolygon:
-    """Keep polygonal parts larger than a sliver (area above 1e-12 of ``scale²``)."""
-    floor = 1e-12 * scale * scale
-    return _as_polygonal(p for p in _polygons(geometry) if p.area > floor)
-
-
-def _scale(*geometries: BaseGeometry) -> float:
-    xs, ys = [], []
-    for g in geometries:
-        if g is None or g.is_empty:
-            continue
-        x0, y0, x1, y1 = g.bounds
-        xs += [x0, x1]
-        ys += [y0, y1]
-    if not xs:
-        return 1.0
-    return max(max(xs) - min(xs), max(ys) - min(ys), 1e-300)
-
-
-def _check_polygonal(geometry, where: str, *, allow_empty: bool = False) -> Polygon | MultiPolygon:
-    """A valid shapely (multi)polygon, or :class:`UncertaintyError` saying what came instead."""
-    if not isinstance(geometry, BaseGeometry):
-        raise UncertaintyError(f"{where}: expected a shapely Polygon or MultiPolygon, got {type(geometry).__name__}")
-    if geometry.is_empty:
-        if allow_empty:
-            return _EMPTY
-        raise UncertaintyError(f"{where}: expected a non-empty polygon, got an empty geometry")
-    if not isinstance(geometry, (Polygon, MultiPolygon)):
-        polys = _polygons(geometry)
-        if not polys:
-            raise UncertaintyError(
-                f"{where}: expected a shapely Polygon or MultiPolygon, got a {geometry.geom_type}")
-        geometry = _as_polygonal(polys)
-    if not geometry.is_valid:
-        raise UncertaintyError(f"{where}: expected a valid polygon, got {shapely.is_valid_reason(geometry)}")
-    if geometry.area <= 0.0 and not allow_empty:
-        raise UncertaintyError(f"{where}: expected a polygon with positive area, got area {geometry.area!r}")
-    return geometry
 
 
 def _rotate_points(points: np.ndarray, angle: float) -> np.ndarray:
@@ -291,10 +234,10 @@ def enlarge_robot(part: Part, orientation: float, half_width: float, *,
         region contains every intermediate orientation.
     """
     theta = float(orientation)
-    phi = nonnegative(half_width, "enlarge_robot.half_width (phi)")
+    phi = nonnegative(half_width, "enlarge_robot.half_width (phi)", UncertaintyError)
     nominal = robot_polygon(part, theta)
     radius = part.radius
-    tol = positive(arc_tolerance, "enlarge_robot.arc_tolerance") if arc_tolerance is not None else 1e-3 * radius
+    tol = positive(arc_tolerance, "enlarge_robot.arc_tolerance", UncertaintyError) if arc_tolerance is not None else 1e-3 * radius
     if phi == 0.0:
         return EnlargedRobot(nominal, nominal, theta, 0.0, tol, 0.0)
     total = 2.0 * phi
@@ -313,7 +256,7 @@ def enlarge_robot(part: Part, orientation: float, half_width: float, *,
                 polys, e = _edge_sweeps(ring[j], ring[(j + 1) % len(ring)], span, tol)
                 pieces.extend(polys)
                 excess = max(excess, e)
-    region = _clean(shapely.unary_union(pieces), radius)
+    region = clean(shapely.unary_union(pieces), radius)
     return EnlargedRobot(region, nominal, theta, phi, tol, excess)
 
 
@@ -329,7 +272,7 @@ def paper_box(part: Part, orientation: float, half_width: float) -> Polygon:
     then even the nominal orientation sticks out of the box.
     """
     theta = float(orientation)
-    phi = nonnegative(half_width, "paper_box.half_width (phi)")
+    phi = nonnegative(half_width, "paper_box.half_width (phi)", UncertaintyError)
     local = part.vertices_local - part.centroid
     pts = np.vstack([_rotate_points(local, -phi), _rotate_points(local, phi)])
     x0, y0 = pts.min(axis=0)
@@ -341,81 +284,6 @@ def paper_box(part: Part, orientation: float, half_width: float) -> Polygon:
 # ----------------------------------------------------------------------------------------------
 # Convex decomposition and Minkowski sums
 # ----------------------------------------------------------------------------------------------
-
-
-def _cross(u: np.ndarray, v: np.ndarray) -> float:
-    return float(u[0] * v[1] - u[1] * v[0])
-
-
-def _convex_ccw(points: np.ndarray) -> np.ndarray:
-    ring = drop_collinear(np.asarray(points, dtype=float))
-    if len(ring) >= 3:
-        area = 0.5 * float(np.sum(ring[:, 0] * np.roll(ring[:, 1], -1) - np.roll(ring[:, 0], -1) * ring[:, 1]))
-        if area < 0:
-            ring = ring[::-1]
-    start = min(range(len(ring)), key=lambda i: (ring[i, 1], ring[i, 0]))
-    return np.roll(ring, -start, axis=0)
-
-
-def minkowski_sum_convex(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Exact Minkowski sum of two convex polygons by merging their edges by angle.
-
-    Parameters
-    ----------
-    a, b : (N, 2), (M, 2) arrays
-        Convex rings, either orientation.
-
-    Returns
-    -------
-    (K, 2) array
-        The counter-clockwise ring of ``{p + q}``, K <= N + M.
-
-    >>> minkowski_sum_convex([[0, 0], [1, 0], [1, 1], [0, 1]], [[0, 0], [2, 0], [0, 1]]).tolist()
-    [[0.0, 0.0], [3.0, 0.0], [3.0, 1.0], [1.0, 2.0], [0.0, 2.0]]
-    """
-    p = _convex_ccw(a)
-    q = _convex_ccw(b)
-    n, m = len(p), len(q)
-    p_ext = np.vstack([p, p[:1]])
-    q_ext = np.vstack([q, q[:1]])
-    out = []
-    i = j = 0
-    while i < n or j < m:
-        out.append(p[i % n] + q[j % m])
-        if i == n:
-            j += 1
-            continue
-        if j == m:
-            i += 1
-            continue
-        turn = _cross(p_ext[i + 1] - p_ext[i], q_ext[j + 1] - q_ext[j])
-        if turn > 0:
-            i += 1
-        elif turn < 0:
-            j += 1
-        else:
-            i += 1
-            j += 1
-    return drop_collinear(np.asarray(out))
-
-
-def minkowski_sum(a: Polygon | MultiPolygon, b: Polygon | MultiPolygon) -> Polygon | MultiPolygon:
-    """``{p + q : p in a, q in b}`` for polygons, convex or not, with or without holes.
-
-    Each operand is decomposed by :func:`convex_decomposition`, every convex pair is summed by
-    :func:`minkowski_sum_convex`, and the sums are unioned.
-    """
-    pieces_a = convex_decomposition(a)
-    pieces_b = convex_decomposition(b)
-    sums = []
-    for pa in pieces_a:
-        for pb in pieces_b:
-            poly = Polygon(minkowski_sum_convex(pa, pb))
-            if not poly.is_valid:
-                # near-degenerate pieces: the hull of the vertex sums is the same convex set
-                poly = shapely.MultiPoint((pa[:, None, :] + pb[None, :, :]).reshape(-1, 2)).convex_hull
-            sums.append(poly)
-    return _clean(shapely.unary_union(sums), _scale(a, b))
 
 
 def _reflect(geometry: Polygon | MultiPolygon) -> Polygon | MultiPolygon:
@@ -445,15 +313,15 @@ def erode(region: Polygon | MultiPolygon, shape: Polygon | MultiPolygon) -> Poly
     the frame's own edges cannot reach any point of the answer.
     """
     if region.is_empty:
-        return _EMPTY
-    reach = max(float(np.hypot(*c)) for p in _polygons(shape) for c in np.asarray(p.exterior.coords))
+        return EMPTY
+    reach = max(float(np.hypot(*c)) for p in polygon_parts(shape) for c in np.asarray(p.exterior.coords))
     x0, y0, x1, y1 = region.bounds
     inner = box(x0 - reach, y0 - reach, x1 + reach, y1 + reach)
     frame = box(x0 - 2 * reach - 1e-3 * (x1 - x0 + reach), y0 - 2 * reach - 1e-3 * (y1 - y0 + reach),
                 x1 + 2 * reach + 1e-3 * (x1 - x0 + reach), y1 + 2 * reach + 1e-3 * (y1 - y0 + reach))
     outside = frame.difference(region)
     blocked = minkowski_sum(outside, _reflect(shape))
-    return _clean(inner.difference(blocked), _scale(region))
+    return clean(inner.difference(blocked), scene_scale(region))
 
 
 def goal_kernel(goal: Polygon | MultiPolygon, radius: float, *, obstacles: Polygon | MultiPolygon | None = None,
@@ -482,16 +350,16 @@ def goal_kernel(goal: Polygon | MultiPolygon, radius: float, *, obstacles: Polyg
     ``1.5 (pi/2) / quad_segs``; ``r' = r / cos(0.75 (pi/2) / quad_segs)`` keeps every chord outside
     the true circle, so the returned kernel lies inside the exact one.
     """
-    r = nonnegative(radius, "goal_kernel.radius (r)")
+    r = nonnegative(radius, "goal_kernel.radius (r)", UncertaintyError)
     if r == 0.0 or goal.is_empty:
         return goal
     grown = r / math.cos(0.75 * (math.pi / 2) / quad_segs)
-    scale = _scale(goal)
+    scale = scene_scale(goal)
     if obstacles is None or obstacles.is_empty:
-        return _clean(goal.buffer(-grown, quad_segs=quad_segs, join_style="round"), scale)
+        return clean(goal.buffer(-grown, quad_segs=quad_segs, join_style="round"), scale)
     blocked = shapely.union(goal, obstacles)
     eroded = blocked.buffer(-grown, quad_segs=quad_segs, join_style="round")
-    return _clean(eroded.intersection(goal), scale)
+    return clean(eroded.intersection(goal), scale)
 
 
 def size_difference_rate(goal_area: float, part_area: float) -> float:
@@ -500,14 +368,14 @@ def size_difference_rate(goal_area: float, part_area: float) -> float:
     >>> size_difference_rate(1.5, 1.0)
     0.5
     """
-    s_g = nonnegative(goal_area, "size_difference_rate.goal_area (S_g)")
-    s_p = positive(part_area, "size_difference_rate.part_area (S_p)")
+    s_g = nonnegative(goal_area, "size_difference_rate.goal_area (S_g)", UncertaintyError)
+    s_p = positive(part_area, "size_difference_rate.part_area (S_p)", UncertaintyError)
     return (s_g - s_p) / s_p
 
 
 def classify_assembly(delta: float, threshold: float = 0.2) -> str:
     """``"gross"`` when ``delta > threshold``, else ``"precise"`` (section 4.1; threshold in (0, 1))."""
-    t = positive(threshold, "classify_assembly.threshold")
+    t = positive(threshold, "classify_assembly.threshold", UncertaintyError)
     if t >= 1.0:
         raise UncertaintyError(f"classify_assembly.threshold: expected a number in (0, 1), got {threshold!r}")
     return "gross" if float(delta) > t else "precise"
@@ -582,9 +450,9 @@ class CSpace:
 def _pocket(obstacle: Polygon, assembled: Polygon) -> Polygon | MultiPolygon:
     hull = shapely.union(obstacle, assembled).convex_hull
     pocket = hull.difference(obstacle)
-    parts = _polygons(pocket)
+    parts = polygon_parts(pocket)
     if not parts:
-        return _EMPTY
+        return EMPTY
     best = max(parts, key=lambda p: p.intersection(assembled).area)
     return best
 
@@ -646,9 +514,9 @@ def build_cspace(inserting: Part, inserted: Part, inserted_pose: Pose | Sequence
         )
     theta = assembled_pose.theta
     q_assembly = inserting.centroid_world(assembled_pose)
-    tolerance = (nonnegative(goal_tolerance, "build_cspace.goal_tolerance") if goal_tolerance is not None
+    tolerance = (nonnegative(goal_tolerance, "build_cspace.goal_tolerance", UncertaintyError) if goal_tolerance is not None
                  else 0.05 * math.sqrt(part_area))
-    threshold = positive(precision_threshold, "build_cspace.precision_threshold")
+    threshold = positive(precision_threshold, "build_cspace.precision_threshold", UncertaintyError)
     if threshold >= 1.0:
         raise UncertaintyError(
             f"build_cspace.precision_threshold: expected a number in (0, 1), got {precision_threshold!r}")
@@ -656,21 +524,21 @@ def build_cspace(inserting: Part, inserted: Part, inserted_pose: Pose | Sequence
     enlarged = enlarge_robot(inserting, theta, model.orientation_uncertainty, arc_tolerance=arc_tolerance)
     box_paper = paper_box(inserting, theta, model.orientation_uncertainty)
     cobs = c_obstacle(obstacle, enlarged.region)
-    scale = _scale(cobs, assembled)
+    scale = scene_scale(cobs, assembled)
 
     if goal_region is not None:
-        given = _check_polygonal(goal_region, "build_cspace.goal_region")
-        goal = _clean(given.difference(cobs), scale)
+        given = check_polygonal(goal_region, "build_cspace.goal_region", UncertaintyError)
+        goal = clean(given.difference(cobs), scale)
         if goal.is_empty:
             raise UncertaintyError(
                 f"build_cspace.goal_region: expected a goal in free space, got one inside the C-obstacle "
                 f"(area {given.area:.6g}, none of it collision-free)")
-        pocket: Polygon | MultiPolygon = _EMPTY
+        pocket: Polygon | MultiPolygon = EMPTY
         goal_area = minkowski_sum(goal, enlarged.nominal).area
     else:
         pocket = _pocket(obstacle, assembled)
         grown = pocket.buffer(tolerance, join_style="round") if tolerance > 0 else pocket
-        goal = _clean(erode(grown, enlarged.region).difference(cobs), scale)
+        goal = clean(erode(grown, enlarged.region).difference(cobs), scale)
         goal_area = float(pocket.area)
     kernel = goal_kernel(goal, model.position_uncertainty, obstacles=cobs)
     delta = size_difference_rate(goal_area, part_area)

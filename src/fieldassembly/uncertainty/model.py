@@ -43,8 +43,10 @@ from fieldassembly.closed_form import (
     push_distance,
     rotation_angle,
 )
+from fieldassembly.closed_form import slowest_decay_rate
 from fieldassembly.errors import UncertaintyError
 from fieldassembly.fields import Profile
+from fieldassembly.validators import cone_half_angle, nonnegative, number, positive, relative_error
 
 __all__ = [
     "UncertaintyModel",
@@ -62,60 +64,6 @@ __all__ = [
     "combine_contributions",
     "propagate_uncertainty",
 ]
-
-
-# ----------------------------------------------------------------------------------------------
-# Validation shared by the subpackage
-# ----------------------------------------------------------------------------------------------
-
-
-def finite_number(value, where: str) -> float:
-    """``value`` as a finite float, or :class:`UncertaintyError` naming ``where``."""
-    try:
-        out = float(value)
-    except (TypeError, ValueError):
-        raise UncertaintyError(f"{where}: expected a number, got {value!r}") from None
-    if not math.isfinite(out):
-        raise UncertaintyError(f"{where}: expected a finite number, got {value!r}")
-    return out
-
-
-def nonnegative(value, where: str) -> float:
-    """A finite number >= 0 (an uncertainty bound, a radius, a friction coefficient)."""
-    out = finite_number(value, where)
-    if out < 0.0:
-        raise UncertaintyError(f"{where}: expected a number >= 0, got {value!r} (uncertainties are magnitudes)")
-    return out
-
-
-def positive(value, where: str) -> float:
-    out = finite_number(value, where)
-    if out <= 0.0:
-        raise UncertaintyError(f"{where}: expected a number > 0, got {value!r}")
-    return out
-
-
-def cone_half_angle(value, where: str) -> float:
-    """A velocity-cone half-angle in ``[0, pi/2)``.
-
-    A cone of pi/2 or wider contains directions with no component along the push, so the damper
-    could stall in free space and no backprojection exists.
-    """
-    out = nonnegative(value, where)
-    if out >= math.pi / 2:
-        raise UncertaintyError(
-            f"{where}: expected a cone half-angle in [0, pi/2), got {value!r}; a cone of pi/2 or wider "
-            f"admits velocities that do not advance along the push"
-        )
-    return out
-
-
-def relative_error(value, where: str) -> float:
-    """A relative error in ``[0, 1)`` (1 would let a magnitude or the damping vanish)."""
-    out = nonnegative(value, where)
-    if out >= 1.0:
-        raise UncertaintyError(f"{where}: expected a relative error in [0, 1), got {value!r}")
-    return out
 
 
 # ----------------------------------------------------------------------------------------------
@@ -157,14 +105,14 @@ class UncertaintyModel:
 
     def __post_init__(self) -> None:
         where = "UncertaintyModel"
-        r = nonnegative(self.position_uncertainty, f"{where}.position_uncertainty (r)")
-        phi = nonnegative(self.orientation_uncertainty, f"{where}.orientation_uncertainty (phi)")
+        r = nonnegative(self.position_uncertainty, f"{where}.position_uncertainty (r)", UncertaintyError)
+        phi = nonnegative(self.orientation_uncertainty, f"{where}.orientation_uncertainty (phi)", UncertaintyError)
         if phi > math.pi:
             raise UncertaintyError(
                 f"{where}.orientation_uncertainty (phi): expected a half-width in [0, pi], got {phi!r}"
             )
-        eps = cone_half_angle(self.velocity_uncertainty, f"{where}.velocity_uncertainty (eps)")
-        mu = nonnegative(self.friction, f"{where}.friction (mu)")
+        eps = cone_half_angle(self.velocity_uncertainty, f"{where}.velocity_uncertainty (eps)", UncertaintyError)
+        mu = nonnegative(self.friction, f"{where}.friction (mu)", UncertaintyError)
         object.__setattr__(self, "position_uncertainty", r)
         object.__setattr__(self, "orientation_uncertainty", phi)
         object.__setattr__(self, "velocity_uncertainty", eps)
@@ -244,10 +192,10 @@ def rotation_error(beta: float, damping: float, *, beta_relative_error: float = 
     >>> round(rotation_error(1.651163, 0.3, beta_relative_error=0.01).bound, 6)  # pi * 0.01
     0.031416
     """
-    eb = relative_error(beta_relative_error, "rotation_error.beta_relative_error")
-    ek = relative_error(damping_relative_error, "rotation_error.damping_relative_error")
-    beta = finite_number(beta, "rotation_error.beta")
-    damping = positive(damping, "rotation_error.damping")
+    eb = relative_error(beta_relative_error, "rotation_error.beta_relative_error", UncertaintyError)
+    ek = relative_error(damping_relative_error, "rotation_error.damping_relative_error", UncertaintyError)
+    beta = number(beta, "rotation_error.beta", UncertaintyError)
+    damping = positive(damping, "rotation_error.damping", UncertaintyError)
     nominal, lo, hi = _law_range(rotation_angle, beta, damping, eb, ek, profile)
     return RotationError(nominal, lo, hi, max(hi - nominal, nominal - lo))
 
@@ -274,10 +222,10 @@ def push_error(gamma: float, damping: float, *, gamma_relative_error: float = 0.
     >>> round(e.nominal, 6), round(e.bound, 6)  # d = G = pi/2 - 1, bound 2 % of it
     (0.570796, 0.011416)
     """
-    eg = relative_error(gamma_relative_error, "push_error.gamma_relative_error")
-    ek = relative_error(damping_relative_error, "push_error.damping_relative_error")
-    gamma = finite_number(gamma, "push_error.gamma")
-    damping = positive(damping, "push_error.damping")
+    eg = relative_error(gamma_relative_error, "push_error.gamma_relative_error", UncertaintyError)
+    ek = relative_error(damping_relative_error, "push_error.damping_relative_error", UncertaintyError)
+    gamma = number(gamma, "push_error.gamma", UncertaintyError)
+    damping = positive(damping, "push_error.damping", UncertaintyError)
     nominal, lo, hi = _law_range(push_distance, gamma, damping, eg, ek, profile)
     return PushError(nominal, lo, hi, max(hi - nominal, nominal - lo))
 
@@ -285,13 +233,6 @@ def push_error(gamma: float, damping: float, *, gamma_relative_error: float = 0.
 # ----------------------------------------------------------------------------------------------
 # Finite-time centering
 # ----------------------------------------------------------------------------------------------
-
-
-def _slow_rate(a: float, w0: float) -> float:
-    """Decay rate s of the slowest mode of x'' + 2 a x' + w0² x = 0: a, or a - sqrt(a² - w0²)."""
-    if a <= w0:
-        return a
-    return w0 * w0 / (a + math.sqrt(a * a - w0 * w0))
 
 
 @dataclass(frozen=True)
@@ -357,17 +298,17 @@ def centering_residual(initial_offset: float, duration: float, density: float, d
     envelopes ``|x| <= |x0| e^{-a t} w0 / lam`` and ``|x'| <= |x0| e^{-a t} w0² / lam`` (with
     ``w0 / lam = 1 / sqrt(1 - a²/w0²)``, largest at ``a_max, w0_min``) are used where tighter.
     """
-    x0 = nonnegative(initial_offset, "centering_residual.initial_offset")
-    t = nonnegative(duration, "centering_residual.duration")
-    rho = positive(density, "centering_residual.density")
-    k = positive(damping, "centering_residual.damping")
-    beta = positive(stiffness, "centering_residual.stiffness")
-    eb = relative_error(stiffness_relative_error, "centering_residual.stiffness_relative_error")
-    ek = relative_error(damping_relative_error, "centering_residual.damping_relative_error")
+    x0 = nonnegative(initial_offset, "centering_residual.initial_offset", UncertaintyError)
+    t = nonnegative(duration, "centering_residual.duration", UncertaintyError)
+    rho = positive(density, "centering_residual.density", UncertaintyError)
+    k = positive(damping, "centering_residual.damping", UncertaintyError)
+    beta = positive(stiffness, "centering_residual.stiffness", UncertaintyError)
+    eb = relative_error(stiffness_relative_error, "centering_residual.stiffness_relative_error", UncertaintyError)
+    ek = relative_error(damping_relative_error, "centering_residual.damping_relative_error", UncertaintyError)
     a_range = (k * (1 - ek) / (2 * rho), k * (1 + ek) / (2 * rho))
     w0_min = math.sqrt(beta * (1 - eb) / rho)
     w0_sq_max = beta * (1 + eb) / rho
-    s = min(_slow_rate(a, w0_min) for a in a_range)
+    s = min(slowest_decay_rate(2.0 * a, w0_min * w0_min) for a in a_range)
     position = x0 * math.exp(-s * t) * (1 + s * t)
     velocity = x0 * w0_sq_max * t * math.exp(-s * t)
     if a_range[1] < w0_min:
@@ -483,15 +424,15 @@ def curl_drift(offset: float, beta: float, damping: float, density: float, durat
     off, and ``sqrt(|z|² + rho |z'|² / beta_r)`` (energy) with the radial field still on; the
     larger is used.
     """
-    z0 = nonnegative(offset, "curl_drift.offset")
-    v0 = nonnegative(velocity, "curl_drift.velocity")
-    beta = finite_number(beta, "curl_drift.beta")
-    k = positive(damping, "curl_drift.damping")
-    rho = positive(density, "curl_drift.density")
-    t_end = positive(duration, "curl_drift.duration")
-    radial = nonnegative(radial_stiffness, "curl_drift.radial_stiffness")
-    eb = relative_error(beta_relative_error, "curl_drift.beta_relative_error")
-    ek = relative_error(damping_relative_error, "curl_drift.damping_relative_error")
+    z0 = nonnegative(offset, "curl_drift.offset", UncertaintyError)
+    v0 = nonnegative(velocity, "curl_drift.velocity", UncertaintyError)
+    beta = number(beta, "curl_drift.beta", UncertaintyError)
+    k = positive(damping, "curl_drift.damping", UncertaintyError)
+    rho = positive(density, "curl_drift.density", UncertaintyError)
+    t_end = positive(duration, "curl_drift.duration", UncertaintyError)
+    radial = nonnegative(radial_stiffness, "curl_drift.radial_stiffness", UncertaintyError)
+    eb = relative_error(beta_relative_error, "curl_drift.beta_relative_error", UncertaintyError)
+    ek = relative_error(damping_relative_error, "curl_drift.damping_relative_error", UncertaintyError)
 
     first = first_order_response(abs(beta) * z0, t_end, rho, k, profile)
     worst_offset = worst_speed = worst_total = 0.0
@@ -588,15 +529,15 @@ class UncertaintySources:
         where = "UncertaintySources"
         for name in ("damping", "density_inserting", "density_inserted", "rotation_duration",
                      "radial_stiffness"):
-            object.__setattr__(self, name, positive(getattr(self, name), f"{where}.{name}"))
+            object.__setattr__(self, name, positive(getattr(self, name), f"{where}.{name}", UncertaintyError))
         for name in ("initial_offset_inserting", "initial_offset_inserted", "centering_duration",
                      "lever_arm", "sensing_error_inserting", "sensing_error_inserted",
                      "push_direction_error", "friction"):
-            object.__setattr__(self, name, nonnegative(getattr(self, name), f"{where}.{name}"))
+            object.__setattr__(self, name, nonnegative(getattr(self, name), f"{where}.{name}", UncertaintyError))
         for name in ("beta_relative_error", "gamma_relative_error", "damping_relative_error"):
-            object.__setattr__(self, name, relative_error(getattr(self, name), f"{where}.{name}"))
+            object.__setattr__(self, name, relative_error(getattr(self, name), f"{where}.{name}", UncertaintyError))
         for name in ("curl_beta_inserting", "curl_beta_inserted", "vertical_push_gamma"):
-            object.__setattr__(self, name, finite_number(getattr(self, name), f"{where}.{name}"))
+            object.__setattr__(self, name, number(getattr(self, name), f"{where}.{name}", UncertaintyError))
 
 
 @dataclass(frozen=True)

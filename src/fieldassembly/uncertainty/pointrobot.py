@@ -28,7 +28,8 @@ import shapely
 from shapely.geometry import MultiPolygon, Polygon
 
 from fieldassembly.errors import UncertaintyError
-from fieldassembly.uncertainty.model import finite_number, nonnegative
+from fieldassembly.polygons import rings_of
+from fieldassembly.validators import nonnegative, number
 
 __all__ = ["PointRobotRun", "PointRobotWorld", "simulate_point_robot", "sample_cone_directions"]
 
@@ -64,24 +65,6 @@ def _unit(v) -> np.ndarray:
     return v / float(np.hypot(*v))
 
 
-def _oriented_rings(geometry) -> list[np.ndarray]:
-    polys = []
-    if isinstance(geometry, Polygon):
-        polys = [geometry]
-    elif isinstance(geometry, MultiPolygon):
-        polys = list(geometry.geoms)
-    elif geometry is not None and hasattr(geometry, "geoms"):
-        polys = [g for g in geometry.geoms if isinstance(g, Polygon)]
-    rings = []
-    for poly in polys:
-        if poly.is_empty:
-            continue
-        poly = shapely.orient_polygons(poly)
-        rings.append(np.asarray(poly.exterior.coords)[:-1])
-        rings.extend(np.asarray(r.coords)[:-1] for r in poly.interiors)
-    return rings
-
-
 class PointRobotWorld:
     """C-obstacles, goal and box, prepared once for many runs.
 
@@ -100,8 +83,8 @@ class PointRobotWorld:
     def __init__(self, obstacles, goal, friction: float = 0.0, bounds=None):
         self.obstacles = obstacles if obstacles is not None else Polygon()
         self.goal = goal
-        self.friction_angle = math.atan(nonnegative(friction, "friction (mu)"))
-        rings = _oriented_rings(self.obstacles)
+        self.friction_angle = math.atan(nonnegative(friction, "friction (mu)", UncertaintyError))
+        rings = rings_of(self.obstacles)
         starts, ends = [], []
         self.vertex_edges: dict[tuple[float, float], list[tuple[int, int]]] = {}
         for ring in rings:
@@ -119,7 +102,7 @@ class PointRobotWorld:
         lengths = np.hypot(t[:, 0], t[:, 1]) if len(t) else np.empty(0)
         self.tangent = t / lengths[:, None] if len(t) else t
         self.normal = np.stack([self.tangent[:, 1], -self.tangent[:, 0]], axis=1) if len(t) else t
-        self.goal_a, self.goal_b = self._edges(_oriented_rings(goal))
+        self.goal_a, self.goal_b = self._edges(rings_of(goal))
         scene = [g for g in (self.obstacles, goal) if g is not None and not g.is_empty]
         x0 = min(g.bounds[0] for g in scene)
         y0 = min(g.bounds[1] for g in scene)
@@ -243,7 +226,7 @@ class PointRobotWorld:
         if p.shape != (2,) or not np.all(np.isfinite(p)):
             raise UncertaintyError(f"simulate_point_robot.start: expected a finite point (x, y), got {start!r}")
         if np.ndim(velocity) == 0:
-            angle = finite_number(velocity, "simulate_point_robot.velocity")
+            angle = number(velocity, "simulate_point_robot.velocity", UncertaintyError)
             v = np.array([math.cos(angle), math.sin(angle)])
         else:
             v = np.asarray(velocity, dtype=float)
@@ -351,7 +334,7 @@ def sample_cone_directions(direction, cone_half_angle: float, count: int, rng: n
     """``count`` unit vectors with angles uniform in the cone (optionally its two extremes first)."""
     d = np.asarray(direction, dtype=float)
     center = float(d) if d.ndim == 0 else math.atan2(d[1], d[0])
-    half = nonnegative(cone_half_angle, "sample_cone_directions.cone_half_angle")
+    half = nonnegative(cone_half_angle, "sample_cone_directions.cone_half_angle", UncertaintyError)
     angles = center + rng.uniform(-half, half, size=count)
     if include_extremes:
         angles = np.concatenate([[center - half, center + half], angles])

@@ -17,9 +17,10 @@ from matplotlib.patches import PathPatch
 from matplotlib.path import Path as MplPath
 
 from fieldassembly.dynamics import pose_from_state
-from fieldassembly.execution import ROLES, ExecutionResult
+from fieldassembly.execution import ExecutionResult
 from fieldassembly.geometry import Part, Pose
-from fieldassembly.planning import AssemblyPlan, AssemblyProblem
+from fieldassembly.planning import AssemblyPlan, StageKind
+from fieldassembly.problem import ROLES, SIDES, AssemblyProblem
 
 __all__ = ["plot_snapshots", "plot_fields", "plot_trajectory", "animate_assembly", "part_patch"]
 
@@ -49,7 +50,7 @@ def _workspace_axes(ax, problem: AssemblyProblem, title: str) -> None:
     ax.set_ylim(-h, h)
     ax.set_aspect("equal")
     ax.axvline(0.0, color="0.35", lw=1.0, ls="--")
-    for side in ("left", "right"):
+    for side in SIDES:
         o = problem.workspace.origin(side)
         ax.plot(o[0], o[1], marker="+", color="0.4", ms=8)
     ax.set_title(title, fontsize=9)
@@ -81,9 +82,8 @@ def _poses_at(result: ExecutionResult, stage_index: int, time: float, problem: A
 
 def plot_snapshots(problem: AssemblyProblem, plan: AssemblyPlan, result: ExecutionResult, path: str | Path) -> Path:
     """The paper's Figure 1 panels (a)–(f): initial, centered, curl applied, oriented, push applied, assembled."""
-    names = [s.name for s in plan.stages]
-    i_rot = names.index("rotation")
-    i_push = names.index("horizontal push")
+    i_rot = plan.stages.index(plan.stage(StageKind.ROTATION))
+    i_push = plan.final_push_index
     rot_plan = plan.stages[i_rot]
     push_plan = plan.stages[i_push]
     t_curl = 0.5 * rot_plan.fields[plan.inserting_side].parameters.get("tau", 1.0) * math.pi / 2

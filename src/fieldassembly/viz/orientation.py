@@ -1,7 +1,7 @@
 """Figure: potential and torque of a part against its orientation, one column per field.
 
 Figures are built on :class:`matplotlib.figure.Figure` with the Agg canvas (no pyplot, no global
-backend change). The data come from :func:`fieldassembly.analysis.orientation_landscape`.
+backend change). The data come from :func:`fieldassembly.statics.orientation_landscape`.
 Conventions: ``docs/conventions.md``.
 """
 
@@ -14,7 +14,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from fieldassembly.analysis import OrientationLandscape, default_landscape_fields, orientation_landscape
+from fieldassembly.statics import OrientationLandscape, default_landscape_fields, orientation_landscape
 from fieldassembly.errors import InvalidGeometryError
 from fieldassembly.fields import Field
 from fieldassembly.geometry import Part
@@ -44,7 +44,7 @@ def plot_orientation_landscapes(part: Part, fields: Mapping[str, Field] | None =
     part : Part
     fields : mapping of str to Field, optional
         Label → field. Defaults to the four fields the paper compares
-        (:func:`fieldassembly.analysis.default_landscape_fields`): curl, squeeze, elliptic and radial
+        (:func:`fieldassembly.statics.default_landscape_fields`): curl, squeeze, elliptic and radial
         plus gravity.
     samples : int
         Orientations on [0, 2 pi].

@@ -1,0 +1,652 @@
+"""The jobs: compute, write and plot. ``fieldassembly run``, ``preimage``, ``orient``, ``montecarlo``
+and ``sweep`` each call one job here; the command line only parses and calls.
+
+Conventions: ``docs/conventions.md``. Every job writes through :mod:`fieldassembly.outputs`: an
+output folder is claimed for the job's command first (new, empty, or the same command's own earlier
+outputs with ``overwrite``), files appear only when all of them are written, and nothing a user
+made is ever deleted. Every check of the inputs happens before anything is written.
+
+This is the only module that reads a :class:`~fieldassembly.scenario.Scenario` *and* drives the
+studies and figures: the file format itself imports nothing above the planner.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import yaml
+
+from fieldassembly.dynamics import IntegratorSettings
+from fieldassembly.execution import ExecutionResult, execute
+from fieldassembly.montecarlo import runner as mc
+from fieldassembly.montecarlo.sampling import MonteCarloSpec
+from fieldassembly.montecarlo.store import ResultStore
+from fieldassembly.orientation import OrientationComparison, orientation_strategies, strategies_markdown
+from fieldassembly.outputs import (
+    OutputClaim,
+    as_claim,
+    claim_output_directory,
+    output_directory,
+    record_outputs,
+    write_json_atomic,
+    write_text_atomic,
+)
+from fieldassembly.planning import AssemblyPlan, plan_assembly
+from fieldassembly.problem import ROLES, AssemblyProblem
+from fieldassembly.errors import MonteCarloError, ScenarioError
+from fieldassembly.montecarlo.runner import parse_grid
+from fieldassembly.outputs import new_file_path, to_jsonable
+from fieldassembly.scenario import (
+    DEFAULT_EXAMPLE,
+    MAX_TRIALS,
+    Scenario,
+    example_text,
+    list_examples,
+    load_example,
+    load_scenario,
+)
+from fieldassembly.shapes import make_shape
+from fieldassembly.uncertainty.assembly import UncertaintyReport, analyze_section
+
+__all__ = [
+    "load",
+    "plan_scenario",
+    "ValidationOutcome",
+    "validate_scenario",
+    "example_listing",
+    "export_example",
+    "shape_from_spec",
+    "check_run_options",
+    "claim_output_directory",
+    "parse_grid",
+    "to_jsonable",
+    "OUTPUT_FILES",
+    "RunOutcome",
+    "build_report",
+    "run_assembly",
+    "PreimageOutcome",
+    "run_preimage",
+    "OrientOutcome",
+    "run_orient",
+    "scenario_uncertainty",
+    "monte_carlo_spec",
+    "MonteCarloJob",
+    "MonteCarloOutcome",
+    "SweepOutcome",
+    "prepare_montecarlo",
+    "run_montecarlo",
+    "prepare_sweep",
+    "run_sweep",
+    "interrupted_message",
+    "counterexample_yaml",
+]
+
+OUTPUT_FILES = ("report.json", "snapshots.png", "fields.png", "trajectory.png", "assembly.gif")
+STORE = "results.sqlite"
+STORE_FILES = (STORE, STORE + "-journal")
+
+
+# ----------------------------------------------------------------------------------------------
+# scenarios, examples and shapes
+# ----------------------------------------------------------------------------------------------
+
+
+def load(path: str | Path | None = None, example: str | None = None) -> Scenario:
+    """A scenario file, or a built-in example (the default one when neither is given)."""
+    if path is not None and example is not None:
+        raise ScenarioError("give either a SCENARIO file or --example NAME, not both")
+    if path is not None:
+        return load_scenario(path)
+    return load_example(example or DEFAULT_EXAMPLE)
+
+
+def plan_scenario(scenario: Scenario) -> AssemblyPlan:
+    """The scenario's plan (``fieldassembly plan``)."""
+    return plan_assembly(scenario.to_problem(), scenario.planner_settings())
+
+
+@dataclass(frozen=True, eq=False)
+class ValidationOutcome:
+    """A scenario that passed every check, its problem and its plan."""
+
+    scenario: Scenario
+    problem: AssemblyProblem
+    plan: AssemblyPlan
+
+
+def validate_scenario(path: str | Path) -> ValidationOutcome:
+    """Schema, physical checks and the planner's budgets (``fieldassembly validate``); raises on bad input."""
+    scenario = load_scenario(path)
+    problem = scenario.to_problem()
+    return ValidationOutcome(scenario, problem, plan_assembly(problem, scenario.planner_settings()))
+
+
+def example_listing() -> tuple[str, dict[str, str]]:
+    """The default example's name and every built-in example with its one-line description."""
+    return DEFAULT_EXAMPLE, list_examples()
+
+
+def export_example(name: str, to: str | Path | None = None) -> Path:
+    """Write a built-in example's YAML to ``to`` (default ``NAME.yaml``; a folder gets ``NAME.yaml``).
+
+    An existing file is never replaced.
+    """
+    text = example_text(name)
+    target = Path(to) if to is not None else Path(f"{name}.yaml")
+    if target.is_dir() and not target.is_symlink():
+        target = target / f"{name}.yaml"
+    write_text_atomic(new_file_path(target, "--to"), text, exclusive=True)
+    return target
+
+
+def shape_from_spec(spec: str):
+    """A library shape from ``NAME`` or ``NAME:key=value,key=value`` (``fieldassembly orient --shape``)."""
+    name, _, rest = spec.partition(":")
+    params = {}
+    for item in filter(None, (p.strip() for p in rest.split(","))):
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ScenarioError(f"--shape: expected key=value in {item[:40]!r}")
+        try:
+            params[key.strip()] = float(value)
+        except ValueError:
+            raise ScenarioError(f"--shape: expected a number for {key.strip()[:40]!r}, got {value[:40]!r}") from None
+    return make_shape(name.strip(), **params)
+
+
+def check_run_options(trials, seed, workers: int, oversubscribe: bool, backend: str, chunk_size) -> None:
+    """The Monte Carlo options' budgets (``docs/scenario.md``, Limits), before anything is computed."""
+    if trials is not None and not 1 <= trials <= MAX_TRIALS:
+        raise MonteCarloError(f"--trials: expected an integer in [1, {MAX_TRIALS}], got {trials}")
+    if seed is not None and not 0 <= seed < 2 ** 63:
+        raise MonteCarloError(f"--seed: expected an integer in [0, 2^63), got {seed}")
+    if chunk_size is not None and not 1 <= chunk_size <= 1_000_000:
+        raise MonteCarloError(f"--chunk-size: expected an integer in [1, 1000000], got {chunk_size}")
+    if backend not in mc.BACKENDS:
+        raise MonteCarloError(f"--backend: expected one of {', '.join(mc.BACKENDS)}, got {backend[:40]!r}")
+    cpus = os.cpu_count() or 1
+    if workers < 1:
+        raise MonteCarloError(f"--workers: expected an integer >= 1, got {workers}")
+    if workers > cpus and not oversubscribe:
+        raise MonteCarloError(f"--workers: {workers} workers on {cpus} CPUs; use at most {cpus} or add --oversubscribe")
+    if workers > 256:
+        raise MonteCarloError(f"--workers: expected at most 256, got {workers}")
+
+
+def scenario_uncertainty(scenario: Scenario, problem: AssemblyProblem, plan: AssemblyPlan,
+                         **overrides) -> UncertaintyReport:
+    """Section 4 for a scenario's plan; command-line values in ``overrides`` win over the file's."""
+    section = None if scenario.uncertainty is None else scenario.uncertainty.model_dump()
+    return analyze_section(problem, plan, section, **overrides)
+
+
+def monte_carlo_spec(scenario: Scenario, **overrides) -> MonteCarloSpec:
+    """The scenario's ``monte_carlo`` section as a spec, with ``trials``, ``seed``, ``chunk_size`` overrides."""
+    return mc.spec_with(MonteCarloSpec.from_section(scenario.monte_carlo.model_dump()), **overrides)
+
+
+def _integrator(scenario: Scenario, problem: AssemblyProblem) -> IntegratorSettings:
+    return IntegratorSettings(rtol=scenario.integrator.rtol, atol=scenario.integrator.atol,
+                              overlap_tolerance=problem.tolerance.overlap)
+
+
+# ----------------------------------------------------------------------------------------------
+# run and preimage
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class RunOutcome:
+    """What a run produced: the problem, the plan, the execution, the report and the files."""
+
+    problem: AssemblyProblem
+    plan: AssemblyPlan
+    result: ExecutionResult
+    report: dict
+    files: tuple[Path, ...]
+
+
+def build_report(scenario: Scenario, plan: AssemblyPlan, result: ExecutionResult) -> dict:
+    """The content of ``report.json``: scenario echo, plan, stage end states, errors, success, warnings."""
+    execution = result.to_dict()
+    warnings = list(execution.pop("warnings"))
+    warnings.extend(f"plan adjusted: {a}" for a in plan.adjustments)
+    return {
+        "scenario": scenario.echo(),
+        "plan": plan.to_dict(),
+        "execution": execution,
+        "errors": execution["errors"],
+        "success": result.success,
+        "warnings": warnings,
+    }
+
+
+def run_assembly(scenario: Scenario, out: OutputClaim | str | Path | None, figures: bool = True, gif: bool = True,
+                 progress: Callable[[str], None] | None = None) -> RunOutcome:
+    """Plan, execute and (when ``out`` is given) write every output into ``out``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    out : OutputClaim, path or None
+        Output folder, claimed for ``run`` (a path must be new or empty); its files appear only once
+        every one of them is written.
+    figures, gif : bool
+        Write the PNG figures and the GIF animation.
+    progress : callable, optional
+        Called with a short description before each step.
+    """
+    say = progress or (lambda message: None)
+    claim = None if out is None else as_claim(out, "run")
+    problem = scenario.to_problem()
+    say("planning")
+    plan = plan_assembly(problem, scenario.planner_settings())
+    result = execute(problem, plan, _integrator(scenario, problem),
+                     progress=lambda i, name: say(f"simulating stage {i + 1}: {name}"))
+    report = build_report(scenario, plan, result)
+    uncertainty = None
+    if scenario.uncertainty is not None:
+        say("computing the preimage of the final push")
+        uncertainty = scenario_uncertainty(scenario, problem, plan)
+        report["uncertainty"] = uncertainty.to_dict()
+    files: list[Path] = []
+    if claim is not None:
+        with output_directory(claim) as tmp:
+            write_json_atomic(tmp / "report.json", report)
+            names = ["report.json"]
+            if figures:
+                from fieldassembly.viz.assembly import animate_assembly, plot_fields, plot_snapshots, plot_trajectory
+
+                say("drawing snapshots.png")
+                plot_snapshots(problem, plan, result, tmp / "snapshots.png")
+                say("drawing fields.png")
+                plot_fields(problem, plan, tmp / "fields.png")
+                say("drawing trajectory.png")
+                plot_trajectory(problem, plan, result, tmp / "trajectory.png")
+                names += ["snapshots.png", "fields.png", "trajectory.png"]
+                if uncertainty is not None:
+                    from fieldassembly.viz.uncertainty import plot_figure6
+
+                    say("drawing preimage.png")
+                    plot_figure6(uncertainty, tmp / "preimage.png", f"{problem.name}: motion uncertainty at the final push")
+                    names.append("preimage.png")
+                if gif:
+                    say("rendering assembly.gif")
+                    animate_assembly(problem, plan, result, tmp / "assembly.gif")
+                    names.append("assembly.gif")
+        files = [claim.path / n for n in names]
+    return RunOutcome(problem, plan, result, report, tuple(files))
+
+
+@dataclass(frozen=True, eq=False)
+class PreimageOutcome:
+    """What ``fieldassembly preimage`` produced: the plan, section 4's report, and the files."""
+
+    plan: AssemblyPlan
+    report: UncertaintyReport
+    files: tuple[Path, ...]
+
+
+def run_preimage(scenario: Scenario, out: OutputClaim | str | Path | None, figure: bool = True,
+                 **overrides) -> PreimageOutcome:
+    """Plan the scenario and run section 4 on its final push; write ``report.json`` and ``preimage.png``.
+
+    ``out`` is an output folder (claimed for ``preimage``) or None. ``overrides`` are
+    ``position_uncertainty``, ``orientation_uncertainty``, ``velocity_uncertainty`` and ``friction``
+    (None: take the scenario's).
+    """
+    claim = None if out is None else as_claim(out, "preimage")
+    problem = scenario.to_problem()
+    plan = plan_assembly(problem, scenario.planner_settings())
+    report = scenario_uncertainty(scenario, problem, plan, **overrides)
+    files: list[Path] = []
+    if claim is not None:
+        with output_directory(claim) as tmp:
+            write_json_atomic(tmp / "report.json", {"scenario": scenario.echo(), "plan": plan.to_dict(),
+                                                    "uncertainty": report.to_dict()})
+            names = ["report.json"]
+            if figure:
+                from fieldassembly.viz.uncertainty import plot_figure6
+
+                plot_figure6(report, tmp / "preimage.png", f"{problem.name}: motion uncertainty at the final push")
+                names.append("preimage.png")
+        files = [claim.path / n for n in names]
+    return PreimageOutcome(plan, report, tuple(files))
+
+
+# ----------------------------------------------------------------------------------------------
+# orient
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class OrientOutcome:
+    """The comparison of orientation strategies for one part, its rows, and the files written."""
+
+    comparison: OrientationComparison
+    rows: list
+    files: tuple[Path, ...]
+
+    def to_dict(self) -> dict:
+        return {"part": self.comparison.part.name, "target": self.comparison.target_theta, "strategies": self.rows}
+
+
+def run_orient(part, target: float, damping: float, out: OutputClaim | str | Path | None) -> OrientOutcome:
+    """Compare curl, squeeze, elliptic and radial plus gravity at orienting ``part``; write the table and figure."""
+    claim = None if out is None else as_claim(out, "orient")
+    comparison = orientation_strategies(part, target, damping=damping)
+    rows = [{"strategy": s.strategy, "reaches_target": s.reaches_target, "coverage": s.coverage,
+             "outcomes": s.outcomes, "steps": s.steps, "duration": s.duration, "needs_sensing": s.needs_sensing,
+             "from_orientations": [list(iv) for iv in s.from_orientations], "note": s.note}
+            for s in comparison.strategies]
+    outcome = OrientOutcome(comparison, rows, ())
+    if claim is None:
+        return outcome
+    from fieldassembly.viz.orientation import plot_orientation_landscapes
+
+    with output_directory(claim) as tmp:
+        write_text_atomic(tmp / "strategies.md", strategies_markdown({part.name: comparison}))
+        write_json_atomic(tmp / "strategies.json", outcome.to_dict())
+        plot_orientation_landscapes(part).savefig(tmp / "orientation.png")
+    files = tuple(claim.path / n for n in ("strategies.md", "strategies.json", "orientation.png"))
+    return OrientOutcome(comparison, rows, files)
+
+
+# ----------------------------------------------------------------------------------------------
+# montecarlo and sweep
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class MonteCarloJob:
+    """A checked Monte Carlo run or sweep, ready to compute: nothing has been written yet.
+
+    Attributes
+    ----------
+    scenario : Scenario
+    context : RunContext
+        The problem, planner settings, spec (trials, seed and chunk size taken from the store when
+        resuming without them) and goal region the workers compute from.
+    claim : OutputClaim
+        The output folder, checked for the command.
+    resume : bool
+    grids : list of (name, values), or None for a single run
+    settings : dict
+        The run's settings (:func:`fieldassembly.montecarlo.runner.run_settings`).
+    stored : int
+        Trials already in the store (when resuming).
+    report : UncertaintyReport or None
+        Section 4 of the nominal plan, when the scenario has an ``uncertainty`` section.
+    """
+
+    scenario: Scenario
+    context: mc.RunContext
+    claim: OutputClaim
+    resume: bool
+    grids: list | None
+    settings: dict
+    stored: int
+    report: UncertaintyReport | None
+
+    @property
+    def spec(self) -> MonteCarloSpec:
+        return self.context.spec
+
+    @property
+    def points(self) -> int:
+        return len(mc.grid_points(self.grids))
+
+    @property
+    def store_path(self) -> Path:
+        return self.claim.path / STORE
+
+
+def _prepare(scenario: Scenario, out, command: str, grids, spec, trials, seed, chunk_size, resume: bool,
+             overwrite: bool) -> MonteCarloJob:
+    claim = claim_output_directory(out, command, overwrite=overwrite, resume=resume)
+    given = {"trials": trials, "seed": seed, "chunk_size": chunk_size}
+    if spec is None:
+        spec = monte_carlo_spec(scenario, **given)
+    else:
+        spec = mc.spec_with(spec, **given)
+        given = {k: getattr(spec, k) for k in given}
+    store = claim.path / STORE
+    stored = 0
+    if resume:
+        if not store.is_file():
+            raise MonteCarloError(f"--resume: there is no run to resume at {store}")
+        kept = ResultStore.read_settings(store)["spec"]
+        spec = mc.spec_with(spec, **{k: kept[k] for k in given if given[k] is None and k in kept})
+    grid_desc = None if grids is None else [[n, list(map(float, v))] for n, v in grids]
+    settings = mc.run_settings(scenario.echo(), spec, grid_desc)
+    if resume:
+        ResultStore(store, settings, resume=True).close()
+        stored = mc.stored_trials(store)
+    problem = scenario.to_problem()
+    plan = plan_assembly(problem, scenario.planner_settings())
+    report = scenario_uncertainty(scenario, problem, plan) if scenario.uncertainty is not None else None
+    context = mc.RunContext(problem, scenario.planner_settings(), spec,
+                            None if report is None else report.cspace.goal_region, scenario.echo())
+    # plan every distinct point now, so that a bad value is one line before anything is written
+    seen = set()
+    for point in mc.grid_points(grids):
+        key = point.get("damping")
+        if key in seen:
+            continue
+        seen.add(key)
+        try:
+            mc.point_context(context, point)
+        except ValueError as exc:
+            if not point:
+                raise
+            where = ", ".join(f"{k}={v:g}" for k, v in point.items())
+            raise type(exc)(f"--grid {where}: {exc}") from None
+    return MonteCarloJob(scenario, context, claim, resume, grids, settings, stored, report)
+
+
+def prepare_montecarlo(scenario: Scenario, out: str | Path, spec: MonteCarloSpec | None = None,
+                       trials: int | None = None, seed: int | None = None, chunk_size: int | None = None,
+                       resume: bool = False, overwrite: bool = False) -> MonteCarloJob:
+    """Check a Monte Carlo run before anything is computed or written.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    out : path
+        The output folder: new or empty, or this command's own earlier run with ``resume`` or
+        ``overwrite`` (:func:`fieldassembly.outputs.claim_output_directory`).
+    spec : MonteCarloSpec, optional
+        The run's uncertainty model; by default the scenario's ``monte_carlo`` section.
+    trials, seed, chunk_size : int, optional
+        Override the spec's. Resuming takes those not given from the store, and refuses
+        (:class:`~fieldassembly.errors.StoreError`) a store whose settings differ in anything.
+    """
+    return _prepare(scenario, out, "montecarlo", None, spec, trials, seed, chunk_size, resume, overwrite)
+
+
+def prepare_sweep(scenario: Scenario, grids: list[tuple[str, np.ndarray]], out: str | Path,
+                  spec: MonteCarloSpec | None = None, trials: int | None = None, seed: int | None = None,
+                  chunk_size: int | None = None, resume: bool = False, overwrite: bool = False) -> MonteCarloJob:
+    """Check a sweep (grids, output folder, every point's plan) before anything is computed or written."""
+    mc.check_grids(grids)
+    return _prepare(scenario, out, "sweep", grids, spec, trials, seed, chunk_size, resume, overwrite)
+
+
+def _start(job: MonteCarloJob) -> ResultStore:
+    """Replace earlier outputs when overwriting, record the store as ours, and open it."""
+    if not job.resume:
+        for rel in job.claim.previous:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(job.claim.path / rel)
+    record_outputs(job.claim, list(STORE_FILES))
+    return ResultStore(job.store_path, job.settings, job.resume)
+
+
+@dataclass(frozen=True, eq=False)
+class MonteCarloOutcome:
+    """A finished Monte Carlo run: its summary, the guarantee counts, and the files written.
+
+    Attributes
+    ----------
+    summary : MonteCarloSummary
+    guarantee : dict or None
+        Section 4's counts (``applies``, ``model``, ``margin``, ``inside``, ``inside_succeeded``,
+        ``counterexamples``, ...), when the scenario has an ``uncertainty`` section.
+    seed, computed, seconds : the run's seed, the trials computed in this session and their time
+    """
+
+    store_path: Path
+    summary: mc.MonteCarloSummary
+    guarantee: dict | None
+    seed: int
+    computed: int
+    seconds: float
+    files: tuple[Path, ...]
+
+    def to_dict(self) -> dict:
+        """What ``summary.json`` holds."""
+        out = self.summary.to_dict()
+        out.update({"seed": self.seed, "computed_this_session": self.computed,
+                    "seconds_this_session": self.seconds})
+        if self.guarantee is not None:
+            out["guarantee"] = self.guarantee
+        return out
+
+
+def run_montecarlo(job: MonteCarloJob, workers: int = 1, backend: str = "local", scheduler: str | None = None,
+                   on_chunk: Callable[[int, int], None] | None = None, figures: bool = True) -> MonteCarloOutcome:
+    """Run ``job.spec.trials`` trials of the scenario's plan into ``OUT/results.sqlite``.
+
+    Also writes ``OUT/summary.json`` (success rate, Wilson 95% interval, failure breakdown),
+    ``OUT/histograms.png`` (final errors) and, for a guaranteed plan, every counterexample as a
+    scenario file in ``OUT/counterexamples``. An interrupted run keeps every finished chunk; the same
+    command with ``--resume`` continues it.
+    """
+    if backend not in mc.BACKENDS:
+        raise MonteCarloError(f"--backend: expected one of {', '.join(mc.BACKENDS)}, got {backend!r}")
+    scenario, spec, out = job.scenario, job.spec, job.claim.path
+    store = _start(job)
+    try:
+        started = time.perf_counter()
+        computed = mc.run_points(job.context, store, None, workers, backend, scheduler, on_chunk)
+        elapsed = time.perf_counter() - started
+        summary = mc.summarize(store, 0)
+        written = ["summary.json"]
+        guarantee = None
+        if job.report is not None:
+            guarantee = _guarantee(job, store)
+            written += [str(Path(p).relative_to(out)) for p in guarantee["counterexamples"]]
+        outcome = MonteCarloOutcome(out / STORE, summary, guarantee, spec.seed, computed, elapsed, ())
+        files = [out / STORE, write_json_atomic(out / "summary.json", outcome.to_dict())]
+        if figures:
+            from fieldassembly.viz.montecarlo import plot_error_histograms
+
+            files.append(plot_error_histograms(store.read(0, ("success", "position_error", "orientation_error")),
+                                               spec, out / "histograms.png",
+                                               scenario.tolerance.position, scenario.tolerance.orientation))
+            written.append("histograms.png")
+        record_outputs(job.claim, list(STORE_FILES) + written)
+        return MonteCarloOutcome(out / STORE, summary, guarantee, spec.seed, computed, elapsed, tuple(files))
+    finally:
+        store.close()
+
+
+def _guarantee(job: MonteCarloJob, store: ResultStore) -> dict:
+    """Section 4's counts over the stored trials; counterexamples saved as scenario files."""
+    problem = job.context.problem
+    plan = plan_assembly(problem, job.context.settings)
+    data = store.read(0, mc.GUARANTEE_COLUMNS)
+    counts = mc.count_guarantee(problem, plan, job.report, data)
+    saved = []
+    if job.report.guaranteed and counts.counterexamples.size:
+        rows = store.read(0)
+        chosen = counts.counterexamples[:20]
+        names = [f"counterexamples/trial_{int(data['trial'][row])}.yaml" for row in chosen]
+        record_outputs(job.claim, list(STORE_FILES) + names)
+        for name, row in zip(names, chosen):
+            saved.append(str(write_text_atomic(job.claim.path / name, counterexample_yaml(job.scenario, rows, row))))
+    report = job.report.to_dict()
+    return {"applies": bool(job.report.guaranteed), "model": report["model"], "margin": report["margin"],
+            **counts.to_dict(), "counterexamples": saved}
+
+
+def counterexample_yaml(scenario: Scenario, data: dict, row: int) -> str:
+    """A scenario file that starts from one trial's initial poses and sensed angles."""
+    echo = scenario.echo()
+    echo["name"] = f"{scenario.name}-trial-{int(data['trial'][row])}"
+    echo["description"] = (f"Counterexample: trial {int(data['trial'][row])} started its final push inside the "
+                           f"guaranteed disk but missed the goal. Field gains radial {data['gain_radial'][row]:.9g}, "
+                           f"curl {data['gain_curl'][row]:.9g}, push {data['gain_push'][row]:.9g}; "
+                           f"damping {data['damping'][row]:.9g}.")
+    for role in ROLES:
+        suffix = role.key
+        part = echo["parts"][str(role)]
+        c = np.array([data[f"start_x{suffix}"][row], data[f"start_y{suffix}"][row]])
+        theta = float(data[f"start_theta{suffix}"][row])
+        pose = scenario.build_part(role).pose_from_centroid(c, theta)
+        part["pose"] = [float(pose.x), float(pose.y), float(pose.theta)]
+        part["sensed_theta"] = float(data[f"sensed_theta{suffix}"][row])
+    echo.pop("monte_carlo", None)
+    return yaml.safe_dump(echo, sort_keys=False)
+
+
+@dataclass(frozen=True, eq=False)
+class SweepOutcome:
+    """A finished sweep: one row per grid point, and the files written."""
+
+    store_path: Path
+    points: list
+    files: tuple[Path, ...]
+
+
+def run_sweep(job: MonteCarloJob, workers: int = 1, backend: str = "local", scheduler: str | None = None,
+              on_chunk: Callable[[int, int], None] | None = None) -> SweepOutcome:
+    """Monte Carlo runs over a parameter grid; writes a robustness map and a table.
+
+    Outputs in ``OUT``: ``results.sqlite`` (every trial, keyed by grid point), ``sweep.csv`` and
+    ``sweep.json`` (one row per point: parameters, success rate, Wilson interval, failure causes,
+    plan feasibility) and ``robustness_map.png``.
+    """
+    if backend not in mc.BACKENDS:
+        raise MonteCarloError(f"--backend: expected one of {', '.join(mc.BACKENDS)}, got {backend!r}")
+    scenario, spec, grids, out = job.scenario, job.spec, job.grids, job.claim.path
+    store = _start(job)
+    try:
+        mc.run_points(job.context, store, grids, workers, backend, scheduler, on_chunk)
+        rows = []
+        for p_index, overrides in enumerate(mc.grid_points(grids)):
+            summary = mc.summarize(store, p_index)
+            plan = mc.point_context(job.context, overrides).plan
+            rows.append({**overrides, "trials": summary.trials, "success_rate": summary.success_rate,
+                         "wilson_lo": summary.wilson_95[0], "wilson_hi": summary.wilson_95[1],
+                         "plan_feasible": plan.feasible, **{f"fail_{k.replace(' ', '_').replace('-', '_')}": v
+                                                            for k, v in summary.failures.items()}})
+        header = list(rows[0])
+        csv = "\n".join([",".join(header)] + [",".join(str(r[h]) for h in header) for r in rows]) + "\n"
+        from fieldassembly.viz.montecarlo import plot_robustness_map
+
+        grid_desc = [[n, list(map(float, v))] for n, v in grids]
+        files = [out / STORE, write_text_atomic(out / "sweep.csv", csv),
+                 write_json_atomic(out / "sweep.json", {"grid": grid_desc, "points": rows, "seed": spec.seed,
+                                                         "trials_per_point": spec.trials})]
+        rates = np.array([r["success_rate"] for r in rows])
+        files.append(plot_robustness_map([(n, v) for n, v in grids], rates, out / "robustness_map.png",
+                                         f"{scenario.name}: success rate, {spec.trials} trials per point"))
+        record_outputs(job.claim, list(STORE_FILES) + ["sweep.csv", "sweep.json", "robustness_map.png"])
+        return SweepOutcome(out / STORE, rows, tuple(files))
+    finally:
+        store.close()
+
+
+def interrupted_message(job: MonteCarloJob) -> str:
+    """The one line an interrupted Monte Carlo job ends with: what is stored and how to go on."""
+    total = job.spec.trials * job.points
+    done = mc.stored_trials(job.store_path) if job.store_path.is_file() else 0
+    return (f"interrupted: {done} of {total} trials are stored in {job.claim.path}; run the same command with "
+            "--resume to continue")

@@ -1,0 +1,156 @@
+"""One meaning of success: the errors of an assembled pair and the verdict on them.
+
+Conventions: ``docs/conventions.md``. The execution of a plan, the section-4 guarantee check and
+every Monte Carlo trial judge their outcome here, with the same rule: an assembly succeeds when
+the parts never overlapped (beyond the overlap tolerance) and the final pose of P1 relative to P2
+is within the tolerance. The cause of a failure is the first of :class:`FailureCause` that holds;
+a part over the dividing line when the plan did not allow it is named first, but on its own (an
+assembly that still ends within the tolerance) it is a warning, not a failure.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import StrEnum
+
+import numpy as np
+
+from fieldassembly.geometry import Pose, wrap_angles
+from fieldassembly.problem import AssemblyProblem, Role
+
+__all__ = [
+    "FailureCause",
+    "FAILURE_CAUSES",
+    "AssemblyErrors",
+    "AssemblyErrorsBatch",
+    "Verdict",
+    "assembly_errors",
+    "assembly_errors_batch",
+    "judge",
+]
+
+
+class FailureCause(StrEnum):
+    """Why an assembly failed, in the order the verdict tests them."""
+
+    HALF_PLANE_VIOLATION = "half-plane violation"
+    OVERLAP = "overlap"
+    POSITION = "position error"
+    ORIENTATION = "orientation error"
+
+
+FAILURE_CAUSES = tuple(c.value for c in FailureCause)
+"""The causes' words, indexed as :attr:`Verdict.cause` indexes them."""
+
+
+@dataclass(frozen=True)
+class AssemblyErrors:
+    """Final errors of the assembled pair against the assembly pose.
+
+    ``position`` and ``orientation`` are those of P1's frame relative to P2's frame (what the
+    assembly is about); ``inserted_position`` / ``inserted_orientation`` those of P2 against its
+    target pose in the world.
+    """
+
+    position: float
+    orientation: float
+    inserted_position: float
+    inserted_orientation: float
+
+    def to_dict(self) -> dict:
+        return {"position": self.position, "orientation": self.orientation,
+                "inserted_position": self.inserted_position, "inserted_orientation": self.inserted_orientation}
+
+
+@dataclass(frozen=True, eq=False)
+class AssemblyErrorsBatch:
+    """:class:`AssemblyErrors` of many trials, one (N,) array per error."""
+
+    position: np.ndarray
+    orientation: np.ndarray
+    inserted_position: np.ndarray
+    inserted_orientation: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.position)
+
+    def row(self, i: int) -> AssemblyErrors:
+        return AssemblyErrors(float(self.position[i]), float(self.orientation[i]), float(self.inserted_position[i]),
+                              float(self.inserted_orientation[i]))
+
+
+def assembly_errors_batch(problem: AssemblyProblem, inserting_poses: np.ndarray,
+                          inserted_poses: np.ndarray) -> AssemblyErrorsBatch:
+    """Final errors for many trials at once: poses are (N, 3) arrays of frame poses.
+
+    ``position`` is the distance between P1's centroid, expressed in P2's frame, and where the
+    assembly puts it; ``orientation`` the wrapped relative-angle error; ``inserted_*`` P2's errors
+    against its target pose in the world.
+    """
+    targets = problem.target_poses()
+    p1 = np.atleast_2d(np.asarray(inserting_poses, dtype=float))
+    p2 = np.atleast_2d(np.asarray(inserted_poses, dtype=float))
+    c1 = problem.inserting.centroid
+    cos1, sin1 = np.cos(p1[:, 2]), np.sin(p1[:, 2])
+    c1_world = p1[:, :2] + np.stack([cos1 * c1[0] - sin1 * c1[1], sin1 * c1[0] + cos1 * c1[1]], axis=-1)
+    d = c1_world - p2[:, :2]
+    cos2, sin2 = np.cos(p2[:, 2]), np.sin(p2[:, 2])
+    actual = np.stack([cos2 * d[:, 0] + sin2 * d[:, 1], -sin2 * d[:, 0] + cos2 * d[:, 1]], axis=-1)
+    wanted = problem.assembly.relative_pose.to_world(c1[None])[0]
+    rel_theta = p1[:, 2] - p2[:, 2] - problem.assembly.relative_pose.theta
+    c2 = problem.inserted.centroid
+    c2_world = p2[:, :2] + np.stack([cos2 * c2[0] - sin2 * c2[1], sin2 * c2[0] + cos2 * c2[1]], axis=-1)
+    c2_target = problem.inserted.centroid_world(targets[Role.INSERTED])
+    return AssemblyErrorsBatch(
+        position=np.hypot(*(actual - wanted).T),
+        orientation=np.abs(np.atleast_1d(wrap_angles(rel_theta))),
+        inserted_position=np.hypot(*(c2_world - c2_target).T),
+        inserted_orientation=np.abs(np.atleast_1d(wrap_angles(p2[:, 2] - targets[Role.INSERTED].theta))),
+    )
+
+
+def assembly_errors(problem: AssemblyProblem, poses: dict) -> AssemblyErrors:
+    """Errors of P1's pose relative to P2 and of P2's pose against the assembly targets."""
+    errs = assembly_errors_batch(problem, Pose.coerce(poses[Role.INSERTING]).as_array()[None],
+                                 Pose.coerce(poses[Role.INSERTED]).as_array()[None])
+    return errs.row(0)
+
+
+@dataclass(frozen=True, eq=False)
+class Verdict:
+    """The judgement of one or many assemblies.
+
+    Attributes
+    ----------
+    success : bool or (N,) bool array
+    cause : int or (N,) int array
+        Index into :data:`FAILURE_CAUSES`, -1 for a success.
+    """
+
+    success: np.ndarray
+    cause: np.ndarray
+
+    @property
+    def failure(self) -> str | None:
+        """The cause's words for a single assembly (None when it succeeded)."""
+        c = int(np.asarray(self.cause).reshape(-1)[0])
+        return None if c < 0 else FAILURE_CAUSES[c]
+
+    def failures(self) -> list[str | None]:
+        """The cause's words of every assembly of a batch."""
+        return [None if c < 0 else FAILURE_CAUSES[c] for c in np.atleast_1d(self.cause)]
+
+
+def judge(problem: AssemblyProblem, violated, overlapped, position_error, orientation_error) -> Verdict:
+    """Success and failure cause of one or many assemblies (arrays broadcast).
+
+    Success means no overlap and final errors within the problem's tolerance. The cause of a
+    failure is the first of :class:`FailureCause` that holds (see the module docstring).
+    """
+    tolerance = problem.tolerance
+    violated, overlapped = np.asarray(violated, bool), np.asarray(overlapped, bool)
+    pos_bad = np.asarray(position_error) > tolerance.position
+    ori_bad = np.asarray(orientation_error) > tolerance.orientation
+    success = ~overlapped & ~pos_bad & ~ori_bad
+    cause = np.select([violated, overlapped, pos_bad, ori_bad], [0, 1, 2, 3], default=-1)
+    return Verdict(success[()], np.where(success, -1, cause)[()])

@@ -47,7 +47,7 @@ import fieldassembly
 from fieldassembly.fields import FieldSum
 from fieldassembly.geometry import rings_moments
 from fieldassembly.montecarlo.batch import run_batch
-from fieldassembly.montecarlo.runner import prepare_montecarlo, run_montecarlo
+from fieldassembly.jobs import prepare_montecarlo, run_montecarlo
 from fieldassembly.montecarlo.sampling import (
     ROLES,
     ErrorModel,
@@ -307,7 +307,7 @@ def run_mc(scenario, spec, workers: int) -> dict:
 
     with tempfile.TemporaryDirectory(prefix="fa-bench-mc-") as tmp:
         t0 = time.perf_counter()
-        outcome = run_montecarlo(prepare_montecarlo(scenario, Path(tmp) / "run", spec), workers=workers,
+        outcome = run_montecarlo(prepare_montecarlo(scenario, Path(tmp) / "run", spec), workers=workers, viewers=False,
                                  figures=False, on_chunk=lambda point, n: marks.append(
                                      ((marks[-1][0] if marks else 0) + n, time.perf_counter() - t0)))
         wall = time.perf_counter() - t0
@@ -355,7 +355,7 @@ def memory_child(trials: int, workers: int, seed: int) -> None:
 
     with tempfile.TemporaryDirectory(prefix="fa-bench-mem-") as tmp:
         rss_start = _vm("VmRSS")
-        outcome = run_montecarlo(prepare_montecarlo(scenario, Path(tmp) / "run", spec), workers=workers,
+        outcome = run_montecarlo(prepare_montecarlo(scenario, Path(tmp) / "run", spec), workers=workers, viewers=False,
                                  figures=False, on_chunk=on_chunk)
         wall = time.perf_counter() - t0
         db_bytes = (Path(tmp) / "run" / "results.sqlite").stat().st_size

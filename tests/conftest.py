@@ -7,6 +7,7 @@ import pytest
 from hypothesis import strategies as st
 
 from fieldassembly import Part
+from fieldassembly.scenario import example_text
 
 
 @pytest.fixture
@@ -45,3 +46,14 @@ random_star = st.builds(
     st.floats(0.0, 2 * np.pi),
 )
 """Random simple non-convex polygons (star-shaped about the origin)."""
+
+
+def contact_free_example(folder, name: str):
+    """A built-in example written to ``folder/NAME.yaml`` with ``contact: {enabled: false}`` appended.
+
+    For tests of the Monte Carlo machinery (resume, chunks, signals), which need many fast trials and
+    a mix of successes and failures, not the contact engine.
+    """
+    path = folder / f"{name}.yaml"
+    path.write_text(example_text(name) + "contact: {enabled: false}\n")
+    return path

@@ -208,3 +208,160 @@ def test_orient_bad_input(capsys, args, words):
     assert main(["orient", *args]) == 2
     err = capsys.readouterr().err
     assert len(err.strip().splitlines()) == 1 and words in err
+
+
+# ---- the viewer: run --no-viewer, view, and the Monte Carlo pages ------------------------------------
+
+
+def embedded_data(page: Path) -> dict:
+    """The JSON a viewer page carries (fieldassembly.viz.viewer.render_viewer_html)."""
+    text = page.read_text(encoding="utf-8")
+    tag = '<script type="application/json" id="viewer-data">'
+    start = text.index(tag) + len(tag)
+    return json.loads(text[start:text.index("</script>", start)])
+
+
+def manifest_files(folder: Path) -> list[str]:
+    return json.loads((folder / MANIFEST).read_text())["files"]
+
+
+def tree(root: Path) -> dict:
+    return {p.relative_to(root).as_posix(): p.read_bytes() if p.is_file() else None for p in sorted(root.rglob("*"))}
+
+
+@pytest.fixture(scope="module")
+def quiet_run(tmp_path_factory):
+    """A run's outputs without the viewer page (and without figures, for speed)."""
+    out = tmp_path_factory.mktemp("run") / "out"
+    assert main(["run", "--out", str(out), "--no-gif", "--no-viewer"]) == 0
+    return out
+
+
+def copy_of(folder: Path, to: Path) -> Path:
+    import shutil
+
+    shutil.copytree(folder, to)
+    return to
+
+
+def test_no_viewer_leaves_the_page_out_and_view_rebuilds_it(quiet_run, tmp_path, capsys):
+    out = copy_of(quiet_run, tmp_path / "out")
+    assert not (out / "viewer.html").exists() and "viewer.html" not in manifest_files(out)
+    assert main(["view", str(out)]) == 0
+    assert "wrote" in capsys.readouterr().out
+    page = out / "viewer.html"
+    assert "viewer.html" in manifest_files(out)
+    # the page shows the poses of report.json at every stage boundary (the data keeps 12 digits)
+    data, report = embedded_data(page), json.loads((out / "report.json").read_text())
+    for i, stage in enumerate(report["execution"]["stages"]):
+        k = data["stages"][i]["end_frame"]
+        for role in ("inserting", "inserted"):
+            assert data["frames"]["poses"][role][k] == pytest.approx(stage["end_poses"][role], abs=1e-9)
+    # the page is never replaced unasked; --overwrite replaces only it
+    before = tree(out)
+    assert main(["view", str(out)]) == 2
+    assert "already exists (this run's viewer page); add --overwrite" in capsys.readouterr().err
+    assert tree(out) == before
+    assert main(["view", str(out / "report.json"), "--overwrite"]) == 0
+    assert sorted(tree(out)) == sorted(before)
+    # elsewhere, as a new file only
+    assert main(["view", str(out), "--out", str(tmp_path / "copy.html")]) == 0
+    assert embedded_data(tmp_path / "copy.html") == data
+    assert main(["view", str(out), "--out", str(tmp_path / "copy.html")]) == 2
+    assert "already exists" in capsys.readouterr().err
+    # the page is the run's own output: a later run --overwrite --no-viewer removes it
+    assert main(["run", "--out", str(out), "--no-gif", "--no-viewer", "--overwrite"]) == 0
+    assert not page.exists()
+
+
+def _tampered(report: dict) -> dict:
+    report["execution"]["stages"][-1]["end_poses"]["inserting"][0] += 1e-6
+    return report
+
+
+def _bad_scenario(report: dict) -> dict:
+    report["scenario"]["damping"] = "slow"
+    return report
+
+
+@pytest.mark.parametrize("change, argv, words", [
+    (_tampered, [], "execution.stages[2].end_poses.inserting: the run re-executed from the report's scenario"),
+    (_bad_scenario, [], "damping: input should be a valid number, got 'slow'"),
+    (lambda r: {"scenario": r["scenario"]}, [], "is not a report of 'fieldassembly run'"),
+    (None, ["--copy"], "is written into a folder of 'fieldassembly run' outputs, and this one is refused"),
+], ids=["tampered pose", "bad scenario", "a preimage-like report", "a folder that is not a run's"])
+def test_view_bad_input_is_one_line_exit_2_and_nothing_written(quiet_run, tmp_path, capsys, change, argv, words):
+    out = copy_of(quiet_run, tmp_path / "out")
+    if change is not None:
+        (out / "report.json").write_text(json.dumps(change(json.loads((out / "report.json").read_text()))))
+    if argv == ["--copy"]:
+        # report.json copied into a folder of the user's: the page goes there only with --out
+        (tmp_path / "mine").mkdir()
+        (tmp_path / "mine" / "report.json").write_bytes((out / "report.json").read_bytes())
+        out, argv = tmp_path / "mine", []
+    before = tree(tmp_path)
+    assert main(["view", str(out), *argv]) == 2
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: ") and words in lines[0], lines
+    assert tree(tmp_path) == before
+
+
+def _gain_error_scenario(tmp_path: Path, guarantee: bool) -> Path:
+    # the push gain off by 2%: almost every trial stops short of the slot (issue 11)
+    data = json.loads(json.dumps(BASE))
+    data.setdefault("monte_carlo", {})["field_error"] = {"push": 0.02}
+    if not guarantee:
+        data.pop("uncertainty")
+    return write(tmp_path, data, f"gain_{guarantee}.yaml")
+
+
+def test_montecarlo_writes_viewer_pages_of_failed_trials(tmp_path, capsys):
+    from collections import Counter
+
+    from fieldassembly.jobs import MAX_FAILURE_PAGES
+
+    mc = tmp_path / "mc"
+    assert main(["montecarlo", str(_gain_error_scenario(tmp_path, False)), "--trials", "5", "--out", str(mc)]) == 0
+    assert "viewer pages of failed trials" in capsys.readouterr().out
+    summary = json.loads((mc / "summary.json").read_text())
+    pages = summary["viewers"]
+    causes = Counter(p["cause"] for p in pages)
+    assert pages and sum(summary["failures"].values()) > len(pages)
+    assert all(n <= MAX_FAILURE_PAGES for n in causes.values())
+    for p in pages:
+        path = mc / p["page"]
+        assert p["page"].startswith("failed_trials/") and p["page"] in manifest_files(mc)
+        data = embedded_data(path)
+        assert data["name"].endswith(f"Monte Carlo trial {p['trial']}")
+        assert data["outcome"]["warnings"][0].startswith(f"Monte Carlo trial {p['trial']} (seed ")
+        assert repr(p["cause"]) in data["outcome"]["warnings"][0]
+    # the pages are of the first failing trials of each cause, as the store records them
+    import sqlite3
+
+    con = sqlite3.connect(mc / "results.sqlite")
+    try:
+        rows = con.execute("SELECT trial, cause FROM trials WHERE point = 0 ORDER BY trial").fetchall()
+    finally:
+        con.close()
+    first: dict[str, list[int]] = {}
+    for trial, cause in rows:
+        if cause and len(first.setdefault(cause, [])) < MAX_FAILURE_PAGES:
+            first[cause].append(trial)
+    assert sorted(p["trial"] for p in pages) == sorted(t for ts in first.values() for t in ts)
+    # --no-viewer writes none
+    assert main(["montecarlo", str(_gain_error_scenario(tmp_path, False)), "--trials", "5", "--no-viewer",
+                 "--out", str(tmp_path / "bare")]) == 0
+    assert json.loads((tmp_path / "bare" / "summary.json").read_text())["viewers"] == []
+    assert not list((tmp_path / "bare").rglob("*.html"))
+
+
+def test_montecarlo_writes_a_viewer_page_beside_each_counterexample(tmp_path):
+    mc = tmp_path / "mc"
+    assert main(["montecarlo", str(_gain_error_scenario(tmp_path, True)), "--trials", "3", "--out", str(mc)]) == 0
+    summary = json.loads((mc / "summary.json").read_text())
+    saved = sorted(Path(p).relative_to(mc).as_posix() for p in summary["guarantee"]["counterexamples"])
+    assert saved and sorted(p["page"] for p in summary["viewers"]) == sorted(s[:-len("yaml")] + "html" for s in saved)
+    for name in saved:
+        page = mc / (name[:-len("yaml")] + "html")
+        assert page.is_file() and page.relative_to(mc).as_posix() in manifest_files(mc)
+

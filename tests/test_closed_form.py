@@ -54,8 +54,11 @@ def test_corrected_eq9_differs_from_printed_eq9():
 def test_overshoot_values_from_notes(rho, k, expected):
     # NOTES.md: first overshoot 0.62 x0 (rho 1, k 0.3), 0.16 x0 (k 1), 0.72 x0 (rho 2, k 0.3)
     assert cf.centering_overshoot(rho, k) == pytest.approx(expected, abs=0.005)
+    # the first extremum after release is at t = pi / lam; solve_ivp puts it at -x0 exp(-k pi / (2 rho lam))
     lam = math.sqrt(4 * rho - k * k) / (2 * rho)
-    assert cf.centering(1.0, math.pi / lam, rho, k).position == pytest.approx(-cf.centering_overshoot(rho, k), rel=1e-12)
+    first_extremum = ode_centering(1.0, 0.0, rho, k, 1.0, np.array([0.0, math.pi / lam]))[0, -1]
+    assert first_extremum == pytest.approx(-math.exp(-k * math.pi / (2 * rho * lam)), rel=1e-9)
+    assert cf.centering_overshoot(rho, k) == pytest.approx(-first_extremum, rel=1e-9)
     assert cf.centering_overshoot(0.2, 1.5) == 0.0
 
 
@@ -72,20 +75,43 @@ def test_settle_time_is_the_last_tolerance_crossing(rho, k, beta, v0):
     assert np.abs(cf.centering(x0, before, rho, k, beta, v0).position).max() > tol
 
 
-def test_rotation_law_and_inverse():
+def test_rotation_and_push_laws_against_reference_values():
     # paper section 3.2: k = 0.3, theta = pi -> beta = 0.6 pi / (pi - 2) = 1.651163
     assert cf.curl_beta_for_angle(math.pi, 0.3) == pytest.approx(1.651163, abs=5e-7)
-    assert cf.damping_reciprocal(0.3) == pytest.approx((math.pi - 2) / 0.6)
-    assert cf.rotation_angle(cf.curl_beta_for_angle(1.234, 0.7), 0.7) == pytest.approx(1.234, rel=1e-15)
-    assert cf.push_distance(cf.push_gamma_for_distance(2.5, 0.4), 0.4) == pytest.approx(2.5, rel=1e-15)
+    assert cf.rotation_angle(1.651163, 0.3) == pytest.approx(math.pi, abs=2e-6)
+    # eq. (15): eta = (pi - 2) / (2 k)
+    assert cf.damping_reciprocal(0.3) == pytest.approx((math.pi - 2) / 0.6, rel=1e-15)
+    # eq. (15) and (17) written out: theta = beta (pi - 2) / (2 k), d = gamma (pi - 2) / (2 k)
+    assert cf.curl_beta_for_angle(1.234, 0.7) == pytest.approx(1.234 * 2 * 0.7 / (math.pi - 2), rel=1e-15)
+    assert cf.push_gamma_for_distance(2.5, 0.4) == pytest.approx(2.5 * 2 * 0.4 / (math.pi - 2), rel=1e-15)
+    assert cf.push_distance(0.8, 0.4) == pytest.approx(0.8 * (math.pi - 2) / 0.8, rel=1e-15)
+    # NOTES.md: a time-scaled profile has G = tau (pi/2 - 1)
     tau = 2.5
-    assert cf.rotation_angle(1.0, 0.3, FadeOut(tau=tau)) == pytest.approx(tau * (math.pi / 2 - 1) / 0.3)
+    assert cf.rotation_angle(1.0, 0.3, FadeOut(tau=tau)) == pytest.approx(tau * (math.pi / 2 - 1) / 0.3, rel=1e-14)
+    assert cf.push_gamma_for_distance(2.5, 0.4, FadeOut(tau=tau)) == pytest.approx(
+        2.5 * 0.4 / (tau * (math.pi / 2 - 1)), rel=1e-14)
 
 
-@pytest.mark.parametrize("profile", [FadeOut(), FadeOut(t0=0.5, tau=2.0), Constant(0.7),
-                                     UserProfile(lambda s: s * (2 - s), support=(0, 2))],
-                         ids=["paper", "scaled", "constant", "user"])
-def test_first_order_response_matches_ode(profile):
+@pytest.mark.parametrize("tau", [1.0, 0.35, 2.5])
+def test_planned_turn_is_reached_by_the_ode(tau):
+    # independent: solve_ivp of eq. (12), rho theta'' + k theta' = beta g(t), for the beta the inverse gives
+    rho, k, turn = 1.7, 0.45, -2.2
+    profile = FadeOut(tau=tau)
+    beta = cf.curl_beta_for_angle(turn, k, profile)
+    end = tau * math.pi / 2
+    rhs = lambda s, z: [z[1], (beta * float(profile(s)) - k * z[1]) / rho]
+    on = solve_ivp(rhs, (0, end), [0.0, 0.0], rtol=1e-12, atol=1e-14, method="DOP853")
+    theta_end, omega_end = on.y[:, -1]
+    # after the profile ends the spin decays freely and adds rho omega / k
+    assert theta_end + rho * omega_end / k == pytest.approx(turn, rel=1e-10)
+
+
+# G by hand: 1 - sin t on [0, pi/2] integrates to pi/2 - 1 (scaled by tau, NOTES.md); s (2 - s) on [0, 2] to 4/3;
+# a constant profile never ends (an unbounded slide)
+@pytest.mark.parametrize("profile, expected_integral", [
+    (FadeOut(), math.pi / 2 - 1), (FadeOut(t0=0.5, tau=2.0), 2.0 * (math.pi / 2 - 1)), (Constant(0.7), math.inf),
+    (UserProfile(lambda s: s * (2 - s), support=(0, 2)), 4.0 / 3.0)], ids=["paper", "scaled", "constant", "user"])
+def test_first_order_response_matches_ode(profile, expected_integral):
     rho, k, m = 1.3, 0.45, 0.8
     t = np.linspace(0, 25, 251)
     res = cf.first_order_response(m, t, rho, k, profile)
@@ -99,8 +125,7 @@ def test_first_order_response_matches_ode(profile):
     ref = np.column_stack([next(f for a, b, f in pieces if a <= ti <= b)(ti) for ti in t])
     np.testing.assert_allclose(res.displacement, ref[0], atol=1e-9)
     np.testing.assert_allclose(res.rate, ref[1], atol=1e-9)
-    if math.isfinite(res.total):
-        assert res.total == pytest.approx(m * profile.integral / k, rel=1e-12)
+    assert res.total == pytest.approx(m * expected_integral / k, rel=1e-12)
 
 
 @pytest.mark.parametrize("ratio, expected", [(0.1, 0.109), (0.3, 0.291), (0.5, 0.434), (0.6, 0.493),
@@ -108,9 +133,10 @@ def test_first_order_response_matches_ode(profile):
 def test_active_phase_fraction_table(ratio, expected):
     # NOTES.md table of d1/d against k/rho
     assert cf.active_phase_fraction(1.0, ratio) == pytest.approx(expected, abs=6e-4)
-    # independent: closed-form response at the end of the active phase over the total
-    res = cf.first_order_response(1.0, math.pi / 2, 1.0, ratio, FadeOut())
-    assert cf.active_phase_fraction(1.0, ratio) == pytest.approx(float(res.displacement) / res.total, rel=1e-12)
+    # independent: solve_ivp of the push law u'' + (k/rho) u' = g(t) over the active phase, over d = G/k (eq. 17)
+    on = solve_ivp(lambda s, z: [z[1], 1.0 - math.sin(s) - ratio * z[1]], (0, math.pi / 2), [0.0, 0.0],
+                   rtol=1e-12, atol=1e-14, method="DOP853")
+    assert cf.active_phase_fraction(1.0, ratio) == pytest.approx(on.y[0, -1] / ((math.pi / 2 - 1) / ratio), rel=1e-9)
 
 
 def test_active_phase_threshold_of_notes():
@@ -148,8 +174,14 @@ def test_vectorized_oscillator_matches_regime_closed_forms(rho, k, beta, v0):
 def test_vectorized_fadeout_response_broadcasts_over_trials():
     a = np.array([0.2, 0.7, 1.9])
     tau = np.array([1.0, 0.4, 2.0])
-    disp, rate = cf.fadeout_response(0.8 / 1.3, a, tau, 5.0)
+    c = 0.8 / 1.3
+    disp, rate = cf.fadeout_response(c, a, tau, 5.0)
     for i in range(3):
-        ref = cf.first_order_response(0.8, 5.0, 1.3, a[i] * 1.3, FadeOut(tau=tau[i]))
-        assert disp[i] == pytest.approx(float(ref.displacement), rel=1e-13)
-        assert rate[i] == pytest.approx(float(ref.rate), rel=1e-12)
+        # reference: solve_ivp of u'' + a u' = c g(t / tau), restarted where the profile ends
+        end = tau[i] * math.pi / 2
+        on = solve_ivp(lambda s, z: [z[1], c * (1 - math.sin(s / tau[i])) - a[i] * z[1]], (0, end), [0.0, 0.0],
+                       rtol=1e-12, atol=1e-14, method="DOP853")
+        off = solve_ivp(lambda s, z: [z[1], -a[i] * z[1]], (end, 5.0), on.y[:, -1], rtol=1e-12, atol=1e-14,
+                        method="DOP853")
+        assert disp[i] == pytest.approx(off.y[0, -1], rel=1e-10)
+        assert rate[i] == pytest.approx(off.y[1, -1], rel=1e-10)

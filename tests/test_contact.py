@@ -447,6 +447,7 @@ def _jams(peg: Part, theta: float, mu: float, force: np.ndarray) -> bool:
     return p["sigma"] <= 0 and min(p["normals"]) >= 0 and p["static"]
 
 
+@pytest.mark.slow
 def test_two_point_contact_of_a_peg_in_a_slot():
     """A 3x1 peg in two-point contact in a 1.1 wide slot, pushed along the slot by a uniform push.
 
@@ -467,6 +468,8 @@ def test_two_point_contact_of_a_peg_in_a_slot():
     preload: real parts build it by elastic deformation, rigid contacts carry none. A rigid engine can
     keep a wedge that an impact loaded but need not, so this condition alone does not decide what a rigid
     peg does. (Started from rest at tilt 0.16 with mu = 0.8, inside the wedge region, the peg slides in.)
+    An impact that loads both contacts does build the wedge, in Whitney's region:
+    ``test_whitney_wedging_region_is_reproduced``.
 
     What decides it (derived here, rigid bodies with Coulomb friction). In two-point contact at rest, let
     xi = s q be the velocity (vx, vy, omega) that keeps both contacts (the null space of
@@ -538,3 +541,190 @@ def test_two_point_contact_of_a_peg_in_a_slot():
             agree += stuck == jams
     assert considered >= 20
     assert agree >= 0.95 * considered, f"{agree} of {considered} cells agree"
+
+
+# Whitney's wedging: the peg swings about the mouth corner into the opposite wall
+
+UPPER_WALL_Y = BLOCK_H / 2 + SLOT_D / 2
+MOUTH_CORNER_B = np.array([0.0, BLOCK_H / 2 - SLOT_D / 2])
+
+
+def _wedging_friction(theta: float) -> float:
+    """Whitney's wedging threshold mu*(theta) of the 3 x 1 peg in the 1.1 wide slot, exact at any tilt.
+
+    Source: Whitney 1982, "Quasi-static assembly of compliantly supported rigid parts" (J. Dyn. Sys.,
+    Meas., Control 104), section "Wedging": a peg in two-point contact can wedge when its two contact
+    forces can point straight at each other, each inside its friction cone; for small angles
+    ``l/D < mu``. In the plane this is the two-contact force-closure condition (Nguyen 1988,
+    "Constructing force-closure grasps", IJRR 7(3)): the segment joining the contacts lies inside both
+    friction cones. ``_force_closure`` checks it independently with a linear program.
+
+    Exact form for this geometry (hand derivation). With u = (cos t, sin t) along the peg and
+    v = (-sin t, cos t) its normal, contact B is the lower mouth corner against the peg's lower side
+    (normal v) and contact A the peg's upper tip corner against the upper wall (normal -y). With l the
+    distance along the peg from B to the tip face, ``A - B = l u + d v`` (d = PEG_D), whose height is
+    the slot width D = SLOT_D: ``l sin t + d cos t = D``, so ``l = (D - d cos t) / sin t``. A force at B
+    along B -> A has normal component d and tangential component l: inside B's cone iff ``l <= mu d``.
+    A force at A along A -> B has normal component D and tangential component ``|l cos t - d sin t|``:
+    inside A's cone iff ``|l cos t - d sin t| <= mu D``. So::
+
+        mu* = max(l / d, |l cos t - d sin t| / D)
+
+    For this slot B's cone binds (l/d), which for small t is Whitney's ``l/D < mu`` with d ≈ D.
+    """
+    l = (SLOT_D - PEG_D * math.cos(theta)) / math.sin(theta)
+    return max(l / PEG_D, abs(l * math.cos(theta) - PEG_D * math.sin(theta)) / SLOT_D)
+
+
+def _force_closure(theta: float, mu: float) -> bool:
+    """Whether forces in the two friction cones can balance each other with no load (a linear program).
+
+    Independent of ``_wedging_friction``: the cone edges ``n ± mu t`` at A and B, with their torques
+    about B, must give a zero wrench with weights >= 0 summing to 1 (a non-zero self-balancing pair).
+    """
+    pose, l = _two_point_pose(theta)
+    a_pt = pose.to_world(np.array([[PEG_L, PEG_D]]))[0]
+    n_a, t_a = np.array([0.0, -1.0]), np.array([1.0, 0.0])
+    n_b, t_b = np.array([-math.sin(theta), math.cos(theta)]), np.array([math.cos(theta), math.sin(theta)])
+    columns = [[*(n + s * mu * t), _cross(p - MOUTH_CORNER_B, n + s * mu * t)]
+               for n, t, p in ((n_a, t_a, a_pt), (n_b, t_b, MOUTH_CORNER_B)) for s in (1, -1)]
+    a_eq = np.vstack([np.array(columns).T, np.ones(4)])
+    return linprog(np.zeros(4), A_eq=a_eq, b_eq=[0, 0, 0, 1], bounds=[(0, None)] * 4).status == 0
+
+
+def _swing_into_wall(theta: float, mu: float, omega: float = 0.3, duration: float = 0.4,
+                     step_scale: float = 1.0):
+    """Whitney's last step before two-point contact, from the instant of impact.
+
+    The peg rests with its lower side on the mouth corner B and swings about B at ``omega`` (rad per
+    time unit, counter-clockwise: the tilt grows), so that its upper tip corner A strikes the upper
+    wall at tilt theta, in the two-point pose of ``_two_point_pose``. The run starts at the instant of
+    impact: both contacts overlap by half the collision slop (the engine corrects no overlap below the
+    slop), so the solver sees the impact at A and the contact at B in the same step. The push,
+    1 per unit area along the slot (+x), stays on, with damping 0.3, as in CONTACT.md's prototype.
+    """
+    peg = make_shape("rectangle", width=PEG_L, height=PEG_D)
+    block = make_shape("slot_block", width=4, height=BLOCK_H, slot_width=SLOT_D, slot_depth=SLOT_DEPTH)
+    slop = ContactSettings().slop_fraction * peg.radius   # the engine's slop: slop_fraction x radius
+    pose, _ = _two_point_pose(theta)
+    n_b = np.array([-math.sin(theta), math.cos(theta)])
+    # shift s with -s.n_b (overlap at B) = s.y (overlap at A) = slop / 2
+    shift = np.linalg.solve(np.array([-n_b, [0.0, 1.0]]), [slop / 2, slop / 2])
+    state = state_from_pose(peg, Pose(pose.x + shift[0], pose.y + shift[1], theta))
+    lever = state[:2] - MOUTH_CORNER_B
+    state[3:6] = [-omega * lever[1], omega * lever[0], omega]   # rotation about B
+    return simulate_contact([peg], Push(1.0, 0.0), state, 0.3, 0.0, duration,
+                            settings=ContactSettings(friction=mu, step_scale=step_scale),
+                            static_parts=[(block, Pose(0, 0, 0))])
+
+
+def _final_normal_impulses(run) -> tuple[float, float]:
+    """Normal impulses of the last step at A (on the upper wall) and at the mouth corner B."""
+    at_a = sum(c.impulse for c in run.final_contact if abs(c.point_world[1] - UPPER_WALL_Y) < 1e-3)
+    at_b = sum(c.impulse for c in run.final_contact if np.hypot(*(c.point_world - MOUTH_CORNER_B)) < 1e-3)
+    return at_a, at_b
+
+
+def _wedge_outcome(run) -> str:
+    """``"wedged"``, ``"slid in"`` or ``"other"``.
+
+    Wedged: at rest (every speed below a slop per time unit) in opposing two-point contact, with load
+    at A (on the upper wall) and at the mouth corner B, its tip more than 0.1 short of the slot's
+    bottom, while the push still acts. Slid in: moving inward along the slot faster than a slop per time
+    unit, or at the bottom. Anything else (a peg thrown clear of both walls and not moving in, say)
+    is "other" and agrees with no prediction.
+    """
+    state = classify_contact(run)
+    at_a, at_b = _final_normal_impulses(run)
+    tip_x = run.final_poses[0].to_world(np.array([[PEG_L, 0.0], [PEG_L, PEG_D]]))[:, 0].max()
+    if state.kind == "stuck" and state.opposing and at_a > 0 and at_b > 0 and tip_x < SLOT_DEPTH - 0.1:
+        return "wedged"
+    if run.final_state[3] > run.slop or tip_x > SLOT_DEPTH - 1e-3:
+        return "slid in"
+    return "other"
+
+
+@pytest.mark.parametrize("theta, figure", [(0.10, 1.05), (0.15, 0.74), (0.25, 0.53)])
+def test_wedging_threshold_is_contact_md_l_over_d(theta, figure):
+    # CONTACT.md quotes l/D = 1.05, 0.74, 0.53 at tilts 0.10, 0.15, 0.25 for its prototype; they are l/d
+    # with d = 1 the peg's width (the "D" of the peg), to two decimals; over the slot width 1.1 they would
+    # be 0.96, 0.68, 0.48. Both readings put mu = 0.8 on the same side at each tilt.
+    _, l = _two_point_pose(theta)
+    assert l / PEG_D == pytest.approx(figure, abs=0.005)
+    assert _wedging_friction(theta) == pytest.approx(l / PEG_D, rel=1e-12)   # B's cone binds here
+    assert (0.8 > _wedging_friction(theta)) == (0.8 > l / SLOT_D) == (theta > 0.12)
+
+
+def test_whitney_wedge_is_a_squeeze_that_holds_and_repeats_bit_identically():
+    # tilt 0.25: mu* = 0.530. At mu = 0.8 the peg wedges; at mu = 0.4 it slides in
+    wedge = _swing_into_wall(0.25, 0.8)
+    assert _wedge_outcome(wedge) == "wedged"
+    # the wedged contact forces point at each other along AB: with the same magnitude P along AB their
+    # normal components are P D/|AB| at A and P d/|AB| at B (hand derivation, _wedging_friction), so the
+    # normal impulses stand in the ratio D/d = 1.1; the push's share of them is below 1e-3 here
+    at_a, at_b = _final_normal_impulses(wedge)
+    assert at_a / at_b == pytest.approx(SLOT_D / PEG_D, rel=1e-3)
+    assert abs(wedge.final_state[2] - 0.25) < 1e-4   # it keeps the impact's tilt (measured 3.5e-5)
+    # a resting contact under load holds within the slop, through the impact too
+    assert wedge.max_penetration <= wedge.slop
+    assert all(c.depth <= wedge.slop for c in wedge.final_contact)
+    slide = _swing_into_wall(0.25, 0.4)
+    assert _wedge_outcome(slide) == "slid in"
+    # repeated runs are bit-identical; halving the step keeps both outcomes
+    again = _swing_into_wall(0.25, 0.8)
+    assert np.array_equal(again.states, wedge.states) and np.array_equal(again.contact_table, wedge.contact_table)
+    assert _wedge_outcome(_swing_into_wall(0.25, 0.8, step_scale=0.5)) == "wedged"
+    assert _wedge_outcome(_swing_into_wall(0.25, 0.4, step_scale=0.5)) == "slid in"
+
+
+@pytest.mark.slow
+def test_whitney_wedging_region_is_reproduced():
+    """Issue 11, acceptance 1: over tilt x mu, the peg wedges where Whitney's condition says it can.
+
+    Protocol (``_swing_into_wall``): Whitney's sequence ends with the peg in one-point contact at the
+    mouth corner B, turning about it until its tip corner A meets the opposite wall. The impact at A
+    with B engaged is what loads the wedge: rigid statics cannot say how hard two contacts squeeze each
+    other (any self-balancing pair can be added), real parts get that preload from deformation, and the
+    engine gets it from the impact's impulses, which its warm start carries on as a self-balancing pair
+    along AB (measured: the normal impulses at A and B stand in the ratio D/d). A peg placed at rest in
+    two-point contact has no preload, and under a push it slides wherever sliding is consistent, wedge
+    region or not (``test_two_point_contact_of_a_peg_in_a_slot``); that is jamming, not wedging.
+
+    Prediction (``_wedging_friction``, checked against the force-closure LP ``_force_closure``): wedged
+    iff mu > mu*(theta) = max(l/d, |l cos theta - d sin theta| / D) at the impact's tilt.
+
+    Comparison: 7 tilts x 7 frictions, 0.4 time units each (``_wedge_outcome``: wedged, stuck in
+    opposing two-point contact short of the bottom; slid in, moving in or at the bottom). Cells within
+    10 % of the boundary (|mu/mu* - 1| <= 0.1) are left out. A cell agrees when the peg wedges where
+    predicted, or slides in where not predicted; "other" disagrees either way. At least 95 % of the
+    others must agree (measured: 46 of 47; the miss is tilt 0.35, mu 0.4, 15 % below mu*, where the
+    push alone holds the peg: jammed, not wedged, its normal impulses at A and B in the ratio 0.82,
+    not D/d). Where a wedge is predicted and found, it is a squeeze along AB: the normal impulses stand
+    in the ratio D/d (see the test above), and the peg keeps the impact's tilt.
+    """
+    tilts = (0.10, 0.12, 0.16, 0.20, 0.25, 0.30, 0.35)
+    frictions = (0.2, 0.4, 0.6, 0.8, 1.0, 1.2, 1.5)
+    agree = considered = 0
+    misses = []
+    for theta in tilts:
+        mu_star = _wedging_friction(theta)
+        for mu in frictions:
+            # the closed form and the LP agree away from the boundary itself
+            if abs(mu / mu_star - 1) > 1e-3:
+                assert _force_closure(theta, mu) == (mu > mu_star), (theta, mu)
+            run = _swing_into_wall(theta, mu)
+            assert run.max_penetration <= run.slop
+            outcome = _wedge_outcome(run)
+            if outcome == "wedged" and mu > mu_star:
+                at_a, at_b = _final_normal_impulses(run)
+                assert at_a / at_b == pytest.approx(SLOT_D / PEG_D, rel=1e-2), (theta, mu)
+                assert abs(run.final_state[2] - theta) < 1e-3, (theta, mu)
+            if abs(mu / mu_star - 1) <= 0.1:
+                continue
+            considered += 1
+            if outcome == ("wedged" if mu > mu_star else "slid in"):
+                agree += 1
+            else:
+                misses.append((theta, mu, outcome))
+    assert considered >= 30
+    assert agree >= 0.95 * considered, f"{agree} of {considered} cells agree; misses {misses}"

@@ -193,7 +193,43 @@ def test_a_weak_curl_is_held_and_a_strong_one_turns_less_than_without_friction()
     strong = simulate_with_friction(part, Curl(1.0, center=(0.5, 0.5), profile=FadeOut()), (0, 0, 0), 0.3,
                                     friction, 40.0)
     assert strong.stuck
-    assert 0.0 < strong.final_state[2] < (math.pi - 2) / (2 * 0.3)   # eq. (15) without friction
+    # the engine starts every slip from a seed speed of 100 stop_speed at the part's reach (its radius
+    # about the centroid); that spin adds at most seed / (k/rho) to the turn, the tolerance here
+    seed_spin = 100 * FrictionSettings().stop_speed / (math.sqrt(2) / 2)
+    assert strong.final_state[2] == pytest.approx(coulomb_curl_turn(1.0, 0.3, 0.1), abs=seed_spin / 0.3 + 1e-9)
+    # eq. (15) without friction turns (pi - 2) / (2 k) = 1.90; the dead torque takes away more than half of it
+    assert strong.final_state[2] < 0.5 * (math.pi - 2) / (2 * 0.3)
+
+
+def coulomb_curl_turn(beta: float, damping: float, mu: float) -> float:
+    """The turn of the centred unit square under the paper's curl with Coulomb friction (rho = g = 1).
+
+    Hand derivation: the square turns about its centroid (it is centrally symmetric, so the friction
+    force cancels); with J = 1/6 its polar second moment, the curl's torque is beta g(t) J, the
+    damping's -k omega J (NOTES.md), and sliding friction's -mu ∫|p - c| dA sign(omega). It slips
+    from t = 0 (beta J > mu ∫|p - c|) until omega returns to zero, and sticks for good from there when
+    the curl's torque is inside the static limit (g decreases). Integrated by solve_ivp.
+    """
+    from scipy.integrate import solve_ivp
+
+    inertia = 1.0 / 6.0
+    dead = mu * UNIT_SPREAD
+
+    def rhs(t, y):
+        g = 1.0 - math.sin(t) if t < math.pi / 2 else 0.0
+        return [y[1], (beta * g * inertia - damping * y[1] * inertia - dead) / inertia]
+
+    def stops(t, y):
+        return y[1]
+
+    stops.terminal, stops.direction = True, -1.0
+    on = solve_ivp(rhs, (0.0, math.pi / 2), [0.0, 0.0], events=stops, rtol=1e-12, atol=1e-14, method="DOP853")
+    run = on if on.status == 1 else solve_ivp(rhs, (math.pi / 2, 40.0), on.y[:, -1], events=stops, rtol=1e-12,
+                                              atol=1e-14, method="DOP853")
+    t_stop, (theta, _) = run.t_events[0][0], run.y_events[0][0]
+    g_stop = 1.0 - math.sin(t_stop) if t_stop < math.pi / 2 else 0.0
+    assert beta * g_stop * inertia <= dead  # it sticks where it stops
+    return float(theta)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -208,7 +244,22 @@ def test_three_stage_sequence_is_planned_from_the_closed_forms():
     assert isinstance(stages[0].field, Radial)
     # eq. (15): beta = k theta / G for the turn 2.0 - 0.3
     assert stages[1].field.beta == pytest.approx(0.3 * 1.7 / (math.pi / 2 - 1))
-    assert all(s.duration > 0 for s in stages)
+    # each stage, simulated without friction from its ideal start, leaves exactly the 1e-6 it was timed
+    # for (three_stage_sequence's tolerance): its duration is the last time the residual is above it
+    from fieldassembly import simulate
+
+    target = Pose(0.5, -0.2, 2.0)
+    starts = [part.pose_from_centroid(part.centroid_world(Pose(1.0, 0.8, 0.3)), 0.3),
+              part.pose_from_centroid((0.0, 0.0), 0.3), part.pose_from_centroid((0.0, 0.0), 2.0)]
+    residual = [
+        lambda run: np.hypot(*run.centroids[-1]),
+        lambda run: abs(2.0 - run.final_pose.theta),
+        lambda run: np.hypot(*(run.centroids[-1] - part.centroid_world(target))),
+    ]
+    for stage, start, left in zip(stages, starts, residual):
+        run = simulate(part, stage.field, start, damping=0.3, duration=stage.duration)
+        # the integrator reproduces closed-form trajectories to about 1e-9 (IntegratorSettings)
+        assert left(run) == pytest.approx(1e-6, abs=1e-9), stage.name
 
 
 def test_final_errors_grow_with_mu_and_the_centering_error_stays_in_the_dead_zone():

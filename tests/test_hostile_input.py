@@ -27,6 +27,7 @@ from fieldassembly.errors import InvalidFieldError, ScenarioError, SimulationErr
 from fieldassembly.loading import MAX_NODES, parse_yaml
 from fieldassembly.outputs import MANIFEST, PARTIAL_MARKER
 from fieldassembly.scenario import example_text
+from tests.conftest import contact_free_example
 
 BASE = yaml.safe_load(example_text("rectangle_in_slot"))
 HANG_GUARD_S = 60
@@ -209,6 +210,14 @@ CASES = [
     ("orient --target nan", {}, ["orient", "--shape", "rectangle", "--target", "nan"], 2, "--target"),
     ("orient --damping 1e300", {}, ["orient", "--shape", "rectangle", "--target", "1", "--damping", "1e300"], 2,
      "--damping"),
+    # the viewer: `view` reads a run's report.json, and refuses anything else before writing
+    ("view a user's folder", {}, ["view", "data"], 2, "cannot read the report"),
+    ("view a missing path", {}, ["view", "absent"], 2, "cannot read the report"),
+    ("view a text file", {}, ["view", "notes.txt"], 2, "is not a JSON report"),
+    ("view JSON that is no run report", {"r.json": '{"scenario": {}}'}, ["view", "r.json"], 2,
+     "is not a report of 'fieldassembly run'"),
+    ("view a FIFO", {"fifo": "FIFO"}, ["view", "fifo"], 2, "is not a regular file"),
+    ("view /dev/zero", {}, ["view", "/dev/zero"], 2, "is not a regular file"),
     # 8. partial output
     ("montecarlo --backend bogus", {}, ["montecarlo", "--trials", "5", "--out", "mc", "--backend", "bogus"], 2,
      "--backend: expected one of local, dask"),
@@ -477,7 +486,8 @@ def _chunks(db: Path) -> int:
 
 @pytest.mark.slow
 def test_sigint_stops_two_workers_and_resume_completes_the_table(tmp_path):
-    args = ["montecarlo", "--example", "asymmetric_pair", "--trials", "20000", "--chunk-size", "250",
+    scenario = str(contact_free_example(tmp_path, "asymmetric_pair"))
+    args = ["montecarlo", scenario, "--trials", "8000", "--chunk-size", "250",
             "--seed", "5", "--workers", "2"]
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen([sys.executable, "-m", "fieldassembly.cli", *args, "--out", "cut"], cwd=tmp_path,
@@ -494,22 +504,22 @@ def test_sigint_stops_two_workers_and_resume_completes_the_table(tmp_path):
     last = err.strip().splitlines()[-1]
     assert last.startswith("interrupted: ") and "--resume" in last
     stored = len(_rows(db))
-    assert 0 < stored < 20000 and f"interrupted: {stored} of 20000" in last
+    assert 0 < stored < 8000 and f"interrupted: {stored} of 8000" in last
     assert not [p for p in tmp_path.glob("*/") if p.name.startswith(".")]
     # the workers are gone
     time.sleep(0.5)
     ps = subprocess.run(["ps", "-eo", "ppid"], capture_output=True, text=True).stdout.split()
     assert str(proc.pid) not in ps
     # a changed chunk size is refused, resume without it completes to the uninterrupted table
-    cut = subprocess.run([sys.executable, "-m", "fieldassembly.cli", "montecarlo", "--example", "asymmetric_pair",
+    cut = subprocess.run([sys.executable, "-m", "fieldassembly.cli", "montecarlo", scenario,
                           "--out", "cut", "--resume", "--chunk-size", "500"], cwd=tmp_path, capture_output=True,
                          text=True, timeout=HANG_GUARD_S)
     assert cut.returncode == 2 and "spec.chunk_size differ" in cut.stderr
-    done = subprocess.run([sys.executable, "-m", "fieldassembly.cli", "montecarlo", "--example", "asymmetric_pair",
+    done = subprocess.run([sys.executable, "-m", "fieldassembly.cli", "montecarlo", scenario,
                            "--out", "cut", "--resume", "--workers", "2"], cwd=tmp_path, capture_output=True,
                           text=True, timeout=600)
     assert done.returncode == 0, done.stderr
-    assert "20000 of 20000 trials" in done.stdout or "of 20000 trials succeeded" in done.stdout
+    assert "8000 of 8000 trials" in done.stdout or "of 8000 trials succeeded" in done.stdout
     full = subprocess.run([sys.executable, "-m", "fieldassembly.cli", *args, "--out", "full"], cwd=tmp_path,
                           capture_output=True, text=True, timeout=600)
     assert full.returncode == 0, full.stderr

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import signal
 import sqlite3
@@ -14,6 +15,7 @@ import numpy as np
 import pytest
 
 from fieldassembly.execution import execute
+from fieldassembly.judge import contact_slop
 from fieldassembly.montecarlo.batch import run_batch
 from fieldassembly.jobs import prepare_montecarlo, prepare_sweep, run_montecarlo, run_sweep, scenario_uncertainty
 from fieldassembly.montecarlo.runner import parse_grid, run_settings, wilson_interval
@@ -22,6 +24,7 @@ from fieldassembly.montecarlo.store import TRIAL_COLUMNS, ResultStore
 from fieldassembly.planning import plan_assembly
 from fieldassembly.errors import MonteCarloError, OutputError, StoreError
 from fieldassembly.scenario import load_example
+from tests.conftest import contact_free_example
 
 def _mc(scenario, spec, out, resume=False, overwrite=False, **options):
     """A Monte Carlo run through the library: check, then compute."""
@@ -36,8 +39,12 @@ NOISY = MonteCarloSpec(trials=25, seed=11, sensing_error=ErrorModel(0.01), curl_
 @pytest.mark.parametrize("example, first", [("rectangle_in_slot", 0), ("rectangle_in_slot", 13),
                                             ("asymmetric_pair", 0), ("asymmetric_pair", 13)])
 def test_batch_engine_equals_per_trial_engine(example, first):
-    """25 trials per example (50 in all, in blocks of 13 and 12) with every source of variation on."""
-    problem = load_example(example).to_problem()
+    """25 trials per example (50 in all, in blocks of 13 and 12) with every source of variation on.
+
+    Without the contact model, so that both engines run every trial in closed form or exactly; the
+    trials that reach the contact engine are compared below.
+    """
+    problem = load_example(example).to_problem().with_changes(contact=None)
     plan = plan_assembly(problem)
     trials = draw_trials(problem, plan, NOISY, first, min(first + 13, 25))
     batch = run_batch(problem, plan, trials)
@@ -49,6 +56,36 @@ def test_batch_engine_equals_per_trial_engine(example, first):
         assert batch.success[row] == ref.success
         assert batch.violated[row] == bool(ref.violations)
         assert batch.overlapped[row] == (ref.overlap is not None)
+
+
+@pytest.mark.parametrize("example, push_error, trials", [("figure1", 0.02, 2), ("rectangle_in_slot", 0.1, 40)])
+def test_batch_engine_hands_contact_trials_to_the_contact_engine_and_agrees(example, push_error, trials):
+    """Trials that come near P2 are finished by the hybrid engine from the batch engine's state.
+
+    figure1 is a flush fit: every trial seats, so every trial is handed over. On the slot with clearance
+    a push-gain error of 10 % brings some trials into contact and leaves others free.
+    """
+    sc = load_example(example)
+    problem = sc.to_problem()
+    plan = plan_assembly(problem, sc.planner_settings())
+    spec = MonteCarloSpec(trials=trials, seed=3, push_error=ErrorModel(push_error))
+    drawn = draw_trials(problem, plan, spec, 0, trials)
+    batch = run_batch(problem, plan, drawn)
+    assert batch.contact.any()
+    if example == "figure1":
+        assert batch.contact.all() and batch.success.all()
+    else:
+        assert not batch.contact.all()
+    for row in np.flatnonzero(batch.contact)[:2]:
+        ref = execute(trial_problem(problem, drawn, row), trial_plan(plan, problem, drawn, row))
+        for role in ("inserting", "inserted"):
+            np.testing.assert_allclose(batch.final_poses[role][row], ref.final_poses[role].as_array(), atol=1e-9,
+                                       rtol=0)
+        assert batch.success[row] == ref.success
+        assert batch.pair_names()[row] == ref.contact.pair
+        # the handed trial enters the contact engine at a closed-form sample, the per-trial run at its
+        # distance event: the deepest contact agrees to a hundredth of the slop
+        assert batch.penetration[row] == pytest.approx(ref.contact.max_penetration, abs=0.01 * contact_slop(problem))
 
 
 def test_batch_engine_takes_straddling_trials_to_the_exact_engine():
@@ -107,7 +144,18 @@ def test_run_writes_summary_store_and_histograms(tmp_path):
     outcome = _mc(sc, spec, tmp_path / "mc")
     s = outcome.to_dict()
     assert s["trials"] == 300 and sum(s["failures"].values()) + s["successes"] == 300
-    assert 0 < s["success_rate"] < 1
+    # hand derivation: each part ends turned by minus its sensing error e (the turn is planned from the
+    # sensed angle), so P1's angle relative to P2 is off by e1 - e2, and P1, placed where the assembly
+    # puts it relative to P2's sensed pose, is off relative to P2 by the chord 2 L sin(|e2| / 2), L the
+    # distance of the assembled centroids; the success rate is the chance that both are within 1e-3
+    problem = sc.to_problem()
+    targets = problem.target_poses()
+    lever = np.hypot(*(problem.inserting.centroid_world(targets["inserting"])
+                       - problem.inserted.centroid_world(targets["inserted"])))
+    e = np.random.default_rng(0).normal(0.0, 0.0004, size=(2, 200_000))
+    predicted = float(np.mean((np.abs(e[0] - e[1]) <= 1e-3) & (2 * lever * np.sin(np.abs(e[1]) / 2) <= 1e-3)))
+    # within 4 binomial standard deviations of 300 trials (the settle residuals, 1e-4, are left out)
+    assert abs(s["success_rate"] - predicted) <= 4 * np.sqrt(predicted * (1 - predicted) / 300)
     assert s["wilson_95"][0] < s["success_rate"] < s["wilson_95"][1]
     assert {p.name for p in outcome.files} == {"results.sqlite", "summary.json", "histograms.png"}
     import pandas as pd
@@ -131,7 +179,7 @@ def _table(path):
 
 
 def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
-    scenario_args = ["--example", "asymmetric_pair", "--seed", "4", "--chunk-size", "50"]
+    scenario_args = [str(contact_free_example(tmp_path, "asymmetric_pair")), "--seed", "4", "--chunk-size", "50"]
     full = tmp_path / "full"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     cmd = [sys.executable, "-m", "fieldassembly.cli", "montecarlo", *scenario_args]
@@ -218,14 +266,16 @@ def test_bad_grid(text, words):
     assert words in str(info.value)
 
 
-def test_guaranteed_starts_all_reach_the_goal(tmp_path):
-    # the default example has an uncertainty section whose guarantee holds (gross assembly)
+def test_guaranteed_starts_all_succeed(tmp_path):
+    # the default example has an uncertainty section whose guarantee holds (gross assembly);
+    # its disk (r 5e-4, phi 5e-4, eps 2e-5) fits the tolerance: the one judge counts these runs as successes.
+    # Bounded sensing errors of 4e-5 turn P2 by up to twice eps, which puts about half of the final
+    # pushes outside the cone (the push direction seen from P2 is off by P2's angle error).
     sc = load_example("rectangle_in_slot")
-    spec = MonteCarloSpec(trials=1000, seed=21, chunk_size=500, sensing_error=ErrorModel(0.004, "bounded"),
-                          push_error=ErrorModel(0.001))
-    g = _mc(sc, spec, tmp_path / "g", figures=False).guarantee
+    spec = MonteCarloSpec(trials=1000, seed=21, chunk_size=500, sensing_error=ErrorModel(4e-5, "bounded"))
+    g = _mc(sc, spec, tmp_path / "g", figures=False, viewers=False).guarantee
     assert g["applies"]
-    assert 0 < g["inside"] < 1000  # P2's sensing error swings P1's start about P2 out of the disk
+    assert 200 < g["inside"] < 800
     assert g["inside_succeeded"] == g["inside"] and g["counterexamples"] == []
 
 
@@ -247,26 +297,60 @@ def test_counterexample_file_reproduces_a_trial(tmp_path):
     assert problem.inserting_sensed_theta == data["sensed_theta1"][3]
 
 
-def test_actuator_grid_trials_run_on_arrays():
-    problem = load_example("rectangle_pair").to_problem()
-    plan = plan_assembly(problem)
-    spec = MonteCarloSpec(trials=1, seed=0, initial_positions="nominal")
-    trials = draw_trials(problem, plan, spec, 0, 1)
-    fine = run_batch(problem, plan, trials, actuator_pitch=0.5)
+def _from_stage(problem, plan, index):
+    """The problem started at stage ``index``'s planned start, and the plan from that stage on."""
+    start = plan.stages[index - 1].predicted_end
+    return (problem.with_changes(inserting_pose=start["inserting"], inserted_pose=start["inserted"]),
+            replace(plan, stages=plan.stages[index:]))
+
+
+def test_an_actuator_array_realizes_a_uniform_push_exactly():
+    # hand derivation: a uniform push sampled at the cell centres is the same uniform push, and the
+    # arrays are anchored on the dividing line (no cell straddles it), so the confined push is unchanged
+    base = load_example("rectangle_pair").to_problem().with_changes(contact=None)
+    problem, plan = _from_stage(base, plan_assembly(base), 2)
+    assert [s.name for s in plan.stages] == ["horizontal push"]
+    trials = draw_trials(problem, plan, MonteCarloSpec(trials=1, seed=0, initial_positions="nominal"), 0, 1)
+    ideal = run_batch(problem, plan, trials, force_exact=True)
+    for pitch in (0.5, 0.3):
+        array = run_batch(problem, plan, trials, actuator_pitch=pitch)
+        for role in ("inserting", "inserted"):
+            np.testing.assert_allclose(array.final_poses[role], ideal.final_poses[role], atol=1e-12, rtol=0)
+
+
+@pytest.mark.slow
+def test_actuator_array_trials_equal_an_independently_built_array_plan():
+    """Rotation and push on 0.5 arrays: the batch against the per-trial engine on arrays built here.
+
+    Each half plane's array covers its half of the workspace in whole cells anchored on the dividing
+    line (``actuated_plan``'s documented layout), and computes its resultants by clipping the part by
+    every cell (``method="clip"``, the cross-check of the default edge integrals). The curl is not
+    uniform, so the arrays change the outcome: by more than the assembly's tolerance at this pitch.
+    """
+    from fieldassembly.actuators import ActuatorArray
+    from fieldassembly.planning import HalfPlaneField
+
+    base = load_example("rectangle_pair").to_problem().with_changes(contact=None)
+    problem, plan = _from_stage(base, plan_assembly(base), 1)
+    trials = draw_trials(problem, plan, MonteCarloSpec(trials=1, seed=0, initial_positions="nominal"), 0, 1)
+    pitch = 0.5
+    arrays = run_batch(problem, plan, trials, actuator_pitch=pitch)
     ideal = run_batch(problem, plan, trials)
-    assert fine.exact.all() and not ideal.exact.any()
-    # a 0.5 grid perturbs the ideal result, but only slightly (the array converges as h -> 0)
-    d = np.abs(fine.final_poses["inserting"] - ideal.final_poses["inserting"]).max()
-    assert 1e-9 < d < 0.2
+    assert arrays.exact.all() and not ideal.exact.any()
+    ws = problem.workspace
+    nx, ny = math.ceil(ws.width / 2 / pitch), math.ceil(ws.height / 2 / pitch)
+    extent = {"left": (-nx * pitch, 0.0, -ny * pitch, ny * pitch), "right": (0.0, nx * pitch, -ny * pitch, ny * pitch)}
+    nominal = trial_plan(plan, problem, trials, 0)
+    clipped = replace(nominal, stages=tuple(
+        replace(stage, fields={side: f if f.field is None else HalfPlaneField(
+            f.kind, ActuatorArray(f.field, pitch, extent[str(side)], method="clip"), f.parameters)
+            for side, f in stage.fields.items()})
+        for stage in nominal.stages))
+    ref = execute(trial_problem(problem, trials, 0), clipped)
+    for role in ("inserting", "inserted"):
+        # the batch engine's tolerance against the exact engine (test_batch_engine_equals_per_trial_engine)
+        np.testing.assert_allclose(arrays.final_poses[role][0], ref.final_poses[role].as_array(), atol=1e-9, rtol=0)
+    moved = np.hypot(*(arrays.final_poses["inserting"][0, :2] - ideal.final_poses["inserting"][0, :2]))
+    assert moved > problem.tolerance.position
 
 
-def test_goal_entry_is_judged_for_batch_and_exact_trials():
-    sc = load_example("rectangle_in_slot")
-    problem = sc.to_problem()
-    plan = plan_assembly(problem)
-    goal = scenario_uncertainty(sc, problem, plan).cspace.goal_region
-    trials = draw_trials(problem, plan, MonteCarloSpec(seed=3), 0, 4)
-    batch = run_batch(problem, plan, trials, goal=goal)
-    exact = run_batch(problem, plan, trials, goal=goal, force_exact=True)
-    assert batch.goal_first.all() and exact.goal_first.all()
-    assert not run_batch(problem, plan, trials).goal_first.any()  # no goal given

@@ -1,4 +1,4 @@
-"""The planner's stages, parameters and checks, and the execution of its plans."""
+"""The planner's stages, parameters and checks, each checked against the paper's laws or a simulation."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from fieldassembly import Part, Pose
+from fieldassembly import Part, Pose, simulate
 from fieldassembly import closed_form as cf
 from fieldassembly.execution import execute
 from fieldassembly.geometry import wrap_angle
@@ -30,19 +30,78 @@ def test_every_example_plans_executes_and_succeeds(name):
     assert result.overlap is None and not result.violations
 
 
-def test_plan_parameters_are_the_closed_form_inverses():
-    sc = load_example("asymmetric_pair")
-    problem = sc.to_problem()
-    plan = plan_assembly(problem)
+PAPER_G = math.pi / 2 - 1
+"""Integral of the paper's profile 1 - sin t on [0, pi/2] (NOTES.md: G = tau (pi/2 - 1), tau = 1)."""
+
+
+def paper_model(name: str) -> tuple[AssemblyProblem, PlannerSettings]:
+    """A built-in example in the paper's model: no contact between the parts (the pushes are eq. 17's)."""
+    sc = load_example(name)
+    return sc.to_problem().with_changes(contact=None), sc.planner_settings()
+
+
+def test_plan_magnitudes_follow_eqs_15_and_17_written_out():
+    problem, settings = paper_model("asymmetric_pair")
+    plan = plan_assembly(problem, settings)
     k = problem.damping
     m = plan.magnitudes
-    turn1 = wrap_angle(problem.target_poses()["inserting"].theta - problem.sensed_theta("inserting"))
-    assert m["beta_1"] == cf.curl_beta_for_angle(turn1, k)  # inverse of eq. (15)
-    targets = problem.target_poses()
-    c_goal = problem.inserting.centroid_world(targets["inserting"])
-    origin = problem.workspace.origin("left")
-    assert m["gamma_y"] == pytest.approx(cf.push_gamma_for_distance(abs(c_goal[1] - origin[1]), k), rel=1e-14)
-    assert m["gamma_x"] == pytest.approx(cf.push_gamma_for_distance(abs(c_goal[0] - origin[0]), k), rel=1e-14)
+    # the assembly angles: P2 at inserted_theta, P1 at inserted_theta + the relative angle (docs/scenario.md)
+    spec = problem.assembly
+    turn1 = math.remainder(spec.inserted_theta + spec.relative_pose.theta - problem.sensed_theta("inserting"),
+                           2 * math.pi)
+    turn2 = math.remainder(spec.inserted_theta - problem.sensed_theta("inserted"), 2 * math.pi)
+    # eq. (15): theta = beta (pi - 2) / (2 k), so beta = theta k / G
+    assert m["beta_1"] == pytest.approx(turn1 * k / PAPER_G, rel=1e-14)
+    assert m["beta_2"] == pytest.approx(turn2 * k / PAPER_G, rel=1e-14)
+    # eq. (17): gamma = d k / G for the vertical then the horizontal leg from the left origin to the goal
+    c_goal = problem.inserting.centroid_world(problem.target_poses()["inserting"])
+    origin = (-problem.workspace.width / 4, 0.0)  # docs/scenario.md: the half planes' origins are (±width/4, 0)
+    assert m["gamma_y"] == pytest.approx(abs(c_goal[1] - origin[1]) * k / PAPER_G, rel=1e-14)
+    assert m["gamma_x"] == pytest.approx(abs(c_goal[0] - origin[0]) * k / PAPER_G, rel=1e-14)
+
+
+def worst_start(problem: AssemblyProblem, role) -> Pose:
+    """The allowed start farthest from the half plane's origin, at the sensed angle (the centering's design case)."""
+    part, side, theta = problem.part(role), problem.side_of(role), problem.sensed_theta(role)
+    xmin, xmax, ymin, ymax = allowed_centroids(part, theta, problem.workspace.half_bounds(side))
+    origin = problem.workspace.origin(side)
+    corner = max(((x, y) for x in (xmin, xmax) for y in (ymin, ymax)),
+                 key=lambda c: math.hypot(c[0] - origin[0], c[1] - origin[1]))
+    return part.pose_from_centroid(corner, theta)
+
+
+@pytest.mark.parametrize("name", ["asymmetric_pair", "rectangle_pair"])
+def test_each_simulated_stage_ends_at_its_planned_pose_within_the_settle_fraction(name):
+    """Every stage, simulated alone from its planned start, leaves exactly the settle residual.
+
+    A stage lasts until its closed-form residual falls to ``settle_fraction`` of the tolerance, so the
+    simulated residual is at most that, and for the part that sets the duration it is that (to the
+    integrator's 1e-11). A wrong magnitude (eqs. 15, 17) misses the planned pose by far more; a wrong
+    settle time leaves a residual off by a factor e^{a dt}. The centering stage starts from the
+    allowed corner farthest from the origin, the case its duration is designed for.
+    """
+    problem, settings = paper_model(name)
+    plan = plan_assembly(problem, settings)
+    tol = {"position": settings.settle_fraction * problem.tolerance.position,
+           "orientation": settings.settle_fraction * problem.tolerance.orientation}
+    for i, stage in enumerate(plan.stages):
+        what = "orientation" if stage.kind == "rotation" else "position"
+        residuals = []
+        for role in ("inserting", "inserted"):
+            part = problem.part(role)
+            start = worst_start(problem, role) if i == 0 else plan.stages[i - 1].predicted_end[role]
+            traj = simulate(part, stage.world_field(), start, problem.damping, stage.duration)
+            planned = stage.predicted_end[role]
+            if what == "orientation":
+                turn = planned.theta - start.theta
+                left = planned.theta - traj.final_pose.theta
+                # a first-order response from rest moves one way: what is left lies in the turning sense
+                assert left * turn >= 0 or turn == 0, (stage.name, role)
+                residuals.append(abs(left))
+            else:
+                residuals.append(float(np.hypot(*(traj.centroids[-1] - part.centroid_world(planned)))))
+        assert max(residuals) <= tol[what] * (1 + 1e-6), (stage.name, residuals)
+        assert max(residuals) >= tol[what] * (1 - 1e-6), (stage.name, residuals)
 
 
 def square_problem(sensed_inserting: float, assembly_theta: float, damping: float = 0.3) -> AssemblyProblem:
@@ -60,9 +119,17 @@ def test_paper_numbers_give_beta_1_651163():
 
 def test_rotation_uses_the_shortest_signed_turn_from_the_sensed_angle():
     # from -3 rad to +3 rad the short way is 6 - 2 pi (about -0.28), not +6
-    plan = plan_assembly(square_problem(-3.0, 3.0))
+    problem = square_problem(-3.0, 3.0)
+    plan = plan_assembly(problem)
     beta = plan.magnitudes["beta_1"]
-    assert cf.rotation_angle(beta, 0.3) == pytest.approx(6.0 - 2 * math.pi, rel=1e-12)
+    # eq. (15): theta = beta (pi - 2) / (2 k)
+    assert beta * (math.pi - 2) / (2 * 0.3) == pytest.approx(6.0 - 2 * math.pi, rel=1e-12)
+    # and the simulated stage lands on +3 rad the short way, to the settle residual
+    rot = plan.stage("rotation")
+    start = plan.stages[0].predicted_end["inserting"]
+    traj = simulate(problem.inserting, rot.world_field(), start, 0.3, rot.duration)
+    assert traj.final_pose.theta - start.theta == pytest.approx(6.0 - 2 * math.pi,
+                                                                abs=plan.settings.settle_fraction * 1e-3 * (1 + 1e-6))
     assert wrap_angle(-math.pi) == math.pi and wrap_angle(7.0) == pytest.approx(7.0 - 2 * math.pi)
 
 
@@ -110,11 +177,16 @@ def test_active_phase_condition_is_detected_and_repaired():
     assert check.passed and check.adjusted and adjusted.feasible
     tau = adjusted.stage("horizontal push").fields["left"].parameters["tau"]
     assert tau < 1.0
-    assert adjusted.magnitudes["gamma_x"] == pytest.approx(
-        cf.push_gamma_for_distance(unadjusted.stage("horizontal push").fields["left"].parameters["distance"],
-                                   1.0, cf.FadeOut(tau=tau)), rel=1e-14)
+    # the part starts at the left origin (-3, 0) and its goal centroid is 1.5 to the right of P2's origin (3, 0)
+    distance = unadjusted.stage("horizontal push").fields["left"].parameters["distance"]
+    goal = problem.inserting.centroid_world(problem.target_poses()["inserting"])
+    assert distance == pytest.approx(goal[0] + 3.0, rel=1e-14)
+    # eq. (17) with NOTES.md's G = tau (pi/2 - 1): gamma = d k / (tau (pi/2 - 1)), k = 1
+    assert adjusted.magnitudes["gamma_x"] == pytest.approx(distance * 1.0 / (tau * PAPER_G), rel=1e-14)
     good = execute(problem, adjusted)
     assert good.success, good.failure
+    # the repaired push keeps the part wholly in its half plane while it is on
+    assert not good.violations
     # the check is not cosmetic: the unadjusted plan straddles the line while pushed and falls short
     bad = execute(problem, unadjusted)
     assert not bad.success
@@ -140,6 +212,24 @@ def test_centering_overshoot_is_repaired_by_lowering_the_radial_stiffness():
     assert check.passed and check.adjusted
     beta_r = adjusted.magnitudes["beta_r1"]
     assert beta_r < 1.0
+    # the repair lowers beta_r just enough (brentq, then 1e-6 below the root): with NOTES.md's overshoot
+    # x0 exp(-k pi / (2 rho lam)), lam = sqrt(4 rho beta_r - k^2) / (2 rho), the reflected worst start of the
+    # allowed box lands inside it at beta_r and outside it 1e-4 above
+    part, side = problem.inserting, "left"
+    xmin, xmax, ymin, ymax = allowed_centroids(part, 0.0, problem.workspace.half_bounds(side))
+    origin = np.array([-problem.workspace.width / 4, 0.0])
+
+    def excess(stiffness: float) -> float:
+        lam = math.sqrt(4 * part.density * stiffness - 0.2 ** 2) / (2 * part.density)
+        ratio = math.exp(-0.2 * math.pi / (2 * part.density * lam))
+        worst = -math.inf
+        for cx in (xmin, xmax):
+            for cy in (ymin, ymax):
+                q = origin - ratio * (np.array([cx, cy]) - origin)
+                worst = max(worst, xmin - q[0], q[0] - xmax, ymin - q[1], q[1] - ymax)
+        return worst
+
+    assert excess(1.0) > 0 and excess(beta_r) <= 0 < excess(beta_r * (1 + 1e-4))
     # start the part at the worst allowed corner and run only the centering stage of each plan
     part, side = problem.inserting, "left"
     xmin, xmax, ymin, ymax = allowed_centroids(part, 0.0, problem.workspace.half_bounds(side))
@@ -171,20 +261,6 @@ def test_targets_outside_the_workspace_fail_with_a_reason():
     assert not plan.feasible and "workspace" in plan.reason
 
 
-def test_stage_durations_come_from_closed_form_settle_times():
-    sc = load_example("rectangle_pair")
-    problem = sc.to_problem()
-    plan = plan_assembly(problem)
-    tol = plan.settings.settle_fraction * problem.tolerance.orientation
-    rot = plan.stage("rotation")
-    for key, role in (("beta_1", "inserting"), ("beta_2", "inserted")):
-        beta = rot.magnitudes[key]
-        remaining = beta * (math.pi - 2) / (2 * 0.3) - float(
-            cf.first_order_response(beta, rot.duration, problem.part(role).density, 0.3).displacement)
-        assert abs(remaining) <= tol * (1 + 1e-9)
-    assert plan.total_duration == pytest.approx(sum(s.duration for s in plan.stages))
-
-
 def test_plan_table_and_dict():
     plan = plan_assembly(load_example("asymmetric_pair").to_problem())
     text = plan.table()
@@ -192,22 +268,11 @@ def test_plan_table_and_dict():
         assert words in text
     d = plan.to_dict()
     assert d["pushes"] == 2 and len(d["stages"]) == 4
-    assert set(d["magnitudes"]) == {"beta_r1", "beta_r2", "beta_1", "beta_2", "gamma_y", "gamma_x"}
-
-
-def test_execution_reports_overlap():
-    # a push far longer than planned drives P1 into P2
-    sc = load_example("rectangle_pair")
-    problem = sc.to_problem()
-    plan = plan_assembly(problem)
-    push = plan.stage("horizontal push")
-    field = push.fields["left"]
-    stronger = field.field.__class__(**{**field.field.__dict__, "gamma": field.field.gamma * 1.2})
-    stages = plan.stages[:-1] + (push.__class__(**{**push.__dict__, "fields": {
-        "left": field.__class__(field.kind, stronger, field.parameters), "right": push.fields["right"]}}),)
-    result = execute(problem, plan.__class__(**{**plan.__dict__, "stages": stages}))
-    assert not result.success and result.failure == "overlap"
-    assert result.overlap.stage == "horizontal push" and result.overlap.max_area > 0
+    # the example's flush seat with the default contact model adds the alignment hold and the dock
+    assert set(d["magnitudes"]) == {"beta_r1", "beta_r2", "beta_1", "beta_2", "gamma_y", "gamma_x", "beta_align",
+                                    "beta_dock"}
+    paper = plan_assembly(load_example("asymmetric_pair").to_problem().with_changes(contact=None)).to_dict()
+    assert set(paper["magnitudes"]) == {"beta_r1", "beta_r2", "beta_1", "beta_2", "gamma_y", "gamma_x"}
 
 
 def test_tolerance_validation():

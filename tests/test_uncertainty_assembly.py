@@ -16,7 +16,12 @@ from fieldassembly.jobs import scenario_uncertainty
 from fieldassembly.planning import plan_assembly
 from fieldassembly.scenario import load_example
 from fieldassembly.uncertainty import PointRobotWorld, sample_cone_directions
-from fieldassembly.uncertainty.assembly import SourceErrors, analyze_uncertainty, verify_guarantee_by_simulation
+from fieldassembly.uncertainty.assembly import (
+    SourceErrors,
+    analyze_uncertainty,
+    probe_starts,
+    verify_guarantee_by_simulation,
+)
 
 
 def example_report(name):
@@ -66,14 +71,43 @@ def test_point_robot_agrees_with_the_preimage_of_an_example():
     assert failed_outside / outside >= 0.95
 
 
-@pytest.mark.parametrize("name", ["rectangle_in_slot", "dovetail"])
-def test_full_physics_runs_from_the_guaranteed_disk_all_succeed(name):
-    """Every one of 200 starts in the disk reaches the goal before any overlap (one gross, one precise)."""
-    problem, plan, rep = example_report(name)
+@pytest.mark.slow
+def test_full_physics_runs_from_the_guaranteed_disk_all_succeed_without_contact():
+    """Gross assembly: every one of 200 starts in the disk succeeds, judged by the one success function.
+
+    The slot is deeper than the insertion and wider than P1, so no run touches P2 (every pair ends free);
+    the disk (r, phi, eps of the example) is small enough that the final pose is within the tolerance.
+    """
+    problem, plan, rep = example_report("rectangle_in_slot")
     counts = verify_guarantee_by_simulation(problem, plan, rep, starts=200, seed=1)
-    assert counts["succeeded"] == counts["reached_goal"] == 200
-    if name == "rectangle_in_slot":
-        assert counts["overlapped"] == 0  # the slot is deeper than the insertion: no contact at all
+    assert counts["succeeded"] == 200
+    assert counts["pair_states"] == {"free": 200}
+
+
+@pytest.mark.slow
+def test_flush_fit_runs_from_the_guaranteed_disk_seat_with_contact():
+    """Precise assembly with contact: starts in the dovetail's disk seat, judged by the one success function.
+
+    The contact engine runs with the model's friction mu, so P1 slides along the dovetail's faces as the
+    backprojection assumes. 10 starts here (about 3 s each); ``benchmarks/contact_montecarlo.py
+    --section guarantee`` runs 1000.
+    """
+    problem, plan, rep = example_report("dovetail")
+    assert rep.guaranteed
+    counts = verify_guarantee_by_simulation(problem, plan, rep, starts=10, seed=1)
+    assert counts["succeeded"] == 10, counts["failed"]
+    assert counts["pair_states"] == {"seated": 10}
+    assert counts["friction"] == rep.model.friction
+
+
+@pytest.mark.slow
+def test_dovetail_starts_well_outside_the_preimage_fail_for_some_direction():
+    problem, plan, rep = example_report("dovetail")
+    # measured at 0.3 (60 r) in 4 directions: +x and -x seat, +y jams inside the preimage (the backprojection
+    # lets P1 slide where the contact engine's friction holds it), -y jams outside the preimage
+    probes = probe_starts(problem, plan, rep, 60 * rep.model.position_uncertainty, directions=4)
+    assert not all(p["inside_preimage"] for p in probes)
+    assert any(not p["success"] for p in probes if not p["inside_preimage"])
 
 
 def test_starts_outside_a_failed_guarantee_do_fail_in_physics():
@@ -81,16 +115,18 @@ def test_starts_outside_a_failed_guarantee_do_fail_in_physics():
     from fieldassembly.uncertainty import UncertaintyModel
 
     problem, plan, _ = example_report("rectangle_in_slot")
+    problem = problem.with_changes(contact=None)   # the runs that hit a wall overlap it (contact: slow jams)
     rep = analyze_uncertainty(problem, plan, UncertaintyModel(0.3, 0.0, 0.0))
     assert not rep.guaranteed
-    counts = verify_guarantee_by_simulation(problem, plan, rep, starts=40, seed=2)
-    assert counts["succeeded"] < 40 and counts["reached_goal"] < 40
+    counts = verify_guarantee_by_simulation(problem, plan, rep, starts=8, seed=2)
+    assert counts["succeeded"] < 8
+    assert sum(counts["causes"].values()) == 8 - counts["succeeded"] == len(counts["failed"])
 
 
 def test_propagated_bounds_hold_in_simulation():
     """Trials with errors inside the source bounds start the final push inside (r, phi)."""
     sc = load_example("peg_in_hole")
-    problem = sc.to_problem()
+    problem = sc.to_problem().with_changes(contact=None)   # only the start of the final push is compared
     plan = plan_assembly(problem)
     bounds = SourceErrors(sensing_error=0.001, beta_relative_error=0.0005, gamma_relative_error=0.0005,
                           damping_relative_error=0.0005)

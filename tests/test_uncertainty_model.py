@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from itertools import product
 
 import numpy as np
 import pytest
@@ -211,21 +212,64 @@ def _sources(**overrides) -> UncertaintySources:
     return UncertaintySources(**values)
 
 
-def test_propagation_sums_the_contributions():
+def _simulated_turn(beta: float, damping: float) -> float:
+    """The total turn of the centered square under the paper's curl: simulated while the curl is on, then
+    the free decay's remaining turn rho omega / k (theta'' = -(k/rho) theta', hand derivation)."""
+    run = simulate(SQUARE, Curl(beta, profile=FadeOut()), (0.0, 0.0, 0.0), damping=damping, duration=math.pi / 2)
+    return float(run.final_state[2] + SQUARE.density * run.final_state[5] / damping)
+
+
+def _simulated_offset(beta: float, stiffness_factor: float, damping: float) -> float:
+    """The centroid's distance from the field center after the centering (40) and the rotation (8), simulated.
+
+    The square starts at rest 2 from the center (the sources' initial offset); the radial field is
+    isotropic and the drift equation complex-linear, so the distance does not depend on the direction.
+    """
+    centred = simulate(SQUARE, Radial(stiffness_factor), (2.0, 0.0, 0.0), damping=damping, duration=40.0)
+    s = centred.final_state
+    rotated = simulate(SQUARE, Curl(beta * stiffness_factor, profile=FadeOut()) + Radial(stiffness_factor),
+                       tuple(s[:3]), damping=damping, duration=8.0, velocity=tuple(s[3:]))
+    return float(np.hypot(*rotated.centroids[-1]))
+
+
+def test_propagated_model_is_the_worst_case_of_simulated_runs_over_the_error_box():
+    """Brute force over the corners of the error box, each run simulated.
+
+    The box: sensing errors ±0.01 (P1) and ±0.02 (P2), each curl's and radial field's gain ±1 %
+    (independent per half plane), the damping ±1 % (shared), the push direction ±0.05. A part's angle
+    error is its simulated turn minus the planned one, minus the sensing error (the turn is planned
+    from the sensed angle). Section 4.1 makes P2's errors P1's: phi is the worst |a1 - a2|, eps the
+    worst |push direction error - a2|, and P1's place relative to P2 moves by the chord 2 L sin(|a2|/2)
+    plus both centroids' offsets, which the worst initial directions line up with the chord.
+    """
     result = propagate_uncertainty(_sources())
     model = result.model
-    assert model.position_uncertainty == pytest.approx(sum(c.position for c in result.contributions), rel=1e-14)
-    assert model.orientation_uncertainty == pytest.approx(sum(c.orientation for c in result.contributions),
-                                                          rel=1e-14)
-    assert model.velocity_uncertainty == pytest.approx(sum(c.velocity for c in result.contributions), rel=1e-14)
-    rot_in = rotation_error(PAPER_BETA, PAPER_K, beta_relative_error=0.01, damping_relative_error=0.01).bound
-    rot_out = rotation_error(-0.5 * PAPER_BETA, PAPER_K, beta_relative_error=0.01,
-                             damping_relative_error=0.01).bound
-    # section 4.1: P2's errors become relative errors of P1; hand-summed
-    assert model.orientation_uncertainty == pytest.approx(0.01 + 0.02 + rot_in + rot_out, rel=1e-12)
-    assert model.velocity_uncertainty == pytest.approx(0.05 + 0.02 + rot_out, rel=1e-12)
-    sensing = next(c for c in result.contributions if c.source.startswith("sensing"))
-    assert sensing.position == pytest.approx(2 * 3.0 * math.sin(0.02 / 2), rel=1e-14)  # chord 2 L sin(a/2)
+    nominal = {"inserting": PAPER_BETA, "inserted": -0.5 * PAPER_BETA}
+    # eq. (15): the planned turn beta (pi - 2) / (2 k)
+    planned = {role: beta * (math.pi - 2) / (2 * PAPER_K) for role, beta in nominal.items()}
+    sensing = {"inserting": 0.01, "inserted": 0.02}
+    gains = (0.99, 1.01)
+    phi = eps = r = 0.0
+    for fk in gains:
+        k = PAPER_K * fk
+        turn_error = {role: {fb: _simulated_turn(nominal[role] * fb, k) - planned[role] for fb in gains}
+                      for role in nominal}
+        offset = {role: {fb: _simulated_offset(nominal[role], fb, k) for fb in gains} for role in nominal}
+        for f1, f2 in product(gains, gains):
+            for e1, e2 in product((-1, 1), (-1, 1)):
+                a1 = turn_error["inserting"][f1] - e1 * sensing["inserting"]
+                a2 = turn_error["inserted"][f2] - e2 * sensing["inserted"]
+                phi = max(phi, abs(a1 - a2))
+                eps = max(eps, 0.05 + abs(a2))
+                r = max(r, 2 * 3.0 * math.sin(abs(a2) / 2) + offset["inserting"][f1] + offset["inserted"][f2])
+    # phi and eps: the corners attain the bound (the turns are linear in beta / k), so they agree to the
+    # simulations' accuracy (turns to 1e-9 rad)
+    assert model.orientation_uncertainty == pytest.approx(phi, abs=1e-8)
+    assert model.velocity_uncertainty == pytest.approx(eps, abs=1e-8)
+    # r: a bound (envelopes of the residuals, sums of magnitudes); it holds, and it is loose by less than 15 %
+    # here (measured 10.6 %: the centering and drift envelopes, and the coast after the rotation, which the
+    # bound covers and these end-of-stage offsets do not)
+    assert r <= model.position_uncertainty <= 1.15 * r
 
 
 def test_propagated_offset_covers_a_simulated_centering_and_rotation():

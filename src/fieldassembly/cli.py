@@ -90,6 +90,7 @@ ExampleOpt = typer.Option(None, "--example", "-e", help="Use a built-in example 
 JsonOpt = typer.Option(False, "--json", help="Print machine-readable JSON on stdout.")
 OverwriteOpt = typer.Option(False, "--overwrite",
                             help="Replace this command's own earlier outputs in --out (never anything else).")
+ViewerOpt = typer.Option(True, "--viewer/--no-viewer", help="Write the interactive viewer page(s), one HTML file each.")
 
 
 def _print_json(data) -> None:
@@ -101,12 +102,13 @@ def run(scenario: Optional[Path] = ScenarioArg, example: Optional[str] = Example
         out_dir: Path = typer.Option(Path("out"), "--out", "-o", help="Output folder (new, empty, or --overwrite)."),
         overwrite: bool = OverwriteOpt,
         gif: bool = typer.Option(True, "--gif/--no-gif", help="Render assembly.gif."),
+        viewer: bool = ViewerOpt,
         as_json: bool = JsonOpt) -> None:
-    """Plan, execute and write report.json, snapshots.png, fields.png, trajectory.png and assembly.gif."""
+    """Plan, execute and write report.json, viewer.html, snapshots.png, fields.png, trajectory.png and assembly.gif."""
     sc = jobs.load(scenario, example)
     claim = jobs.claim_output_directory(out_dir, "run", overwrite=overwrite)
     with _status("starting") as status:
-        outcome = jobs.run_assembly(sc, claim, gif=gif, progress=lambda m: status.update(m))
+        outcome = jobs.run_assembly(sc, claim, gif=gif, progress=lambda m: status.update(m), viewer=viewer)
     if as_json:
         _print_json(outcome.report)
     else:
@@ -121,6 +123,18 @@ def run(scenario: Optional[Path] = ScenarioArg, example: Optional[str] = Example
         out.print(f"wrote {', '.join(str(f) for f in outcome.files)}", markup=False)
     if not outcome.result.success:
         raise typer.Exit(EXIT_FAILED)
+
+
+@_command
+def view(source: Path = typer.Argument(..., help="A folder written by 'fieldassembly run', or its report.json."),
+         out_file: Optional[Path] = typer.Option(None, "--out", "-o", help="Write the page here instead (a new "
+                                                                         "file) of viewer.html in the run's folder."),
+         overwrite: bool = typer.Option(False, "--overwrite", help="Replace the run folder's own viewer.html.")) -> None:
+    """Rebuild viewer.html from a run's outputs: re-executes the report's scenario and checks it matches."""
+    with _status("starting") as status:
+        outcome = jobs.rebuild_viewer(source, out_file, overwrite=overwrite, progress=lambda m: status.update(m))
+    out.print(f"re-executed {outcome.report_path}: every stage end pose within {outcome.difference:.1e} of the "
+              f"report; wrote {outcome.page}", markup=False)
 
 
 @_command
@@ -288,6 +302,7 @@ def montecarlo(scenario: Optional[Path] = ScenarioArg, example: Optional[str] = 
                chunk_size: Optional[int] = MonteCarloOptions["chunk"],
                min_success: Optional[float] = typer.Option(None, "--min-success",
                                                            help="Exit 1 when the success rate is below this."),
+               viewer: bool = ViewerOpt,
                as_json: bool = JsonOpt) -> None:
     """Monte Carlo trials of the plan: success rate (Wilson 95%), failure causes, error histograms."""
     jobs.check_run_options(trials, seed, workers, oversubscribe, backend, chunk_size)
@@ -299,7 +314,7 @@ def montecarlo(scenario: Optional[Path] = ScenarioArg, example: Optional[str] = 
     job = jobs.prepare_montecarlo(sc, out_dir, trials=trials, seed=seed, chunk_size=chunk_size, resume=resume,
                                   overwrite=overwrite)
     outcome = _run_with_progress(job, job.spec.trials, "trials", lambda advance: jobs.run_montecarlo(
-        job, workers=workers, backend=backend, scheduler=scheduler, on_chunk=advance))
+        job, workers=workers, backend=backend, scheduler=scheduler, on_chunk=advance, viewers=viewer))
     summary = outcome.summary
     if as_json:
         _print_json(outcome.to_dict())
@@ -309,11 +324,19 @@ def montecarlo(scenario: Optional[Path] = ScenarioArg, example: Optional[str] = 
                   f"{summary.success_rate:.4f} (Wilson 95% [{lo:.4f}, {hi:.4f}])", markup=False)
         for cause, count in summary.failures.items():
             out.print(f"  {cause}: {count}", markup=False)
+        if summary.contact_trials:
+            states = ", ".join(f"{k} {v}" for k, v in sorted(summary.pair_states.items()))
+            out.print(f"  finished by the contact engine: {summary.contact_trials} (final pair: {states}; deepest "
+                      f"penetration {summary.max_penetration:.2e})", markup=False)
         if outcome.guarantee is not None:
             g = outcome.guarantee
             out.print(f"  started inside the guaranteed disk: {g['inside']}, of which succeeded: "
                       f"{g['inside_succeeded']}", markup=False)
         out.print(f"wrote {', '.join(str(f) for f in outcome.files)}", markup=False)
+        if outcome.viewers:
+            folders = sorted({str((job.claim.path / v["page"]).parent) for v in outcome.viewers})
+            out.print(f"wrote {len(outcome.viewers)} viewer pages of failed trials in {', '.join(folders)}",
+                      markup=False)
     if min_success is not None and summary.success_rate < min_success:
         raise typer.Exit(EXIT_FAILED)
 

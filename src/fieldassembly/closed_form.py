@@ -304,7 +304,7 @@ def first_order_response(magnitude: float, t, density: float, damping: float,
         disp, vel = fadeout_response(c, a, profile.tau, t, profile.t0)
         total = float(magnitude) * profile.integral / k
     elif isinstance(profile, Constant):
-        s = np.maximum(t, 0.0)
+        s = np.maximum(t - max(profile.start, 0.0), 0.0)
         e = np.exp(-a * s)
         vel = c * profile.value * (1.0 - e) / a
         disp = c * profile.value * (s / a - (1.0 - e) / (a * a))

@@ -95,7 +95,8 @@ _SLOP_FRACTION_PER_STEP = 0.5      # near contact: half the collision slop
 _GAP_FRACTION_PER_STEP = 0.25      # apart: a quarter of the lower bound on the gap
 _WIDTH_FRACTION_PER_STEP = 0.05    # never more than 5% of the thinnest convex piece
 _TUNNEL_FRACTION = 0.25            # a step floor that moves a vertex farther than this is refused
-_CEILING_FRACTION = 0.01           # h <= 1% of the damping time and of the profile segment
+_CEILING_FRACTION = 0.05           # h <= 5% of the damping time
+_SEGMENT_FRACTION = 0.01           # h <= 1% of the profile segment (the field's own time scale)
 _FLOOR_FRACTION = 1e-4             # h >= 1e-4 of the ceiling
 _GROWTH_FREE = 2.0                 # step growth per step while no contact carries an impulse
 _GROWTH_IMPULSE_SHARE = 0.25       # in contact, growth may inject at most this share of a step's push
@@ -600,7 +601,7 @@ class _Engine:
 def simulate_contact(parts: Sequence[Part], field: Field, state0, damping: float, t_start: float, t_end: float,
                      settings: ContactSettings | None = None, separation_margin: float | None = None,
                      settle_speed: float | None = None,
-                     static_parts: Sequence[tuple[Part, Pose]] = ()) -> ContactRun:
+                     static_parts: Sequence[tuple[Part, Pose]] = (), settled=None) -> ContactRun:
     """Simulate parts under a field with contact between them and with fixed obstacles.
 
     Parameters
@@ -627,6 +628,10 @@ def simulate_contact(parts: Sequence[Part], field: Field, state0, damping: float
         centroid speed and ``|omega| × radius`` are below it.
     static_parts : sequence of (Part, Pose)
         Fixed obstacles (walls, a slot block), each placed by its frame pose.
+    settled : callable, optional
+        ``settled(t, state) -> bool``, asked after every step once the field's resultant on every part is
+        exactly zero: True stops the run with status ``"settled"``. The hybrid engine uses it to stop as
+        soon as what is left of the motion is a free decay it can finish in closed form.
 
     Returns
     -------
@@ -652,11 +657,12 @@ def simulate_contact(parts: Sequence[Part], field: Field, state0, damping: float
     where ``gap`` is a lower bound on the current distance between the parts (0 while in contact; it
     shrinks by the travel bound each step and is re-measured when half of it may be used up) and ``w`` the
     smallest width of any convex piece. So ``h = 2 delta / (v + sqrt(v² + 2 A delta))``, the smallest over
-    the parts, times ``settings.step_scale``. Near contact the per-step travel stays below half the slop,
+    the parts. Near contact the per-step travel stays below half the slop,
     so an impact never overlaps by more than that before the solver acts; far apart, a quarter of the gap
     (the gap closes geometrically, so the slowdown costs only a few steps). The step is then clamped to
-    a ceiling ``0.01 × min(1/a_max, length of the current profile segment)`` (``a = k/rho``; segments are
-    the intervals between the field's breakpoints) and a floor of 1e-4 of the ceiling. It grows by at most
+    a ceiling ``min(0.05/a_max, 0.01 × length of the current profile segment)`` (``a = k/rho``; segments are
+    the intervals between the field's breakpoints) and a floor of 1e-4 of the ceiling; the rule and the
+    ceiling are both multiplied by ``settings.step_scale``, so 0.5 halves every step. It grows by at most
     a factor 2 per step. pymunk warm-starts each contact with its last impulse ``J`` times ``h / h_prev``,
     so growing the step by ``g`` pushes the parts apart with an extra ``(g - 1) J``; while contacts carry
     an impulse, ``g - 1`` is held to a quarter of the field's impulse over a step divided by ``J`` (no
@@ -679,12 +685,15 @@ def simulate_contact(parts: Sequence[Part], field: Field, state0, damping: float
         raise InvalidFieldError(f"simulate_contact.settings: expected ContactSettings, got {type(settings).__name__}")
     parts, statics, y0, k, t0, t1, margin, settle = _check_inputs(
         parts, field, state0, damping, t_start, t_end, static_parts, separation_margin, settle_speed)
+    if settled is not None and not callable(settled):
+        raise InvalidFieldError(f"simulate_contact.settled: expected a callable settled(t, state), got "
+                                f"{type(settled).__name__}")
     engine = _Engine(parts, statics, k, settings)
-    return _run(engine, field, y0, t0, t1, margin, settle)
+    return _run(engine, field, y0, t0, t1, margin, settle, settled)
 
 
 def _run(engine: _Engine, fld: Field, y0: np.ndarray, t0: float, t1: float, margin: float | None,
-         settle: float | None) -> ContactRun:
+         settle: float | None, settled=None) -> ContactRun:
     settings = engine.settings
     count = engine.count
     bodies = engine.bodies
@@ -773,7 +782,7 @@ def _run(engine: _Engine, fld: Field, y0: np.ndarray, t0: float, t1: float, marg
                     h = min(h, 2.0 * delta / denominator)
             h *= step_scale
             segment = t_stop - segment_starts[stop_index]
-            ceiling = _CEILING_FRACTION * min(damping_time, segment)
+            ceiling = step_scale * min(_CEILING_FRACTION * damping_time, _SEGMENT_FRACTION * segment)
             h = min(max(h, _FLOOR_FRACTION * ceiling), ceiling)
             if h_prev > 0.0:
                 h = min(h, growth * h_prev)
@@ -877,6 +886,10 @@ def _run(engine: _Engine, fld: Field, y0: np.ndarray, t0: float, t1: float, marg
         if settle is not None and all(
                 hypot(vxs[i], vys[i]) < settle and abs(ws[i]) * radius[i] < settle for i in range(count)):
             if t > field_end or (not any(forces) and not any(wrench_at(t, xs, ys, ths))):
+                status = "settled"
+                break
+        if settled is not None and t < t1 and (t > field_end or (not any(forces) and not any(wrench_at(t, xs, ys, ths)))):
+            if settled(t, np.frombuffer(states, dtype=float)[-STATE_SIZE * count:]):
                 status = "settled"
                 break
         if t >= t1:

@@ -251,6 +251,9 @@ class MultiTrajectory:
         Where the integrator restarted (profile breakpoints, region-boundary crossings).
     status, message, t_events, y_events
         The run's outcome and the user events, as for :class:`Trajectory`.
+    contact : ContactReport or None
+        The contacts between the parts, when a contact engine ran
+        (:func:`fieldassembly.hybrid.simulate_hybrid`); None for the exact engine alone.
     """
 
     times: np.ndarray
@@ -261,6 +264,7 @@ class MultiTrajectory:
     message: str = "the full duration was simulated"
     t_events: tuple = ()
     y_events: tuple = ()
+    contact: object = None
 
     @property
     def overlapped(self) -> bool:

@@ -18,8 +18,11 @@
     ├── ScenarioError (ValueError)          file format: a scenario file that is unreadable, malformed
     │                                       or inconsistent; the message starts with the key path
     └── OutputError (ValueError)            jobs: an output path that is refused (it holds a user's
-                                            files, is a file, a link, '.', '..', home or root) or that
-                                            cannot be written
+        │                                   files, is a file, a link, '.', '..', home or root) or that
+        │                                   cannot be written
+        └── ViewerDataError                 an interactive viewer page that cannot be built: a field
+                                            it cannot draw exactly, a malformed event, or a run report
+                                            that is unreadable or disagrees with its re-execution
 
 A plan that cannot succeed is *not* an error: :func:`fieldassembly.plan_assembly` returns it as a
 normal result with its reason. Errors are for input that is wrong, or beyond a documented budget.
@@ -41,6 +44,7 @@ __all__ = [
     "StoreError",
     "ScenarioError",
     "OutputError",
+    "ViewerDataError",
 ]
 
 
@@ -87,3 +91,8 @@ class ScenarioError(FieldAssemblyError, ValueError):
 class OutputError(FieldAssemblyError, ValueError):
     """An output path that is refused because writing there could destroy a user's data, or that
     cannot be written (permissions, a missing device)."""
+
+
+class ViewerDataError(OutputError):
+    """A viewer page (:mod:`fieldassembly.viz.viewer`) that cannot be built: a field that is not affine,
+    a malformed event, or a run report that is unreadable or does not match its re-execution."""

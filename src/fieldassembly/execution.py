@@ -13,22 +13,28 @@ errors of the assembly, judged by :func:`fieldassembly.judge.judge`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from fieldassembly.contact import ContactPoint, ContactSettings
 from fieldassembly.dynamics import STATE_SIZE, IntegratorSettings, MultiTrajectory, pose_from_state, simulate_many
 from fieldassembly.errors import PlanningError
-from fieldassembly.judge import AssemblyErrors, assembly_errors, judge
+from fieldassembly.hybrid import HANDOVER_FRACTION, simulate_hybrid
+from fieldassembly.judge import CONTACT, NO_CONTACT, OPPOSING_CONTACT, AssemblyErrors, assembly_errors, contact_slop, judge
 from fieldassembly.planning import AssemblyPlan, StagePlan
 from fieldassembly.problem import ROLES, AssemblyProblem, Role
 
 __all__ = [
     "HalfPlaneViolation",
     "FirstOverlap",
+    "ContactSummary",
     "StageResult",
     "ExecutionResult",
     "execute",
+    "simulate_stage",
+    "contact_settings_for",
+    "final_contact_code",
     "line_depth_event",
 ]
 
@@ -59,6 +65,53 @@ class FirstOverlap:
 
 
 @dataclass(frozen=True, eq=False)
+class ContactSummary:
+    """The contacts of an execution with a contact model.
+
+    Attributes
+    ----------
+    first_stage : str or None
+        The stage of the first contact (None when the parts never touched).
+    first_time : float or None
+        Its time within that stage.
+    max_penetration : float
+        Deepest contact of the run (length).
+    slop : float
+        The contact engine's collision slop (length).
+    pair : str
+        The final state of the pair: ``free``, ``seated``, ``wedged`` or ``jammed``.
+    final : tuple of ContactPoint
+        The contacts at the end.
+    impacts : tuple of ContactPoint
+        The contact points that carried the largest impulses, with their times on their stage's clock.
+    impact_stages : tuple of str
+        The stage of each impact.
+    engine_steps : int
+        Steps the contact engine took.
+    """
+
+    first_stage: str | None
+    first_time: float | None
+    max_penetration: float
+    slop: float
+    pair: str
+    final: tuple[ContactPoint, ...]
+    impacts: tuple[ContactPoint, ...]
+    impact_stages: tuple[str, ...]
+    engine_steps: int
+
+    def to_dict(self) -> dict:
+        def point(p: ContactPoint) -> dict:
+            return {"time": p.time, "point": p.point_world.tolist(), "normal": p.normal_world.tolist(),
+                    "impulse": p.impulse, "depth": p.depth}
+
+        return {"touched": self.first_stage is not None, "first_stage": self.first_stage,
+                "first_time": self.first_time, "max_penetration": self.max_penetration, "slop": self.slop,
+                "pair": self.pair, "engine_steps": self.engine_steps, "final": [point(p) for p in self.final],
+                "impacts": [dict(point(p), stage=s) for p, s in zip(self.impacts, self.impact_stages)]}
+
+
+@dataclass(frozen=True, eq=False)
 class StageResult:
     """One simulated stage: its trajectory and the end poses and velocities."""
 
@@ -84,6 +137,8 @@ class ExecutionResult:
     overlap : FirstOverlap or None
     violations : tuple of HalfPlaneViolation
     warnings : tuple of str
+    contact : ContactSummary or None
+        With a contact model: the contacts, the deepest penetration and the pair's final state.
     """
 
     stages: tuple[StageResult, ...]
@@ -93,6 +148,7 @@ class ExecutionResult:
     overlap: FirstOverlap | None
     violations: tuple[HalfPlaneViolation, ...]
     warnings: tuple[str, ...]
+    contact: ContactSummary | None = None
 
     @property
     def final_poses(self) -> dict:
@@ -105,6 +161,7 @@ class ExecutionResult:
             "errors": self.errors.to_dict(),
             "overlap": None if self.overlap is None else self.overlap.to_dict(),
             "half_plane_violations": [v.to_dict() for v in self.violations],
+            "contact": None if self.contact is None else self.contact.to_dict(),
             "warnings": list(self.warnings),
             "stages": [
                 {"name": s.name, "duration": s.duration,
@@ -164,20 +221,86 @@ def _violations(stage: StagePlan, traj: MultiTrajectory, problem: AssemblyProble
         if allow is not None:
             bad &= times < allow
             starts = [t for t in starts if t < allow]
+        if bad.any():
+            # a crossing inside a contact-engine segment has no event: its first recorded step stands in
+            starts.append(float(times[np.argmax(bad)]))
         if starts:
             deepest = float(depths[bad].max()) if bad.any() else slack
             out.append(HalfPlaneViolation(stage.name, str(role), min(starts), deepest))
     return out
 
 
+def contact_settings_for(problem: AssemblyProblem) -> ContactSettings | None:
+    """The problem's contact model with its slop no larger than a tenth of the position tolerance."""
+    if problem.contact is None:
+        return None
+    fraction = contact_slop(problem) / min(problem.inserting.radius, problem.inserted.radius)
+    if fraction == problem.contact.slop_fraction:
+        return problem.contact
+    return replace(problem.contact, slop_fraction=fraction)
+
+
+def simulate_stage(problem: AssemblyProblem, stage: StagePlan, damping: float, poses: dict, velocities: dict,
+                   settings: IntegratorSettings, events=(), t_start: float = 0.0) -> MultiTrajectory:
+    """One stage on its own clock, from ``t_start`` to its end: the exact engine, or the hybrid one with the
+    problem's contact model."""
+    parts = [problem.part(r) for r in ROLES]
+    common = dict(velocities=[velocities[r] for r in ROLES], settings=settings, events=events, t_start=t_start)
+    contact = contact_settings_for(problem)
+    duration = stage.duration - t_start
+    if contact is None:
+        return simulate_many(parts, stage.world_field(), [poses[r] for r in ROLES], damping, duration, **common)
+    return simulate_hybrid(parts, stage.world_field(), [poses[r] for r in ROLES], damping, duration,
+                           contact=contact, margin=handover_margin(problem), settle_drift=1e-2 * problem.tolerance.position,
+                           settle_angle=1e-2 * problem.tolerance.orientation, **common)
+
+
+def handover_margin(problem: AssemblyProblem) -> float:
+    """Where the hybrid engine hands the parts to the contact engine: the distance between them (length)."""
+    return HANDOVER_FRACTION * max(problem.inserting.radius, problem.inserted.radius)
+
+
+def _contact_summary(problem: AssemblyProblem, results: list[StageResult], pair: str) -> ContactSummary:
+    first_stage = first_time = None
+    impacts, stages, depth, steps, final = [], [], 0.0, 0, ()
+    for result in results:
+        report = result.trajectory.contact
+        if report is None:
+            continue
+        steps += sum(r.steps for r in report.runs)
+        depth = max(depth, report.max_penetration)
+        if first_stage is None and report.first_contact_time is not None:
+            first_stage, first_time = result.name, report.first_contact_time
+        for p in report.largest_impacts():
+            impacts.append(p)
+            stages.append(result.name)
+    last = results[-1].trajectory.contact
+    if last is not None and last.final is not None:
+        final = last.final.contacts
+    order = np.argsort([-p.impulse for p in impacts])[:8]
+    return ContactSummary(first_stage, first_time, depth, contact_slop(problem), pair, tuple(final),
+                          tuple(impacts[i] for i in order), tuple(stages[i] for i in order), steps)
+
+
+def final_contact_code(trajectory: MultiTrajectory) -> int:
+    """:data:`~fieldassembly.judge.NO_CONTACT`, ``CONTACT`` or ``OPPOSING_CONTACT`` at the end of a run."""
+    report = trajectory.contact
+    if report is None or report.final is None or report.final.kind == "free":
+        return NO_CONTACT
+    return OPPOSING_CONTACT if report.final.opposing else CONTACT
+
+
 def execute(problem: AssemblyProblem, plan: AssemblyPlan, settings: IntegratorSettings | None = None,
-            initial_poses: dict | None = None, progress=None) -> ExecutionResult:
+            initial_poses: dict | None = None, progress=None, start_stage: int = 0,
+            initial_velocities: dict | None = None, start_time: float = 0.0) -> ExecutionResult:
     """Run a plan from the problem's true initial poses.
 
     Parameters
     ----------
     problem : AssemblyProblem
-        Its true initial poses are the starting state (unless ``initial_poses`` is given).
+        Its true initial poses are the starting state (unless ``initial_poses`` is given); with a
+        contact model (``problem.contact``) contact between the parts is simulated
+        (:func:`fieldassembly.hybrid.simulate_hybrid`).
     plan : AssemblyPlan
     settings : IntegratorSettings, optional
         Defaults carry ``overlap_tolerance`` from the problem's tolerance.
@@ -185,6 +308,13 @@ def execute(problem: AssemblyProblem, plan: AssemblyPlan, settings: IntegratorSe
         ``{Role: pose}`` to start from instead.
     progress : callable, optional
         Called as ``progress(stage_index, stage_name)`` before each stage.
+    start_stage : int
+        Run the stages from this index on only, from ``initial_poses`` and ``initial_velocities`` (the
+        batch engine hands a trial over this way when its parts near each other in the final push).
+    initial_velocities : dict, optional
+        ``{Role: (vx, vy, omega)}`` of the centroids at the start (default: at rest).
+    start_time : float
+        Where on ``start_stage``'s clock to start, in ``[0, duration)``.
 
     Returns
     -------
@@ -196,6 +326,13 @@ def execute(problem: AssemblyProblem, plan: AssemblyPlan, settings: IntegratorSe
     settings = settings or IntegratorSettings(overlap_tolerance=problem.tolerance.overlap)
     poses = {Role(r): p for r, p in (initial_poses or {r: problem.pose(r) for r in ROLES}).items()}
     velocities = {r: np.zeros(3) for r in ROLES}
+    if initial_velocities is not None:
+        velocities.update({Role(r): np.asarray(v, dtype=float).reshape(3).copy() for r, v in initial_velocities.items()})
+    if not 0 <= int(start_stage) < len(plan.stages):
+        raise PlanningError(f"execute.start_stage: expected a stage index in [0, {len(plan.stages)}), got {start_stage!r}")
+    if not 0.0 <= float(start_time) < plan.stages[int(start_stage)].duration:
+        raise PlanningError(f"execute.start_time: expected a time in [0, {plan.stages[int(start_stage)].duration:.6g}) "
+                            f"on the clock of stage {start_stage}, got {start_time!r}")
     parts = [problem.part(r) for r in ROLES]
     events = [line_depth_event(problem, r) for r in ROLES]
     results = []
@@ -205,10 +342,12 @@ def execute(problem: AssemblyProblem, plan: AssemblyPlan, settings: IntegratorSe
     if not plan.feasible:
         warnings.append(f"the plan is not feasible: {plan.reason}")
     for index, stage in enumerate(plan.stages):
+        if index < start_stage:
+            continue
         if progress is not None:
             progress(index, stage.name)
-        traj = simulate_many(parts, stage.world_field(), [poses[r] for r in ROLES], plan.damping, stage.duration,
-                             velocities=[velocities[r] for r in ROLES], settings=settings, events=events)
+        traj = simulate_stage(problem, stage, plan.damping, poses, velocities, settings, events,
+                              float(start_time) if index == start_stage else 0.0)
         found = _violations(stage, traj, problem)
         violations.extend(found)
         if traj.overlapped and overlap is None:
@@ -220,12 +359,16 @@ def execute(problem: AssemblyProblem, plan: AssemblyPlan, settings: IntegratorSe
         results.append(StageResult(stage.name, stage.duration, traj, dict(poses),
                                    {r: v.copy() for r, v in velocities.items()}, tuple(found)))
     errors = assembly_errors(problem, poses)
-    verdict = judge(problem, bool(violations), overlap is not None, errors.position, errors.orientation)
+    penetration = max((r.trajectory.contact.max_penetration for r in results if r.trajectory.contact is not None),
+                      default=0.0)
+    verdict = judge(problem, bool(violations), overlap is not None, errors.position, errors.orientation,
+                    penetration, final_contact_code(results[-1].trajectory) if results else NO_CONTACT)
     success = bool(verdict.success)
+    contact = None if problem.contact is None else _contact_summary(problem, results, verdict.pair_state)
     if violations and success:
         warnings.append("a part crossed the dividing line but the assembly still succeeded")
     for v in violations:
         warnings.append(f"{v.part} part over the dividing line in stage '{v.stage}' from t = {v.first_time:.4g} "
                         f"(depth {v.depth:.3g})")
     return ExecutionResult(tuple(results), errors, success, verdict.failure, overlap, tuple(violations),
-                           tuple(warnings))
+                           tuple(warnings), contact)

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field, replace
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from typing import Callable, Sequence
 
 import numpy as np
@@ -134,15 +134,38 @@ class Profile(ABC):
 
 @dataclass(frozen=True)
 class Constant(Profile):
-    """g(t) = ``value`` for all t (a static field)."""
+    """g(t) = ``value`` from ``start`` on, 0 before it (a static field, switched on at ``start``).
+
+    Parameters
+    ----------
+    value : float
+        The constant factor.
+    start : float
+        Switch-on time (default ``-inf``: always on). A finite start is a breakpoint.
+    """
 
     value: float = 1.0
+    start: float = -math.inf
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "value", number(self.value, "Constant.value"))
+        start = float(self.start) if isinstance(self.start, (int, float)) and not isinstance(self.start, bool) \
+            else math.nan
+        if math.isnan(start) or start == math.inf:
+            raise InvalidFieldError(f"Constant.start: expected a finite time or -inf, got {self.start!r}")
+        object.__setattr__(self, "start", start)
+
+    @property
+    def breakpoints(self) -> tuple[float, ...]:  # type: ignore[override]
+        return (self.start,) if math.isfinite(self.start) else ()
+
+    @property
+    def support(self) -> tuple[float, float]:  # type: ignore[override]
+        return (self.start, math.inf)
 
     def __call__(self, t):
-        return self.value * np.ones_like(np.asarray(t, dtype=float))[()]
+        t = np.asarray(t, dtype=float)
+        return np.where(t >= self.start, self.value, 0.0)[()]
 
     @property
     def integral(self) -> float:
@@ -245,33 +268,73 @@ class Region(ABC):
     def halfplanes(self) -> list[tuple[np.ndarray, float]]:
         """Unit normals and offsets of the bounding half-planes."""
 
+    @cached_property
+    def _matrix(self) -> tuple[np.ndarray, np.ndarray, list[tuple[np.ndarray, float]]]:
+        """The half-planes stacked: normals (m, 2), offsets (m,), and the list (computed once)."""
+        planes = self.halfplanes()
+        if not planes:
+            return np.zeros((0, 2)), np.zeros(0), planes
+        return np.array([n for n, _ in planes], dtype=float), np.array([o for _, o in planes], dtype=float), planes
+
+    @cached_property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """A box ``(xmin, ymin, xmax, ymax)`` holding the region (infinite sides where it is unbounded)."""
+        normals, offsets, _ = self._matrix
+        if not len(offsets):
+            return (-math.inf, -math.inf, math.inf, math.inf)
+        from scipy.optimize import linprog
+
+        out = []
+        for axis, sign in ((0, 1.0), (1, 1.0), (0, -1.0), (1, -1.0)):
+            c = np.zeros(2)
+            c[axis] = sign
+            res = linprog(c, A_ub=normals, b_ub=offsets, bounds=[(None, None)] * 2, method="highs")
+            if res.status == 0:
+                out.append(float(res.x[axis]))
+            elif res.status == 2:       # infeasible: an empty region
+                return (math.inf, math.inf, -math.inf, -math.inf)
+            else:
+                out.append(-sign * math.inf)
+        return (out[0], out[1], out[2], out[3])
+
+    def misses_disk(self, center, radius: float) -> bool:
+        """True when the disk certainly does not meet the region (a cheap test on :attr:`bounds`)."""
+        xmin, ymin, xmax, ymax = self.bounds
+        x, y = float(center[0]), float(center[1])
+        return x + radius < xmin or x - radius > xmax or y + radius < ymin or y - radius > ymax
+
     def contains(self, points_world) -> np.ndarray:
         """Whether each point (…, 2) lies in the closed region."""
         pts = np.asarray(points_world, dtype=float)
-        inside = np.ones(pts.shape[:-1], dtype=bool)
-        for normal, offset in self.halfplanes():
-            inside &= pts @ normal <= offset
-        return inside
+        normals, offsets, _ = self._matrix
+        if not len(offsets):
+            return np.ones(pts.shape[:-1], dtype=bool)
+        return np.all(pts @ normals.T <= offsets, axis=-1)
 
     def clip(self, rings_world: Sequence[np.ndarray]) -> list[np.ndarray]:
         """Clip a region's oriented rings to this region."""
         out = list(rings_world)
-        for normal, offset in self.halfplanes():
+        for normal, offset in self._matrix[2]:
             out = clip_rings_halfplane(out, normal, offset)
             if not out:
                 break
         return out
 
     def classify(self, vertices_world: np.ndarray) -> str:
-        """``"inside"``, ``"outside"`` or ``"straddling"`` for a polygon given by its shell."""
-        all_inside = True
-        for normal, offset in self.halfplanes():
-            d = vertices_world @ normal - offset
-            if np.all(d >= 0.0) and np.any(d > 0.0):
-                return "outside"
-            if np.any(d > 0.0):
-                all_inside = False
-        return "inside" if all_inside else "straddling"
+        """``"inside"``, ``"outside"`` or ``"straddling"`` for a polygon given by its shell.
+
+        "outside" means some bounding line has every vertex on or beyond it (and one strictly beyond).
+        """
+        normals, offsets, _ = self._matrix
+        if not len(offsets):
+            return "inside"
+        d = vertices_world @ normals.T - offsets
+        beyond = d > 0.0
+        if not beyond.any():
+            return "inside"
+        if np.any(np.all(d >= 0.0, axis=0) & beyond.any(axis=0)):
+            return "outside"
+        return "straddling"
 
 
 def _halfplane(normal, offset, name: str) -> tuple[np.ndarray, float]:
@@ -477,6 +540,9 @@ class AffineField(_Confinable, Field):
         """Moments of the piece of the posed part that the field acts on."""
         if self.region is None:
             return part.moments_world(pose)
+        centroid = part.centroid_world(pose)
+        if self.region.misses_disk(centroid, part.radius):
+            return Moments(0.0, centroid, np.zeros((2, 2)))
         shell_world = pose.to_world(part.vertices_local)
         where = self.region.classify(shell_world)
         if where == "inside":

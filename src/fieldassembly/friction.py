@@ -408,7 +408,7 @@ def _static_after(fld: Field, time: float) -> bool:
     if isinstance(inner, Field) and profile is None:
         return _static_after(inner, time)
     if isinstance(profile, Constant):
-        return True
+        return time >= profile.start
     if isinstance(profile, FadeOut):
         return time >= profile.t0 + profile.duration
     if isinstance(profile, UserProfile):

@@ -17,6 +17,7 @@ symmetry, distance integrals) are in :mod:`fieldassembly.polygons`.
 from __future__ import annotations
 
 import math
+from functools import cached_property
 from dataclasses import dataclass, field
 from typing import Iterable, Sequence
 
@@ -424,7 +425,7 @@ class Part:
         """Polar moment about the centroid, I_z = rho (Jxx + Jyy)."""
         return self.density * float(self.second_moments[0, 0] + self.second_moments[1, 1])
 
-    @property
+    @cached_property
     def radius(self) -> float:
         """Largest distance from the centroid to a shell vertex."""
         return float(np.max(np.hypot(*(self.vertices_local - self.centroid).T)))

@@ -13,7 +13,9 @@ studies and figures: the file format itself imports nothing above the planner.
 from __future__ import annotations
 
 import contextlib
+import json
 import os
+import stat
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,7 +41,7 @@ from fieldassembly.outputs import (
 )
 from fieldassembly.planning import AssemblyPlan, plan_assembly
 from fieldassembly.problem import ROLES, AssemblyProblem
-from fieldassembly.errors import MonteCarloError, ScenarioError
+from fieldassembly.errors import MonteCarloError, OutputError, ScenarioError, ViewerDataError
 from fieldassembly.montecarlo.runner import parse_grid
 from fieldassembly.outputs import new_file_path, to_jsonable
 from fieldassembly.scenario import (
@@ -50,6 +52,7 @@ from fieldassembly.scenario import (
     list_examples,
     load_example,
     load_scenario,
+    parse_scenario,
 )
 from fieldassembly.shapes import make_shape
 from fieldassembly.uncertainty.assembly import UncertaintyReport, analyze_section
@@ -70,6 +73,9 @@ __all__ = [
     "RunOutcome",
     "build_report",
     "run_assembly",
+    "ViewOutcome",
+    "rebuild_viewer",
+    "MAX_FAILURE_PAGES",
     "PreimageOutcome",
     "run_preimage",
     "OrientOutcome",
@@ -87,7 +93,8 @@ __all__ = [
     "counterexample_yaml",
 ]
 
-OUTPUT_FILES = ("report.json", "snapshots.png", "fields.png", "trajectory.png", "assembly.gif")
+OUTPUT_FILES = ("report.json", "viewer.html", "snapshots.png", "fields.png", "trajectory.png", "assembly.gif")
+VIEWER_PAGE = "viewer.html"
 STORE = "results.sqlite"
 STORE_FILES = (STORE, STORE + "-journal")
 
@@ -228,7 +235,7 @@ def build_report(scenario: Scenario, plan: AssemblyPlan, result: ExecutionResult
 
 
 def run_assembly(scenario: Scenario, out: OutputClaim | str | Path | None, figures: bool = True, gif: bool = True,
-                 progress: Callable[[str], None] | None = None) -> RunOutcome:
+                 progress: Callable[[str], None] | None = None, viewer: bool = True) -> RunOutcome:
     """Plan, execute and (when ``out`` is given) write every output into ``out``.
 
     Parameters
@@ -241,6 +248,8 @@ def run_assembly(scenario: Scenario, out: OutputClaim | str | Path | None, figur
         Write the PNG figures and the GIF animation.
     progress : callable, optional
         Called with a short description before each step.
+    viewer : bool
+        Write ``viewer.html``, the interactive page of the run (:mod:`fieldassembly.viz.viewer`).
     """
     say = progress or (lambda message: None)
     claim = None if out is None else as_claim(out, "run")
@@ -260,6 +269,12 @@ def run_assembly(scenario: Scenario, out: OutputClaim | str | Path | None, figur
         with output_directory(claim) as tmp:
             write_json_atomic(tmp / "report.json", report)
             names = ["report.json"]
+            if viewer:
+                from fieldassembly.viz.viewer import build_viewer_data, write_viewer
+
+                say(f"writing {VIEWER_PAGE}")
+                write_viewer(build_viewer_data(problem, plan, result), tmp / VIEWER_PAGE)
+                names.append(VIEWER_PAGE)
             if figures:
                 from fieldassembly.viz.assembly import animate_assembly, plot_fields, plot_snapshots, plot_trajectory
 
@@ -282,6 +297,156 @@ def run_assembly(scenario: Scenario, out: OutputClaim | str | Path | None, figur
                     names.append("assembly.gif")
         files = [claim.path / n for n in names]
     return RunOutcome(problem, plan, result, report, tuple(files))
+
+
+MAX_REPORT_BYTES = 64 * 1024 * 1024
+"""Largest report.json ``view`` reads (a run's report is some tens of kilobytes)."""
+
+REPLAY_TOLERANCE = 1e-9
+"""How closely ``view``'s re-execution must reproduce every stage end pose of the report: angles in
+radians, positions relative to the workspace size (the same code gives the same numbers)."""
+
+
+@dataclass(frozen=True, eq=False)
+class ViewOutcome:
+    """What ``fieldassembly view`` did: the run re-executed from its report, and the page written.
+
+    Attributes
+    ----------
+    report_path : Path
+    problem, plan, result
+        The scenario's problem and plan, and their re-execution.
+    difference : float
+        Largest difference of a stage end pose from the report's (positions over the workspace size,
+        angles in radians); at most :data:`REPLAY_TOLERANCE`.
+    page : Path
+        The viewer page written.
+    """
+
+    report_path: Path
+    problem: AssemblyProblem
+    plan: AssemblyPlan
+    result: ExecutionResult
+    difference: float
+    page: Path
+
+
+def _read_report(path: Path) -> dict:
+    """A run's report.json: a regular UTF-8 JSON file with the scenario echo and the execution."""
+    try:
+        info = os.stat(path)
+    except OSError as exc:
+        raise ViewerDataError(f"{path}: cannot read the report ({exc.strerror or exc})") from None
+    if not stat.S_ISREG(info.st_mode):
+        raise ViewerDataError(f"{path}: is not a regular file; expected the report.json of 'fieldassembly run' "
+                              "or the folder holding it")
+    if info.st_size > MAX_REPORT_BYTES:
+        raise ViewerDataError(f"{path}: is {info.st_size} bytes; a run report has at most {MAX_REPORT_BYTES}")
+    try:
+        report = json.loads(path.read_bytes().decode("utf-8"))
+    except OSError as exc:
+        raise ViewerDataError(f"{path}: cannot read the report ({exc.strerror or exc})") from None
+    except (UnicodeDecodeError, ValueError) as exc:
+        raise ViewerDataError(f"{path}: is not a JSON report ({str(exc)[:80]})") from None
+    stages = report.get("execution", {}).get("stages") if isinstance(report, dict) else None
+    if not (isinstance(report.get("scenario") if isinstance(report, dict) else None, dict)
+            and isinstance(stages, list) and stages
+            and all(isinstance(s, dict) and isinstance(s.get("end_poses"), dict) for s in stages)):
+        raise ViewerDataError(f"{path}: is not a report of 'fieldassembly run' (expected the keys scenario and "
+                              "execution.stages[].end_poses)")
+    return report
+
+
+def _replay_difference(path: Path, report: dict, problem: AssemblyProblem, result: ExecutionResult) -> float:
+    """The largest difference of a re-executed stage end pose from the report's; raises beyond the tolerance."""
+    stages = report["execution"]["stages"]
+    names = [s.get("name") for s in stages]
+    if names != [s.name for s in result.stages]:
+        raise ViewerDataError(f"{path}: the report's stages {names} are not those its scenario plans now "
+                              f"({[s.name for s in result.stages]}); run 'fieldassembly run' again")
+    scale = max(problem.workspace.width, problem.workspace.height)
+    worst = 0.0
+    for i, (stage, ran) in enumerate(zip(stages, result.stages)):
+        for role in ROLES:
+            where = f"execution.stages[{i}].end_poses.{role}"
+            try:
+                recorded = np.asarray(stage["end_poses"][str(role)], dtype=float).reshape(3)
+            except (KeyError, TypeError, ValueError):
+                raise ViewerDataError(f"{path}: {where}: expected a pose [x, y, theta]") from None
+            pose = ran.end_poses[role].as_array()
+            difference = max(float(np.abs(pose[:2] - recorded[:2]).max()) / scale, abs(float(pose[2] - recorded[2])))
+            if not difference <= REPLAY_TOLERANCE:
+                raise ViewerDataError(f"{path}: {where}: the run re-executed from the report's scenario ends at "
+                                      f"{pose.tolist()}, the report says {recorded.tolist()} (a difference of "
+                                      f"{difference:.3g}, allowed {REPLAY_TOLERANCE:g}); the report comes from "
+                                      "another version or was edited: run 'fieldassembly run' again")
+            worst = max(worst, difference)
+    return worst
+
+
+def rebuild_viewer(source: str | Path, out: str | Path | None = None, overwrite: bool = False,
+                   progress: Callable[[str], None] | None = None) -> ViewOutcome:
+    """Rebuild a run's ``viewer.html`` from its outputs (``fieldassembly view``).
+
+    The report records the scenario (its echo); the run is planned and executed again from it, and
+    every stage end pose must equal the report's to :data:`REPLAY_TOLERANCE` before anything is
+    written.
+
+    Parameters
+    ----------
+    source : path
+        A folder written by ``fieldassembly run``, or its ``report.json``.
+    out : path, optional
+        Where to write the page; it must not exist. By default ``viewer.html`` in the run's folder,
+        which must be a folder of ``run``'s outputs (its manifest): the page is recorded there.
+    overwrite : bool
+        Replace the run folder's own earlier ``viewer.html`` (never anything else).
+    progress : callable, optional
+        Called with a short description before each step.
+
+    Raises
+    ------
+    ViewerDataError
+        Not a run report, or a report its re-execution does not reproduce.
+    OutputError
+        The page's place is refused (see :mod:`fieldassembly.outputs`).
+    ScenarioError
+        The report's scenario is not a valid scenario (the message has its key path).
+    """
+    say = progress or (lambda message: None)
+    source = Path(source)
+    path = source / "report.json" if source.is_dir() else source
+    report = _read_report(path)
+    claim = None
+    if out is None:
+        folder = path.parent
+        try:
+            claim = claim_output_directory(folder, "run", overwrite=True)
+        except OutputError as exc:
+            raise OutputError(f"{folder}: {VIEWER_PAGE} is written into a folder of 'fieldassembly run' outputs, and "
+                              f"this one is refused ({exc}); give --out FILE.html to write the page elsewhere") from None
+        page = folder / VIEWER_PAGE
+        if (page.exists() or page.is_symlink()) and not overwrite:
+            raise OutputError(f"{page}: already exists (this run's viewer page); add --overwrite to replace it")
+    else:
+        page = new_file_path(out, "--out")
+    scenario = parse_scenario(report["scenario"], source=f"{path}: scenario")
+    problem = scenario.to_problem()
+    say("planning")
+    plan = plan_assembly(problem, scenario.planner_settings())
+    result = execute(problem, plan, _integrator(scenario, problem),
+                     progress=lambda i, name: say(f"simulating stage {i + 1}: {name}"))
+    difference = _replay_difference(path, report, problem, result)
+    from fieldassembly.viz.viewer import build_viewer_data, render_viewer_html
+
+    say(f"writing {page.name}")
+    text = render_viewer_html(build_viewer_data(problem, plan, result))
+    if claim is not None:
+        record_outputs(claim, [VIEWER_PAGE])
+        write_text_atomic(page, text)
+    else:
+        write_text_atomic(page, text, exclusive=True)
+    return ViewOutcome(path, problem, plan, result, difference, page)
 
 
 @dataclass(frozen=True, eq=False)
@@ -431,8 +596,7 @@ def _prepare(scenario: Scenario, out, command: str, grids, spec, trials, seed, c
     problem = scenario.to_problem()
     plan = plan_assembly(problem, scenario.planner_settings())
     report = scenario_uncertainty(scenario, problem, plan) if scenario.uncertainty is not None else None
-    context = mc.RunContext(problem, scenario.planner_settings(), spec,
-                            None if report is None else report.cspace.goal_region, scenario.echo())
+    context = mc.RunContext(problem, scenario.planner_settings(), spec, scenario.echo())
     # plan every distinct point now, so that a bad value is one line before anything is written
     seen = set()
     for point in mc.grid_points(grids):
@@ -499,6 +663,12 @@ class MonteCarloOutcome:
         Section 4's counts (``applies``, ``model``, ``margin``, ``inside``, ``inside_succeeded``,
         ``counterexamples``, ...), when the scenario has an ``uncertainty`` section.
     seed, computed, seconds : the run's seed, the trials computed in this session and their time
+    files : tuple of Path
+        The store, summary.json and histograms.png.
+    viewers : tuple of dict
+        The viewer pages of failed trials and counterexamples: ``trial``, ``cause`` (the batch
+        engine's), ``failure`` (the re-execution's, None when it succeeded), ``page`` (relative to
+        the output folder).
     """
 
     store_path: Path
@@ -508,25 +678,30 @@ class MonteCarloOutcome:
     computed: int
     seconds: float
     files: tuple[Path, ...]
+    viewers: tuple[dict, ...] = ()
 
     def to_dict(self) -> dict:
         """What ``summary.json`` holds."""
         out = self.summary.to_dict()
         out.update({"seed": self.seed, "computed_this_session": self.computed,
-                    "seconds_this_session": self.seconds})
+                    "seconds_this_session": self.seconds, "viewers": list(self.viewers)})
         if self.guarantee is not None:
             out["guarantee"] = self.guarantee
         return out
 
 
 def run_montecarlo(job: MonteCarloJob, workers: int = 1, backend: str = "local", scheduler: str | None = None,
-                   on_chunk: Callable[[int, int], None] | None = None, figures: bool = True) -> MonteCarloOutcome:
+                   on_chunk: Callable[[int, int], None] | None = None, figures: bool = True,
+                   viewers: bool = True) -> MonteCarloOutcome:
     """Run ``job.spec.trials`` trials of the scenario's plan into ``OUT/results.sqlite``.
 
     Also writes ``OUT/summary.json`` (success rate, Wilson 95% interval, failure breakdown),
     ``OUT/histograms.png`` (final errors) and, for a guaranteed plan, every counterexample as a
-    scenario file in ``OUT/counterexamples``. An interrupted run keeps every finished chunk; the same
-    command with ``--resume`` continues it.
+    scenario file in ``OUT/counterexamples``. With ``viewers``, each saved counterexample gets a
+    viewer page beside its file (``counterexamples/trial_N.html``) and the first
+    :data:`MAX_FAILURE_PAGES` failed trials of each failure cause get one in ``OUT/failed_trials``:
+    at most 20 + 2 x 7 pages. An interrupted run keeps every finished chunk; the same command with
+    ``--resume`` continues it.
     """
     if backend not in mc.BACKENDS:
         raise MonteCarloError(f"--backend: expected one of {', '.join(mc.BACKENDS)}, got {backend!r}")
@@ -542,7 +717,9 @@ def run_montecarlo(job: MonteCarloJob, workers: int = 1, backend: str = "local",
         if job.report is not None:
             guarantee = _guarantee(job, store)
             written += [str(Path(p).relative_to(out)) for p in guarantee["counterexamples"]]
-        outcome = MonteCarloOutcome(out / STORE, summary, guarantee, spec.seed, computed, elapsed, ())
+        pages = _trial_pages(job, store, guarantee) if viewers else []
+        written += [page["page"] for page in pages]
+        outcome = MonteCarloOutcome(out / STORE, summary, guarantee, spec.seed, computed, elapsed, (), tuple(pages))
         files = [out / STORE, write_json_atomic(out / "summary.json", outcome.to_dict())]
         if figures:
             from fieldassembly.viz.montecarlo import plot_error_histograms
@@ -552,9 +729,64 @@ def run_montecarlo(job: MonteCarloJob, workers: int = 1, backend: str = "local",
                                                scenario.tolerance.position, scenario.tolerance.orientation))
             written.append("histograms.png")
         record_outputs(job.claim, list(STORE_FILES) + written)
-        return MonteCarloOutcome(out / STORE, summary, guarantee, spec.seed, computed, elapsed, tuple(files))
+        return MonteCarloOutcome(out / STORE, summary, guarantee, spec.seed, computed, elapsed, tuple(files),
+                                 tuple(pages))
     finally:
         store.close()
+
+
+MAX_FAILURE_PAGES = 2
+"""Viewer pages ``montecarlo`` writes per failure cause (besides one per saved counterexample)."""
+
+
+def _trial_pages(job: MonteCarloJob, store: ResultStore, guarantee: dict | None) -> list[dict]:
+    """Viewer pages of the saved counterexamples and of the first failed trials of each cause.
+
+    Each trial is re-executed alone, from its own draws (:func:`~fieldassembly.montecarlo.sampling.trial_plan`),
+    by the exact engine (with the contact model where the scenario has one), so a page shows that
+    execution and, in its warnings, the batch engine's verdict. Runs on actuator arrays get no pages:
+    the viewer draws affine fields only.
+    """
+    from fieldassembly.montecarlo.sampling import draw_trials, trial_plan, trial_problem
+    from fieldassembly.viz.viewer import build_viewer_data, render_viewer_html
+
+    point = mc.point_context(job.context, {})
+    if point.spec.actuator_pitch is not None:
+        return []
+    data = store.read(0, ("cause",))
+    cause_of = {int(t): str(c) for t, c in zip(data["trial"], data["cause"]) if c}
+    chosen = [(t, f"counterexamples/trial_{t}.html") for t in (guarantee or {}).get("counterexample_trials", [])]
+    taken = {t for t, _ in chosen}
+    count: dict[str, int] = {}
+    for trial, cause in sorted(cause_of.items()):
+        if trial not in taken and count.get(cause, 0) < MAX_FAILURE_PAGES:
+            count[cause] = count.get(cause, 0) + 1
+            chosen.append((trial, f"failed_trials/trial_{trial}_{cause.replace(' ', '_').replace('-', '_')}.html"))
+    if not chosen:
+        return []
+    for folder in sorted({(job.claim.path / name).parent for _, name in chosen}):
+        if folder.is_symlink():
+            raise OutputError(f"--out {folder}: is a symbolic link where this command writes a folder; refusing to "
+                              "write through it (remove the link, or choose another --out)")
+    record_outputs(job.claim, list(STORE_FILES) + [name for _, name in chosen])
+    pages = []
+    for trial, name in chosen:
+        trials = draw_trials(point.problem, point.plan, point.spec, trial, trial + 1)
+        problem, plan = trial_problem(point.problem, trials, 0), trial_plan(point.plan, point.problem, trials, 0)
+        result = execute(problem, plan, _integrator(job.scenario, problem))
+        page = build_viewer_data(problem, plan, result)
+        cause = cause_of.get(trial)
+        page["name"] = f"{job.scenario.name} — Monte Carlo trial {trial}"
+        page["outcome"]["warnings"][:0] = [
+            f"Monte Carlo trial {trial} (seed {point.spec.seed}): the batch engine judged it "
+            f"{'a success' if cause is None else repr(cause)}; this page re-executes it alone with the exact engine"
+            + (" and the contact model" if problem.contact is not None else ""),
+            f"the trial's draws: field gains radial {trials.gain_radial[0]:.9g}, curl {trials.gain_curl[0]:.9g}, "
+            f"push {trials.gain_push[0]:.9g}; damping {trials.damping[0]:.9g}; the plan table lists the nominal "
+            "magnitudes, the fields drawn are the trial's"]
+        write_text_atomic(job.claim.path / name, render_viewer_html(page))
+        pages.append({"trial": trial, "cause": cause, "failure": result.failure, "page": name})
+    return pages
 
 
 def _guarantee(job: MonteCarloJob, store: ResultStore) -> dict:
@@ -573,7 +805,8 @@ def _guarantee(job: MonteCarloJob, store: ResultStore) -> dict:
             saved.append(str(write_text_atomic(job.claim.path / name, counterexample_yaml(job.scenario, rows, row))))
     report = job.report.to_dict()
     return {"applies": bool(job.report.guaranteed), "model": report["model"], "margin": report["margin"],
-            **counts.to_dict(), "counterexamples": saved}
+            **counts.to_dict(), "counterexamples": saved,
+            "counterexample_trials": [int(data["trial"][row]) for row in chosen] if saved else []}
 
 
 def counterexample_yaml(scenario: Scenario, data: dict, row: int) -> str:
@@ -581,7 +814,7 @@ def counterexample_yaml(scenario: Scenario, data: dict, row: int) -> str:
     echo = scenario.echo()
     echo["name"] = f"{scenario.name}-trial-{int(data['trial'][row])}"
     echo["description"] = (f"Counterexample: trial {int(data['trial'][row])} started its final push inside the "
-                           f"guaranteed disk but missed the goal. Field gains radial {data['gain_radial'][row]:.9g}, "
+                           f"guaranteed disk but failed. Field gains radial {data['gain_radial'][row]:.9g}, "
                            f"curl {data['gain_curl'][row]:.9g}, push {data['gain_push'][row]:.9g}; "
                            f"damping {data['damping'][row]:.9g}.")
     for role in ROLES:

@@ -1,11 +1,23 @@
 """One meaning of success: the errors of an assembled pair and the verdict on them.
 
 Conventions: ``docs/conventions.md``. The execution of a plan, the section-4 guarantee check and
-every Monte Carlo trial judge their outcome here, with the same rule: an assembly succeeds when
-the parts never overlapped (beyond the overlap tolerance) and the final pose of P1 relative to P2
-is within the tolerance. The cause of a failure is the first of :class:`FailureCause` that holds;
-a part over the dividing line when the plan did not allow it is named first, but on its own (an
-assembly that still ends within the tolerance) it is a warning, not a failure.
+every Monte Carlo trial judge their outcome here, with the same rule: an assembly succeeds when,
+once the motion has settled,
+
+* the final pose of P1 relative to P2 is within the tolerance (position and orientation),
+* with contact between the parts, no contact ever penetrated deeper than the contact slop (with the
+  tenth more that the solver's position correction lets a pressed contact sink,
+  :data:`PENETRATION_ALLOWANCE`), and
+* without contact (the paper's model), the parts never overlapped beyond the overlap tolerance.
+
+The cause of a failure is the first of :class:`FailureCause` that holds: a part over the dividing
+line when the plan did not allow it is named first (on its own, in an assembly that still ends
+within the tolerance, it is a warning, not a failure); then penetration, overlap; then, for a pair
+that ends in contact short of the goal, wedged (stuck at two points on opposing faces, as a tilted
+peg in a hole) or jammed (stuck in any other contact); then the position and orientation errors.
+
+The final state of the pair (:class:`PairState`) is reported with the verdict: free (no contact at
+the end), seated (in contact and within the tolerance), wedged or jammed.
 """
 
 from __future__ import annotations
@@ -21,6 +33,14 @@ from fieldassembly.problem import AssemblyProblem, Role
 __all__ = [
     "FailureCause",
     "FAILURE_CAUSES",
+    "PairState",
+    "PAIR_STATES",
+    "NO_CONTACT",
+    "CONTACT",
+    "OPPOSING_CONTACT",
+    "PENETRATION_ALLOWANCE",
+    "contact_slop",
+    "SLOP_TOLERANCE_FRACTION",
     "AssemblyErrors",
     "AssemblyErrorsBatch",
     "Verdict",
@@ -34,13 +54,51 @@ class FailureCause(StrEnum):
     """Why an assembly failed, in the order the verdict tests them."""
 
     HALF_PLANE_VIOLATION = "half-plane violation"
+    PENETRATION = "penetration"
     OVERLAP = "overlap"
+    WEDGED = "wedged"
+    JAMMED = "jammed"
     POSITION = "position error"
     ORIENTATION = "orientation error"
 
 
 FAILURE_CAUSES = tuple(c.value for c in FailureCause)
 """The causes' words, indexed as :attr:`Verdict.cause` indexes them."""
+
+
+class PairState(StrEnum):
+    """How the pair stands at the end."""
+
+    FREE = "free"
+    SEATED = "seated"
+    WEDGED = "wedged"
+    JAMMED = "jammed"
+
+
+PAIR_STATES = tuple(p.value for p in PairState)
+"""The pair states' words, indexed as :attr:`Verdict.pair` indexes them."""
+
+NO_CONTACT, CONTACT, OPPOSING_CONTACT = 0, 1, 2
+"""Codes of the contact at the end: none, in contact, in contact at two points on opposing faces."""
+
+PENETRATION_ALLOWANCE = 1.1
+"""Deepest contact allowed, in slops: the slop itself plus the tenth a pressed contact sinks beyond it."""
+
+
+SLOP_TOLERANCE_FRACTION = 0.1
+"""The collision slop is at most this fraction of the position tolerance (a resting contact sinks by it)."""
+
+
+def contact_slop(problem: AssemblyProblem) -> float:
+    """The contact engine's collision slop for this problem (length; 0 without a contact model).
+
+    The contact model's ``slop_fraction`` of the smaller part's radius, but no more than
+    :data:`SLOP_TOLERANCE_FRACTION` of the position tolerance.
+    """
+    if problem.contact is None:
+        return 0.0
+    size = min(problem.inserting.radius, problem.inserted.radius)
+    return min(problem.contact.slop_fraction * size, SLOP_TOLERANCE_FRACTION * problem.tolerance.position)
 
 
 @dataclass(frozen=True)
@@ -125,10 +183,13 @@ class Verdict:
     success : bool or (N,) bool array
     cause : int or (N,) int array
         Index into :data:`FAILURE_CAUSES`, -1 for a success.
+    pair : int or (N,) int array
+        Index into :data:`PAIR_STATES`.
     """
 
     success: np.ndarray
     cause: np.ndarray
+    pair: np.ndarray
 
     @property
     def failure(self) -> str | None:
@@ -136,21 +197,48 @@ class Verdict:
         c = int(np.asarray(self.cause).reshape(-1)[0])
         return None if c < 0 else FAILURE_CAUSES[c]
 
+    @property
+    def pair_state(self) -> str:
+        """The pair's final state for a single assembly."""
+        return PAIR_STATES[int(np.asarray(self.pair).reshape(-1)[0])]
+
     def failures(self) -> list[str | None]:
         """The cause's words of every assembly of a batch."""
         return [None if c < 0 else FAILURE_CAUSES[c] for c in np.atleast_1d(self.cause)]
 
+    def pair_states(self) -> list[str]:
+        """The pair's final state of every assembly of a batch."""
+        return [PAIR_STATES[int(c)] for c in np.atleast_1d(self.pair)]
 
-def judge(problem: AssemblyProblem, violated, overlapped, position_error, orientation_error) -> Verdict:
-    """Success and failure cause of one or many assemblies (arrays broadcast).
 
-    Success means no overlap and final errors within the problem's tolerance. The cause of a
-    failure is the first of :class:`FailureCause` that holds (see the module docstring).
+def judge(problem: AssemblyProblem, violated, overlapped, position_error, orientation_error, penetration=0.0,
+          contact=NO_CONTACT) -> Verdict:
+    """Success, failure cause and final pair state of one or many assemblies (arrays broadcast).
+
+    Parameters
+    ----------
+    problem : AssemblyProblem
+        Its tolerance, and its contact model for the slop.
+    violated, overlapped : bool or arrays
+        A forbidden half-plane crossing; an overlap of the parts (without a contact model).
+    position_error, orientation_error : float or arrays
+        The final relative errors (:func:`assembly_errors`), once the motion has settled.
+    penetration : float or array
+        The deepest contact of the run (length; 0 without contact).
+    contact : int or array
+        The contact at the end: :data:`NO_CONTACT`, :data:`CONTACT` or :data:`OPPOSING_CONTACT`.
     """
     tolerance = problem.tolerance
     violated, overlapped = np.asarray(violated, bool), np.asarray(overlapped, bool)
-    pos_bad = np.asarray(position_error) > tolerance.position
-    ori_bad = np.asarray(orientation_error) > tolerance.orientation
-    success = ~overlapped & ~pos_bad & ~ori_bad
-    cause = np.select([violated, overlapped, pos_bad, ori_bad], [0, 1, 2, 3], default=-1)
-    return Verdict(success[()], np.where(success, -1, cause)[()])
+    contact = np.asarray(contact, dtype=int)
+    pos_ok = np.asarray(position_error) <= tolerance.position
+    ori_ok = np.asarray(orientation_error) <= tolerance.orientation
+    within = pos_ok & ori_ok
+    allowed = PENETRATION_ALLOWANCE * contact_slop(problem)
+    deep = (np.asarray(penetration, dtype=float) > allowed) & (problem.contact is not None)
+    success = ~overlapped & ~deep & within
+    stuck = (contact != NO_CONTACT) & ~within
+    cause = np.select([violated, deep, overlapped, stuck & (contact == OPPOSING_CONTACT), stuck, ~pos_ok, ~ori_ok],
+                      [0, 1, 2, 3, 4, 5, 6], default=-1)
+    pair = np.where(contact == NO_CONTACT, 0, np.where(within, 1, np.where(contact == OPPOSING_CONTACT, 2, 3)))
+    return Verdict(success[()], np.where(success, -1, cause)[()], pair[()])

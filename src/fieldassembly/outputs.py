@@ -27,8 +27,10 @@ import math
 import os
 import re
 import shutil
+import signal
 import stat
 import tempfile
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator
@@ -287,14 +289,17 @@ def output_directory(claim: OutputClaim) -> Iterator[Path]:
     except OSError as exc:
         raise OutputError(f"{_describe(final)}: cannot create the folder ({exc.strerror or exc})") from None
     remove_stale_partials(parent)
+    tmp = None
     try:
-        tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.partial-{os.getpid()}-", dir=parent))
-    except OSError as exc:
-        _remove_empty(created)
-        raise OutputError(f"{_describe(final)}: cannot write there ({exc.strerror or exc})") from None
-    (tmp / PARTIAL_MARKER).write_text("", encoding="utf-8")
-    os.chmod(tmp, 0o777 & ~_umask())
-    try:
+        # a Ctrl-C or SIGTERM is held back while the folder and its marker are made, so that the
+        # clean-up below always knows the folder (it is delivered, as KeyboardInterrupt, right after)
+        with _signals_held():
+            try:
+                tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.partial-{os.getpid()}-", dir=parent))
+            except OSError as exc:
+                raise OutputError(f"{_describe(final)}: cannot write there ({exc.strerror or exc})") from None
+            (tmp / PARTIAL_MARKER).write_text("", encoding="utf-8")
+            os.chmod(tmp, 0o777 & ~_umask())
         yield tmp
         (tmp / PARTIAL_MARKER).unlink()
         new_files = [e for e in _entries(tmp) if (tmp / e).is_file()]
@@ -305,13 +310,40 @@ def output_directory(claim: OutputClaim) -> Iterator[Path]:
             _move_into(tmp, final, new_files, claim)
             shutil.rmtree(tmp, ignore_errors=True)
     except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
         _remove_empty(created)
         raise
 
 
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """Block SIGINT and SIGTERM for the block (main thread, where the CLI runs); pending ones follow it."""
+    held = {signal.SIGINT, signal.SIGTERM}
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
 def _move_into(tmp: Path, final: Path, new_files: list[str], claim: OutputClaim) -> None:
-    """Move new files into an existing folder that holds nothing but this command's own outputs."""
+    """Move new files into an existing folder that holds nothing but this command's own outputs.
+
+    Every folder on the way to a file written or removed must be a real folder: a symbolic link that
+    replaced one of our subfolders is refused before anything is moved (writing or deleting through it
+    would touch files we did not create).
+    """
+    for rel in sorted(set(new_files) | set(claim.previous)):
+        folder = final
+        for part in Path(rel).parts[:-1]:
+            folder = folder / part
+            if folder.is_symlink():
+                raise OutputError(f"{_describe(folder)}: is a symbolic link where this command wrote a folder; "
+                                  "refusing to write or delete through it (remove the link, or choose another --out)")
     for rel in new_files:
         target = final / rel
         target.parent.mkdir(parents=True, exist_ok=True)

@@ -19,6 +19,7 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
+from fieldassembly.contact import ContactSettings
 from fieldassembly.errors import PlanningError
 from fieldassembly.fields import HalfPlane
 from fieldassembly.geometry import Part, Pose
@@ -165,7 +166,11 @@ class AssemblyProblem:
 
     The planner reads only what the paper's strategy may know: the parts, the damping, the
     workspace, which half plane each part is in, and the *sensed* angles. ``inserting_pose`` and
-    ``inserted_pose`` are the true initial poses, used by the execution.
+    ``inserted_pose`` are the true initial poses, used by the execution. ``contact`` is the contact
+    model between the parts (restitution, friction; :class:`~fieldassembly.contact.ContactSettings`):
+    with it the execution simulates contact (:mod:`fieldassembly.hybrid`) and the planner seats P1
+    against P2 where the assembly is a contact configuration; None leaves the parts passing through
+    each other, as in the paper's model.
 
     Raises
     ------
@@ -184,8 +189,11 @@ class AssemblyProblem:
     inserting_sensed_theta: float | None = None
     inserted_sensed_theta: float | None = None
     name: str = "assembly"
+    contact: ContactSettings | None = None
 
     def __post_init__(self) -> None:
+        if self.contact is not None and not isinstance(self.contact, ContactSettings):
+            raise PlanningError(f"contact: expected ContactSettings or None, got {type(self.contact).__name__}")
         k = positive(self.damping, "damping", PlanningError)
         object.__setattr__(self, "damping", k)
         for role in ROLES:

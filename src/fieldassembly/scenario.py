@@ -21,6 +21,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from fieldassembly.contact import ContactSettings
 from fieldassembly.errors import FieldAssemblyError, ScenarioError
 from fieldassembly.geometry import Part, Pose
 from fieldassembly.loading import parse_text, parse_yaml, read_text_file
@@ -51,6 +52,7 @@ RESOLUTION = 1e-9
 Finite = Annotated[float, Field(allow_inf_nan=False, strict=True)]
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False, strict=True)]
 Point = Annotated[list[Finite], Field(min_length=2, max_length=2)]
+NonNegativeFinite = Annotated[float, Field(ge=0, allow_inf_nan=False, strict=True)]
 PoseList = Annotated[list[Finite], Field(min_length=3, max_length=3)]
 
 
@@ -128,6 +130,12 @@ class ToleranceSpec(_Strict):
     overlap: Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False, strict=True)] = 1e-6
 
 
+class ContactSpec(_Strict):
+    enabled: bool = True
+    restitution: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False, strict=True)] = 0.0
+    friction: NonNegativeFinite = 0.2
+
+
 class PlannerSpec(_Strict):
     radial_stiffness: Positive = 1.0
     rotation_tau: Positive = 1.0
@@ -135,6 +143,7 @@ class PlannerSpec(_Strict):
     settle_fraction: Annotated[float, Field(gt=0, lt=1, strict=True)] = 0.1
     hold_during_rotation: bool = True
     adjust: bool = True
+    seating_budget: Annotated[float, Field(gt=0, lt=0.5, allow_inf_nan=False, strict=True)] = 0.1
 
 
 class IntegratorSpec(_Strict):
@@ -213,6 +222,7 @@ class Scenario(_Strict):
     assembly: AssemblySpecModel
     tolerance: ToleranceSpec = ToleranceSpec()
     planner: PlannerSpec = PlannerSpec()
+    contact: ContactSpec = ContactSpec()
     integrator: IntegratorSpec = IntegratorSpec()
     monte_carlo: MonteCarloSection = MonteCarloSection()
     uncertainty: UncertaintySection | None = None
@@ -288,6 +298,7 @@ class Scenario(_Strict):
             AssemblySpec(self.assembly.inserted_theta, Pose(*self.assembly.relative_pose)),
             Tolerance(self.tolerance.position, self.tolerance.orientation, self.tolerance.overlap),
             self.parts.inserting.sensed_theta, self.parts.inserted.sensed_theta, self.name,
+            self.contact_settings(),
         )
         targets = problem.target_poses()
         for role in ("inserting", "inserted"):
@@ -306,6 +317,12 @@ class Scenario(_Strict):
                 "the relative pose must put the inserting part beside or inside a cavity of the inserted part"
             )
         return problem
+
+    def contact_settings(self) -> ContactSettings | None:
+        """The ``contact`` section as the contact engine's settings (None when disabled)."""
+        if not self.contact.enabled:
+            return None
+        return ContactSettings(restitution=self.contact.restitution, friction=self.contact.friction)
 
     def planner_settings(self) -> PlannerSettings:
         return PlannerSettings(**self.planner.model_dump())

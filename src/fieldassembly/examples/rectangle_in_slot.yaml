@@ -17,8 +17,8 @@ assembly:
   inserted_theta: 0.0
   relative_pose: [-2.0, 1.0, 0.0]   # P1's frame in P2's frame when assembled
 tolerance: {position: 1.0e-3, orientation: 1.0e-3}
-uncertainty:                  # section 4 at the final push (gross assembly)
-  position_uncertainty: 0.02  # r
-  orientation_uncertainty: 0.005   # phi
-  velocity_uncertainty: 0.01  # eps
+uncertainty:                  # section 4 at the final push (gross assembly; the disk fits in the tolerance)
+  position_uncertainty: 5.0e-4  # r
+  orientation_uncertainty: 5.0e-4   # phi
+  velocity_uncertainty: 2.0e-5  # eps
   friction: 0.0               # mu

@@ -38,8 +38,16 @@ import numpy as np
 import shapely
 
 from fieldassembly import closed_form as cf
-from fieldassembly.execution import execute
-from fieldassembly.judge import FAILURE_CAUSES, AssemblyErrorsBatch, assembly_errors_batch, judge
+from fieldassembly.execution import execute, final_contact_code
+from fieldassembly.hybrid import HANDOVER_FRACTION
+from fieldassembly.judge import (
+    FAILURE_CAUSES,
+    NO_CONTACT,
+    PAIR_STATES,
+    AssemblyErrorsBatch,
+    assembly_errors_batch,
+    judge,
+)
 from fieldassembly.montecarlo.sampling import TrialSet, actuated_plan, stage_arrays, trial_plan, trial_problem
 from fieldassembly.planning import AssemblyPlan
 from fieldassembly.problem import ROLES, AssemblyProblem, Role
@@ -67,7 +75,10 @@ class BatchResult:
     overlap_area : (N,) largest overlap area seen
     exact : (N,) bool, True where a part neared the dividing line under a field, so the trial needs the
         exact per-trial engine (which ran it unless ``exact_fallback=False``)
-    goal_first : (N,) bool, P1 reached the given goal region before any overlap (False without a goal)
+    contact : (N,) bool, True where the contact engine ran (the parts came within the handover margin)
+    pair : (N,) int, the pair's final state, index into :data:`fieldassembly.judge.PAIR_STATES`
+    penetration : (N,) deepest contact (length; 0 without contact)
+    first_contact : (N,) time of the first contact on the final push's clock (nan: none)
     """
 
     index: np.ndarray
@@ -80,13 +91,19 @@ class BatchResult:
     overlapped: np.ndarray
     overlap_area: np.ndarray
     exact: np.ndarray
-    goal_first: np.ndarray
+    contact: np.ndarray
+    pair: np.ndarray
+    penetration: np.ndarray
+    first_contact: np.ndarray
 
     def __len__(self) -> int:
         return len(self.index)
 
     def failure_names(self) -> list[str | None]:
         return [None if c < 0 else FAILURE_CAUSES[c] for c in self.cause]
+
+    def pair_names(self) -> list[str]:
+        return [PAIR_STATES[int(c)] for c in self.pair]
 
 
 class _PartState:
@@ -129,15 +146,31 @@ def _translation_closed(state_c, state_v, kind: str, p: dict, a, rho: float, t):
             out_c.append(x + o[axis])
             out_v.append(v)
         return np.stack(out_c, -1), np.stack(out_v, -1)
+    if kind == "push + radial hold":
+        return _push_then_radial(state_c, state_v, p, a, rho, t, float(p["hold_start"]), p["beta_r"], p["center"])
+    if kind == "push + dock":
+        # P1 wholly inside the corridor feels the dock as a plain radial field (planning.seating)
+        return _push_then_radial(state_c, state_v, p, a, rho, t, float(p["dock_start"]), p["beta_dock"],
+                                 p["dock_center"])
     disp0, vel0 = cf.decay_response(state_v[:, None, :], a2[..., None], t[..., None])
     c = state_c[:, None, :] + disp0
     v = vel0
-    if kind == "push":
+    if kind in ("push", "push + dock"):
         n = np.array([math.cos(p["angle"]), math.sin(p["angle"])])
         d, r = cf.fadeout_response(_col(p["gamma"]) / rho, a2, p["tau"], t)
         c = c + d[..., None] * n
         v = v + r[..., None] * n
     return c, v
+
+
+def _push_then_radial(state_c, state_v, p: dict, a, rho: float, t, t_switch: float, beta, center):
+    """The push (its FadeOut over by ``t_switch``), then a radial field's oscillator from the state there."""
+    c_push, v_push = _translation_closed(state_c, state_v, "push", p, a, rho, np.minimum(t, t_switch))
+    c_sw, v_sw = _translation_closed(state_c, state_v, "push", p, a, rho, np.full((len(a), 1), t_switch))
+    radial = {"center": center, "beta_r": beta}
+    c_r, v_r = _translation_closed(c_sw[:, 0], v_sw[:, 0], "radial", radial, a, rho, np.maximum(t - t_switch, 0.0))
+    after = (t > t_switch)[..., None]
+    return np.where(after, c_r, c_push), np.where(after, v_r, v_push)
 
 
 def _curl_translation(state: _PartState, p: dict, kind: str, a: np.ndarray, rho: float, T: np.ndarray):
@@ -210,9 +243,12 @@ def _line_bound(part, side: str, t_s, c_s, th_s, om_s, v_s):
 
 
 def _field_active(kind: str, p: dict, t: np.ndarray) -> np.ndarray:
-    if kind == "none":
+    """Where a half plane's field acts in a way that depends on the half plane (a straddling part's
+    resultant is then partial). The seating dock does not count: it is the same field on both sides
+    of the dividing line (the corridor's radial field), so a part crossing the line inside it feels it whole."""
+    if kind in ("none", "dock"):
         return np.zeros(t.shape, dtype=bool)
-    if kind in ("push", "curl"):
+    if kind in ("push", "curl", "push + dock"):
         return t <= float(p["tau"]) * math.pi / 2
     return np.ones(t.shape, dtype=bool)
 
@@ -283,11 +319,6 @@ def _overlap_areas(part1, part2, poses1: np.ndarray, poses2: np.ndarray) -> np.n
     return areas
 
 
-def _in_goal(goal, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Whether points lie in the closed goal region (interior or boundary)."""
-    return shapely.contains_xy(goal, x, y) | shapely.intersects_xy(goal.boundary, x, y)
-
-
 def centroids_of(part, poses: np.ndarray) -> np.ndarray:
     """World centroids (N, 2) of a part at (N, 3) frame poses."""
     cx, cy = part.centroid
@@ -329,7 +360,7 @@ def _stage_active(spec, t: np.ndarray, rows: np.ndarray | None = None) -> np.nda
 
 
 def run_batch(problem: AssemblyProblem, plan: AssemblyPlan, trials: TrialSet, exact_fallback: bool = True,
-              force_exact: bool = False, actuator_pitch: float | None = None, goal=None) -> BatchResult:
+              force_exact: bool = False, actuator_pitch: float | None = None) -> BatchResult:
     """Simulate a block of trials of ``plan`` (see the module docstring).
 
     Parameters
@@ -346,10 +377,13 @@ def run_batch(problem: AssemblyProblem, plan: AssemblyPlan, trials: TrialSet, ex
     actuator_pitch : float, optional
         Realize the fields by discrete actuator arrays of this pitch (:func:`actuated_plan`). Their
         per-cell forces have no closed-form motion, so every trial runs on the exact engine.
-    goal : shapely geometry, optional
-        A goal region for P1's centroid, in the world with P2 at its assembled pose (section 4).
-        Then ``goal_first`` says, per trial, whether P1 reached it during the final push before the
-        parts first overlapped (sampled like the overlaps).
+
+
+    With a contact model (``problem.contact``) the closed forms run up to the final push; there a trial
+    whose parts come within the hybrid engine's handover margin at a sample (less the largest move
+    between samples) continues from the state at the start of the final push on the per-trial engine
+    (:func:`fieldassembly.execution.execute` with ``start_stage``), which simulates the contact. A seated
+    plan (a dock in the final push, :mod:`fieldassembly.planning.seating`) hands every trial over there.
     """
     force_exact = force_exact or actuator_pitch is not None
     n = len(trials)
@@ -366,16 +400,23 @@ def run_batch(problem: AssemblyProblem, plan: AssemblyPlan, trials: TrialSet, ex
     tol_overlap = problem.tolerance.overlap * min(parts["inserting"].area, parts["inserted"].area)
     never = np.iinfo(int).max
     first_overlap = np.full(n, never)
-    first_goal = np.full(n, never)
-    if goal is not None:
-        shapely.prepare(goal)
+    contact = problem.contact is not None
+    handover = np.zeros(n, dtype=bool)
+    margin = HANDOVER_FRACTION * max(parts[r].radius for r in ROLES)
     unit = np.linspace(0.0, 1.0, SAMPLES)[None, :]
     final_push = plan.final_push_index
+    final_starts = {}
+    final_over = {}
+    hand_time = np.zeros(n)
+    violated_before = violated
     for s_index, spec in enumerate(arrays):
         T = spec.duration
         crossing = spec.crossing_after is not None
         if s_index == final_push:
             push_start = _frame_poses(parts["inserting"], states["inserting"].c, states["inserting"].th)
+            final_starts = {r: (states[r].c.copy(), states[r].v.copy(), states[r].th.copy(), states[r].om.copy())
+                            for r in ROLES}
+            violated_before = violated.copy()
         samples = {}
         starts = {}
         for role in ROLES:
@@ -417,12 +458,15 @@ def run_batch(problem: AssemblyProblem, plan: AssemblyPlan, trials: TrialSet, ex
             needs_exact[flagged] = True
             over = depth > 1e-9 * max(1.0, radius)
             if role == "inserting" and crossing:
-                over &= active
-            violated |= np.any(over, axis=1)
-            if role == "inserting" and s_index == final_push:
+                over &= t_s < spec.crossing_after
+            if s_index == final_push and contact:
+                final_over[role] = over
+            else:
+                violated |= np.any(over, axis=1)
+            if role == "inserting" and s_index == final_push and not contact:
                 # the overlap can only change where the part has moved: keep the samples that are
                 # a hundredth of its radius (or a milliradian) past the last kept one, and the end
-                crossed = depth > 0
+                crossed = depth > (-(margin + 0.01 * radius) if contact else 0.0)
                 crossed &= _moved(c_s, th_s, 0.01 * radius, 1e-3)
                 rows, cols = np.nonzero(crossed)
                 if rows.size:
@@ -433,34 +477,123 @@ def run_batch(problem: AssemblyProblem, plan: AssemblyPlan, trials: TrialSet, ex
                     np.maximum.at(overlap_area, rows, area)
                     hit = area > tol_overlap
                     np.minimum.at(first_overlap, rows[hit], cols[hit])
-                if goal is not None:
-                    _, c2_s, th2_s = samples["inserted"][:3]
-                    seen = seen_from_target(plan, c_s, c2_s, th2_s, parts["inserted"])
-                    inside = _in_goal(goal, seen[..., 0], seen[..., 1])
-                    first_goal = np.where(inside.any(axis=1), inside.argmax(axis=1), np.iinfo(int).max)
+        if s_index == final_push and contact:
+            hand_index = _handover_index(parts, samples, margin, spec.fields[sides["inserting"]], plan)
+            handover = hand_index >= 0
+            cols = np.where(handover, hand_index, SAMPLES - 1)
+            for role in ROLES:
+                upto = np.arange(SAMPLES)[None, :] <= cols[:, None]
+                violated |= np.any(final_over[role] & upto, axis=1)
+                t_s, c_s, th_s, om_s, v_s = samples[role]
+                rows = np.arange(n)
+                final_starts[role] = (c_s[rows, cols], v_s[rows, cols], th_s[rows, cols], om_s[rows, cols])
+            hand_time = samples["inserting"][0][np.arange(n), cols]
     final = {r: _frame_poses(parts[r], states[r].c, states[r].th) for r in ROLES}
     exact = needs_exact & (exact_fallback or force_exact)
+    penetration = np.zeros(n)
+    first_contact = np.full(n, np.nan)
+    code = np.full(n, NO_CONTACT)
+
+    def record(row: int, result) -> None:
+        for r in ROLES:
+            final[r][row] = result.final_poses[r].as_array()
+        overlap_area[row] = result.overlap.max_area if result.overlap else 0.0
+        summary = result.contact
+        if summary is not None:
+            penetration[row] = summary.max_penetration
+            if summary.first_stage == plan.stages[final_push].name:
+                first_contact[row] = summary.first_time
+            code[row] = final_contact_code(result.stages[-1].trajectory)
+
     for row in np.flatnonzero(exact):
         row_plan = trial_plan(plan, problem, trials, int(row), arrays)
         if actuator_pitch is not None:
             row_plan = actuated_plan(row_plan, problem, actuator_pitch)
         result = execute(trial_problem(problem, trials, int(row)), row_plan)
-        for r in ROLES:
-            final[r][row] = result.final_poses[r].as_array()
+        record(int(row), result)
         push_start[row] = result.stages[final_push - 1].end_poses[Role.INSERTING].as_array()
         violated[row] = bool(result.violations)
-        overlap_area[row] = result.overlap.max_area if result.overlap else 0.0
+    handover &= ~exact
+    for row in np.flatnonzero(handover):
+        row_plan = trial_plan(plan, problem, trials, int(row), arrays)
+        poses = {r: parts[r].pose_from_centroid(final_starts[r][0][row], float(final_starts[r][2][row])) for r in ROLES}
+        velocities = {r: np.array([*final_starts[r][1][row], final_starts[r][3][row]]) for r in ROLES}
+        result = execute(trial_problem(problem, trials, int(row)), row_plan, initial_poses=poses,
+                         initial_velocities=velocities, start_stage=final_push, start_time=float(hand_time[row]))
+        record(int(row), result)
+        violated[row] = violated[row] or bool(result.violations)
     overlapped = overlap_area > tol_overlap
     errors = assembly_errors_batch(problem, final["inserting"], final["inserted"])
-    verdict = judge(problem, violated, overlapped, errors.position, errors.orientation)
+    verdict = judge(problem, violated, overlapped, errors.position, errors.orientation, penetration, code)
     success, cause = np.atleast_1d(verdict.success), np.atleast_1d(verdict.cause)
-    goal_first = (first_goal < never) & (first_goal <= first_overlap)
-    if goal is not None and exact.any():
-        # exact-engine trials: judged on their end state only (conservative)
-        rows = np.flatnonzero(exact)
-        seen = seen_from_target(plan, centroids_of(parts["inserting"], final["inserting"][rows]),
-                                 final["inserted"][rows, :2], final["inserted"][rows, 2], parts["inserted"],
-                                 frames=True)
-        goal_first[rows] = _in_goal(goal, seen[:, 0], seen[:, 1]) & ~overlapped[rows]
+    pair = np.atleast_1d(verdict.pair) * np.ones(n, dtype=int)
     return BatchResult(trials.index.copy(), final, push_start, errors, success, cause, violated, overlapped,
-                       overlap_area, needs_exact, goal_first)
+                       overlap_area, needs_exact, exact | handover if contact else np.zeros(n, dtype=bool),
+                       pair, penetration, first_contact)
+
+
+def _handover_index(parts: dict, samples: dict, margin: float, p1_field: tuple, plan: AssemblyPlan) -> np.ndarray:
+    """Per trial, the sample of the final push after which the parts may come within ``margin`` (-1: never).
+
+    Over the interval between two samples every vertex of either part travels at most ``L``: the chord
+    plus ``dt`` times 1.25 times the larger of the two sampled vertex speeds (the 1.25 covers the
+    curvature of the closed-form path). The distance between the parts is 1-Lipschitz in that travel,
+    so over the interval it stays above ``(d_a + d_b - L) / 2``, with ``d_a``, ``d_b`` lower bounds of
+    the distance at its two ends. The bounds are first the cheap ones (centroid distance minus both
+    radii); where an interval is not cleared by them, the polygon distances at its ends are taken. The
+    first interval not cleared is where the trial is handed over, at its first sample.
+
+    With a seating dock, the closed form (a plain radial field) holds only while P1 lies wholly inside
+    the corridor and P2 wholly outside it: a trial whose P1 leaves the planned line, or whose P2 its
+    pose, by more than half the corridor's pad and clearance hands over at the dock's start.
+    """
+    r1, r2 = parts["inserting"].radius, parts["inserted"].radius
+    t1, c1, th1, om1, v1 = samples["inserting"]
+    _, c2, th2, om2, v2 = samples["inserted"]
+    n, m = th1.shape
+    dt = np.diff(t1, axis=1)
+    speed = (np.hypot(*np.moveaxis(v1, -1, 0)) + r1 * np.abs(om1) + np.hypot(*np.moveaxis(v2, -1, 0))
+             + r2 * np.abs(om2))
+    chord = (np.hypot(*np.moveaxis(np.diff(c1, axis=1), -1, 0)) + r1 * np.abs(np.diff(th1, axis=1))
+             + np.hypot(*np.moveaxis(np.diff(c2, axis=1), -1, 0)) + r2 * np.abs(np.diff(th2, axis=1)))
+    travel = chord + 1.25 * dt * np.maximum(speed[:, 1:], speed[:, :-1])
+    lower = np.hypot(*np.moveaxis(c1 - c2, -1, 0)) - r1 - r2
+
+    def not_cleared(bound: np.ndarray) -> np.ndarray:
+        return 0.5 * (bound[:, :-1] + bound[:, 1:] - travel) <= margin
+
+    open_intervals = not_cleared(lower)
+    ends = np.zeros((n, m), dtype=bool)
+    ends[:, :-1] |= open_intervals
+    ends[:, 1:] |= open_intervals
+    rows, cols = np.nonzero(ends)
+    if rows.size:
+        p1 = _frame_poses(parts["inserting"], c1[rows, cols], th1[rows, cols])
+        p2 = _frame_poses(parts["inserted"], c2[rows, cols], th2[rows, cols])
+        lower[rows, cols] = _distances(parts["inserting"], parts["inserted"], p1, p2)
+    open_intervals = not_cleared(lower)
+    out = np.where(open_intervals.any(axis=1), open_intervals.argmax(axis=1), -1)
+    kind, p = p1_field
+    if kind == "push + dock":
+        start = float(p["dock_start"])
+        goal = np.asarray(p["dock_center"], dtype=float)
+        n_vec = np.array([math.cos(p["angle"]), math.sin(p["angle"])])
+        lateral = np.abs((c1 - goal) @ np.array([-n_vec[1], n_vec[0]]))
+        theta1 = plan.targets["inserting"].theta
+        pose2 = plan.targets["inserted"]
+        c2_goal = parts["inserted"].centroid_world(pose2)
+        off1 = lateral + r1 * np.abs(th1 - theta1)
+        off2 = np.hypot(*np.moveaxis(c2 - c2_goal, -1, 0)) + r2 * np.abs(th2 - pose2.theta)
+        bad = (t1 >= start) & ((off1 > 0.5 * float(p["pad"])) | (off2 > 0.5 * float(p["clearance"])))
+        if out.size:
+            bad &= (np.arange(m)[None, :] <= np.where(out >= 0, out, m - 1)[:, None])
+        leave = bad.any(axis=1)
+        if leave.any():
+            at_start = np.argmax(t1 >= start, axis=1)
+            out[leave] = np.maximum(at_start[leave] - 1, 0)
+    return out
+
+
+def _distances(part1, part2, poses1: np.ndarray, poses2: np.ndarray) -> np.ndarray:
+    """Distances between part1 and part2 at K pairs of frame poses (K, 3), vectorized (shapely)."""
+    return shapely.distance(_polygons(part1, poses1), _polygons(part2, poses2))

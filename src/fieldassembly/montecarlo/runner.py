@@ -129,9 +129,6 @@ class RunContext:
     problem : AssemblyProblem
     settings : PlannerSettings
     spec : MonteCarloSpec
-    goal : shapely geometry or None
-        Section 4's goal region for P1's centroid (world frame, P2 at its assembled pose), when the
-        guarantee is to be counted.
     description : dict
         What identifies the run beyond these values (the scenario's echo), for the store's settings.
     """
@@ -139,7 +136,6 @@ class RunContext:
     problem: AssemblyProblem
     settings: PlannerSettings
     spec: MonteCarloSpec
-    goal: object = None
     description: dict | None = None
 
 
@@ -150,7 +146,6 @@ class PointContext:
     problem: AssemblyProblem
     plan: AssemblyPlan
     spec: MonteCarloSpec
-    goal: object
 
 
 def point_context(context: RunContext, overrides: dict) -> PointContext:
@@ -161,7 +156,7 @@ def point_context(context: RunContext, overrides: dict) -> PointContext:
             problem = problem.with_changes(damping=float(value))
         else:
             spec = spec.with_value(name, float(value))
-    return PointContext(problem, plan_assembly(problem, context.settings), spec, context.goal)
+    return PointContext(problem, plan_assembly(problem, context.settings), spec)
 
 
 @lru_cache(maxsize=16)
@@ -178,7 +173,7 @@ def compute_chunk(blob: bytes, start: int, stop: int) -> dict:
     point = _unpacked(blob)
     problem, plan, spec = point.problem, point.plan, point.spec
     trials = draw_trials(problem, plan, spec, start, stop)
-    res = run_batch(problem, plan, trials, actuator_pitch=spec.actuator_pitch, goal=point.goal)
+    res = run_batch(problem, plan, trials, actuator_pitch=spec.actuator_pitch)
     f1, f2 = res.final_poses[Role.INSERTING], res.final_poses[Role.INSERTED]
     starts = {r: np.column_stack([trials.centroid[r], trials.theta[r]]) for r in ROLES}
     return {
@@ -203,7 +198,10 @@ def compute_chunk(blob: bytes, start: int, stop: int) -> dict:
         "sensed_theta1": trials.sensed[Role.INSERTING], "sensed_theta2": trials.sensed[Role.INSERTED],
         "gain_radial": trials.gain_radial, "gain_curl": trials.gain_curl, "gain_push": trials.gain_push,
         "damping": trials.damping,
-        "goal_first": res.goal_first.astype(float),
+        "contact": res.contact.astype(float),
+        "contact_state": np.array(res.pair_names(), dtype=object),
+        "penetration": res.penetration,
+        "first_contact": res.first_contact,
     }
 
 
@@ -406,9 +404,9 @@ def check_grids(grids: list[tuple[str, np.ndarray]]) -> None:
 # Summaries
 # ----------------------------------------------------------------------------------------------
 
-SUMMARY_COLUMNS = ("success", "cause", "position_error", "orientation_error", "exact")
-GUARANTEE_COLUMNS = ("success", "push_x1", "push_y1", "push_theta1", "final_x2", "final_y2", "final_theta2",
-                     "goal_first")
+SUMMARY_COLUMNS = ("success", "cause", "position_error", "orientation_error", "exact", "contact", "contact_state",
+                   "penetration")
+GUARANTEE_COLUMNS = ("success", "push_x1", "push_y1", "push_theta1", "final_x2", "final_y2", "final_theta2")
 
 
 @dataclass(frozen=True)
@@ -435,6 +433,13 @@ class MonteCarloSummary:
     exact_fallback_trials : int
         Trials run by the exact per-trial engine.
     position_error, orientation_error : ErrorStatistics or None
+    contact_trials : int
+        Trials that the contact engine finished (the parts came within the handover margin).
+    pair_states : dict
+        Trials per final state of the pair (``free``, ``seated``, ``wedged``, ``jammed``; ``none``
+        where no contact model ran).
+    max_penetration : float
+        The largest penetration between the parts over all trials (length; 0 without contact).
     """
 
     trials: int
@@ -445,6 +450,9 @@ class MonteCarloSummary:
     exact_fallback_trials: int
     position_error: ErrorStatistics | None
     orientation_error: ErrorStatistics | None
+    contact_trials: int = 0
+    pair_states: dict | None = None
+    max_penetration: float = 0.0
 
     def to_dict(self) -> dict:
         out = asdict(self)
@@ -466,9 +474,12 @@ def summarize(store: ResultStore, point: int = 0) -> MonteCarloSummary:
     n = len(data["trial"])
     successes = int(np.sum(data["success"] > 0.5))
     causes = {name: int(np.sum(data["cause"] == name)) for name in FAILURE_CAUSES}
+    states, counts = np.unique(np.asarray(data["contact_state"], dtype=str), return_counts=True)
     return MonteCarloSummary(n, successes, successes / n if n else 0.0, wilson_interval(successes, n), causes,
                              int(np.sum(data["exact"] > 0.5)), _stats(data["position_error"]),
-                             _stats(data["orientation_error"]))
+                             _stats(data["orientation_error"]), int(np.sum(data["contact"] > 0.5)),
+                             {str(k): int(v) for k, v in zip(states, counts)},
+                             float(np.max(data["penetration"])) if n else 0.0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -480,19 +491,17 @@ class GuaranteeCounts:
     inside : (N,) bool array
         Per stored trial: the start of its final push lay within (r, phi, eps).
     made_it : (N,) bool array
-        Per stored trial: P1 reached the goal region before the parts first overlapped.
+        Per stored trial: the trial succeeded (:func:`fieldassembly.judge.judge`, the one meaning of success).
     counterexamples : (K,) int array
         Rows (indices into the stored trials) that started inside and did not make it.
     """
 
     inside: np.ndarray
     made_it: np.ndarray
-    within_tolerance: np.ndarray
     counterexamples: np.ndarray
 
     def to_dict(self) -> dict:
         return {"inside": int(self.inside.sum()), "inside_succeeded": int((self.inside & self.made_it).sum()),
-                "inside_within_tolerance": int((self.inside & self.within_tolerance).sum()),
                 "outside_succeeded": int((~self.inside & self.made_it).sum())}
 
 
@@ -501,10 +510,9 @@ def count_guarantee(problem: AssemblyProblem, plan: AssemblyPlan, report, data: 
 
     A trial starts inside when, at the start of the final push and seen from P2 (mapped to P2's
     assembled pose), P1's centroid is within r of the nominal start, P1's relative angle within phi,
-    and the push direction (off by P2's angle error) within the cone eps. It makes it when P1's
-    centroid reaches the goal region before the parts first overlap: the execution has no part-part
-    contact, so a flush fit started ahead of nominal reaches the goal and then runs on into P2 where a
-    real contact would hold it (as in :func:`fieldassembly.uncertainty.assembly.verify_guarantee_by_simulation`).
+    and the push direction (off by P2's angle error) within the cone eps. It makes it when the trial
+    succeeded: the one success function (:func:`fieldassembly.judge.judge`) that the execution and
+    :func:`fieldassembly.uncertainty.assembly.verify_guarantee_by_simulation` use too.
 
     Parameters
     ----------
@@ -525,9 +533,8 @@ def count_guarantee(problem: AssemblyProblem, plan: AssemblyPlan, report, data: 
     model = report.model
     inside = (np.hypot(*(start - report.start).T) <= model.position_uncertainty) & \
         (np.abs(rel_theta) <= model.orientation_uncertainty) & (np.abs(direction_error) <= model.velocity_uncertainty)
-    made_it = data["goal_first"] > 0.5
-    return GuaranteeCounts(np.atleast_1d(inside), np.atleast_1d(made_it), np.atleast_1d(data["success"] > 0.5),
-                           np.flatnonzero(inside & ~made_it))
+    made_it = data["success"] > 0.5
+    return GuaranteeCounts(np.atleast_1d(inside), np.atleast_1d(made_it), np.flatnonzero(inside & ~made_it))
 
 
 def spec_with(spec: MonteCarloSpec, **values) -> MonteCarloSpec:

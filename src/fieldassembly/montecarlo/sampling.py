@@ -225,6 +225,8 @@ def stage_arrays(plan: AssemblyPlan, problem: AssemblyProblem, trials: TrialSet)
                 p["beta"] = planned * trials.gain_curl
             if "gamma" in p:
                 p["gamma"] = p["gamma"] * trials.gain_push
+            if "beta_dock" in p:
+                p["beta_dock"] = p["beta_dock"] * trials.gain_radial
             sides[side] = (hpf.kind, p)
         if replanned:
             duration = np.maximum(settle + duration - stage.duration, 0.1 * settle)

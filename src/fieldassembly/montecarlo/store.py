@@ -34,8 +34,11 @@ TRIAL_COLUMNS = (
     "final_x1", "final_y1", "final_theta1", "final_x2", "final_y2", "final_theta2",
     "push_x1", "push_y1", "push_theta1",
     "start_x1", "start_y1", "start_theta1", "start_x2", "start_y2", "start_theta2",
-    "sensed_theta1", "sensed_theta2", "gain_radial", "gain_curl", "gain_push", "damping", "goal_first",
+    "sensed_theta1", "sensed_theta2", "gain_radial", "gain_curl", "gain_push", "damping",
+    "contact", "contact_state", "penetration", "first_contact",
 )
+
+TEXT_COLUMNS = ("cause", "contact_state")
 
 _SCHEMA = f"""
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
@@ -43,7 +46,7 @@ CREATE TABLE IF NOT EXISTS points (point INTEGER PRIMARY KEY, parameters TEXT NO
 CREATE TABLE IF NOT EXISTS chunks (point INTEGER NOT NULL, chunk INTEGER NOT NULL, start INTEGER NOT NULL,
                                    stop INTEGER NOT NULL, PRIMARY KEY (point, chunk));
 CREATE TABLE IF NOT EXISTS trials (point INTEGER NOT NULL, trial INTEGER NOT NULL,
-    {", ".join(f"{c} {'TEXT' if c == 'cause' else 'REAL'}" for c in TRIAL_COLUMNS)},
+    {", ".join(f"{c} {'TEXT' if c in TEXT_COLUMNS else 'REAL'}" for c in TRIAL_COLUMNS)},
     PRIMARY KEY (point, trial));
 """
 
@@ -136,7 +139,7 @@ class ResultStore:
         if len(trial) != n:
             raise ValueError(f"chunk {chunk}: expected {n} rows, got {len(trial)}")
         values = [
-            (point, int(trial[i]), *[(str(rows[c][i]) if c == "cause" else float(rows[c][i])) for c in TRIAL_COLUMNS])
+            (point, int(trial[i]), *[(str(rows[c][i]) if c in TEXT_COLUMNS else float(rows[c][i])) for c in TRIAL_COLUMNS])
             for i in range(n)
         ]
         with self.con:
@@ -159,7 +162,7 @@ class ResultStore:
         n = self.count(point)
         out = {"trial": self._column("trial", point, n, int)}
         for c in columns:
-            out[c] = self._column(c, point, n, object if c == "cause" else float)
+            out[c] = self._column(c, point, n, object if c in TEXT_COLUMNS else float)
         return out
 
     def _column(self, name: str, point: int, n: int, dtype) -> np.ndarray:

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from enum import StrEnum
 
 from fieldassembly.errors import PlanningError
-from fieldassembly.fields import Curl, FadeOut, Field, FieldSum, HalfPlane, Push, Radial
+from fieldassembly.fields import Constant, ConvexRegion, Curl, FadeOut, Field, FieldSum, HalfPlane, Push, Radial
 from fieldassembly.problem import Side
 from fieldassembly.validators import in_range, positive
 
@@ -24,6 +24,7 @@ __all__ = [
     "StagePlan",
     "PlanCheck",
     "AssemblyPlan",
+    "dock_field",
 ]
 
 
@@ -44,6 +45,9 @@ class FieldKind(StrEnum):
     CURL = "curl"
     CURL_HOLD = "curl + radial hold"
     PUSH = "push"
+    PUSH_HOLD = "push + radial hold"
+    PUSH_DOCK = "push + dock"
+    DOCK = "dock"
     NONE = "none"
 
     @property
@@ -52,12 +56,21 @@ class FieldKind(StrEnum):
 
     @property
     def has_radial(self) -> bool:
-        return self in (FieldKind.RADIAL, FieldKind.RADIAL_HOLD, FieldKind.CURL_HOLD)
+        return self in (FieldKind.RADIAL, FieldKind.RADIAL_HOLD, FieldKind.CURL_HOLD, FieldKind.PUSH_HOLD)
 
     @property
     def dynamic(self) -> bool:
         """Whether the field has a FadeOut profile (it switches itself off)."""
         return self in (FieldKind.CURL, FieldKind.PUSH)
+
+    @property
+    def has_push(self) -> bool:
+        return self in (FieldKind.PUSH, FieldKind.PUSH_HOLD, FieldKind.PUSH_DOCK)
+
+    @property
+    def has_dock(self) -> bool:
+        """Whether the field includes a seating dock (:mod:`fieldassembly.planning.seating`)."""
+        return self in (FieldKind.PUSH_DOCK, FieldKind.DOCK)
 
 
 @dataclass(frozen=True)
@@ -78,6 +91,12 @@ class PlannerSettings:
         drift a residual centering offset would cause).
     adjust : bool
         When False the planner only reports failed checks and changes nothing (for comparison).
+    seating_budget : float
+        ``b``, the relative gain error a seating tolerates, in (0, 0.5): where the assembly is a contact
+        configuration and the problem has a contact model, the final push is planned for
+        ``d / (1 + 2 b)`` and a docking field presses P1 home (:mod:`fieldassembly.planning.seating`), so
+        that push and dock gains anywhere in ``[1 - b, 1 + b]`` seat P1 without an impact. Default 0.1
+        (five standard deviations of a 2 % gain error).
     """
 
     radial_stiffness: float = 1.0
@@ -86,12 +105,15 @@ class PlannerSettings:
     settle_fraction: float = 0.1
     hold_during_rotation: bool = True
     adjust: bool = True
+    seating_budget: float = 0.1
 
     def __post_init__(self) -> None:
         for name in ("radial_stiffness", "rotation_tau", "push_tau"):
             object.__setattr__(self, name, positive(getattr(self, name), f"planner.{name}", PlanningError))
         object.__setattr__(self, "settle_fraction", in_range(self.settle_fraction, "planner.settle_fraction", 0.0,
                                                              1.0, PlanningError, low_open=True, high_open=True))
+        object.__setattr__(self, "seating_budget", in_range(self.seating_budget, "planner.seating_budget", 0.0,
+                                                            0.5, PlanningError, low_open=True, high_open=True))
 
 
 @dataclass(frozen=True)
@@ -117,7 +139,10 @@ class HalfPlaneField:
 
         Parameters by kind: ``radial`` / ``radial hold``: beta_r, center; ``curl``: beta, tau,
         center; ``curl + radial hold``: the curl's and beta_r; ``push``: gamma, angle, tau;
-        ``none``: nothing. The Monte Carlo engine rebuilds perturbed plans through this too.
+        ``push + radial hold``: the push's and beta_r, center, hold_start (a radial field switched on at
+        ``hold_start``); ``dock``: beta_dock, dock_center, dock_start and corridor (:func:`dock_field`); ``push + dock``:
+        the push's and the dock's; ``none``: nothing. The Monte Carlo engine rebuilds perturbed plans
+        through this too.
         """
         try:
             kind = FieldKind(kind)
@@ -133,8 +158,14 @@ class HalfPlaneField:
             fld = Curl(p["beta"], tuple(p["center"]), profile=FadeOut(tau=p["tau"]))
             if kind is FieldKind.CURL_HOLD:
                 fld = fld + Radial(p["beta_r"], tuple(p["center"]))
+        elif kind is FieldKind.DOCK:
+            fld = dock_field(p["beta_dock"], p["dock_center"], p["dock_start"], p["corridor"])
         else:
             fld = Push(p["gamma"], p["angle"], profile=FadeOut(tau=p["tau"]))
+            if kind is FieldKind.PUSH_HOLD:
+                fld = fld + Radial(p["beta_r"], tuple(p["center"]), profile=Constant(start=float(p["hold_start"])))
+            if kind is FieldKind.PUSH_DOCK:
+                fld = fld + dock_field(p["beta_dock"], p["dock_center"], p["dock_start"], p["corridor"])
         return cls(kind, fld.within(region), dict(parameters))
 
     @property
@@ -145,6 +176,19 @@ class HalfPlaneField:
         if self.kind.dynamic:
             return float(self.parameters["tau"]) * math.pi / 2
         return math.inf
+
+
+def dock_field(beta: float, center, start: float, corridor) -> Field:
+    """The seating dock: the radial field ``-beta (p - center)`` (eq. 6) from ``start`` on, inside the corridor.
+
+    ``corridor`` is a list of convex polygons (world frame) with disjoint interiors; on a part wholly
+    inside their union the field is an ordinary radial field (:mod:`fieldassembly.planning.seating`).
+    """
+    pieces = [Radial(beta, tuple(center), profile=Constant(start=float(start))).within(ConvexRegion(ring))
+              for ring in corridor]
+    if not pieces:
+        raise PlanningError("dock: the corridor has no pieces")
+    return pieces[0] if len(pieces) == 1 else FieldSum(tuple(pieces))
 
 
 @dataclass(frozen=True)

@@ -42,6 +42,7 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 import numpy as np
+import shapely
 from scipy import optimize
 
 from fieldassembly import closed_form as cf
@@ -56,6 +57,7 @@ from fieldassembly.planning.plan import (
     StageKind,
     StagePlan,
 )
+from fieldassembly.planning.seating import CORRIDOR_PAD, corridor_clearance, design_seating, is_seat
 from fieldassembly.polygons import extents, swept_translation
 from fieldassembly.problem import ROLES, SIDES, AssemblyProblem, Role, Side, allowed_centroids, worst_offset
 
@@ -389,15 +391,24 @@ class PushPlanner(StagePlanner):
         state.symmetric = abs(dy) <= 1e-12 * ws.height
         push_tol = settings.settle_fraction * tol.position
         rho1 = state.density(Role.INSERTING)
+        # the seat: where the assembly is a contact configuration, a dock finishes a shorter push
+        p2_pose = state.inserted_target() if state.centroid[Role.INSERTED] is None else state.pose(Role.INSERTED)
+        p2_target = problem.inserted.polygon_world(p2_pose)
+        direction = (math.copysign(1.0, dx), 0.0)
+        seated = problem.contact is not None and is_seat(p1.polygon_world(target), p2_target, direction,
+                                                         problem.length_scale)
+        budget = settings.seating_budget
         if not state.symmetric:
-            self._vertical(state, c_start, dy, push_tol)
+            self._vertical(state, c_start, dy, push_tol, budget if seated else None)
             c_start = np.asarray(state.centroid[Role.INSERTING], dtype=float)
+        start_poly = p1.polygon_world(p1.pose_from_centroid(c_start, theta1))
+        seat_distance = abs(dx)
 
         # active-phase condition: P1 wholly in its half plane while the horizontal push is on
         dxmin, dxmax, _, _ = extents(p1, theta1)
         lead = -(c_start[0] + dxmax) if s1 is Side.LEFT else (c_start[0] + dxmin)
         margin = tol.position
-        distance = abs(dx)
+        distance = seat_distance / (1.0 + 2.0 * budget) if seated else seat_distance
         toward_line = (dx > 0) == (s1 is Side.LEFT)
         tau = settings.push_tau
 
@@ -424,9 +435,6 @@ class PushPlanner(StagePlanner):
                             f"is on (d1 = {active_distance(tau):.4g} > {lead - margin:.4g})")
 
         # approach path: the swept area must clear P2 until the final contact
-        p2_target = problem.inserted.polygon_world(state.inserted_target() if state.centroid[Role.INSERTED] is None
-                                                   else state.pose(Role.INSERTED))
-        start_poly = p1.polygon_world(p1.pose_from_centroid(c_start, theta1))
         blocked = swept_translation(start_poly, (dx, 0.0)).intersection(p2_target).area
         threshold = tol.overlap * min(p1.area, problem.inserted.area)
         clear = blocked <= threshold and toward_line
@@ -437,28 +445,85 @@ class PushPlanner(StagePlanner):
                     if toward_line else "approach path: the assembly position is not on the far side of the "
                                         "dividing line from the inserting part")
         profile = FadeOut(tau=tau)
-        design = design_push(p1, (dx, 0.0), push_tol, k, profile)
+        design = design_push(p1, (math.copysign(distance, dx), 0.0), push_tol, k, profile)
+        push = {"gamma": design.magnitude, "angle": 0.0 if dx >= 0 else math.pi, "distance": distance, "tau": tau}
+        magnitudes = {"gamma_x": design.magnitude}
+        if seated:
+            pad = max(CORRIDOR_PAD * p1.radius, 2.0 * budget * abs(dy))
+            clearance = corridor_clearance(p1, problem.inserted)
+            seat = design_seating(p1, start_poly, p2_target, c_start, c_goal, direction, budget, 0.5 * tol.position,
+                                  pad, clearance, k, tau)
+            dock = {"beta_dock": seat.dock_beta, "dock_center": seat.dock_center.tolist(),
+                    "dock_start": seat.dock_start, "corridor": [ring.tolist() for ring in seat.corridor],
+                    "pad": pad, "clearance": clearance}
+            corridor = shapely.union_all([shapely.Polygon(r) for r in seat.corridor])
+            near_p2 = p2_target.buffer(clearance, join_style="mitre", mitre_limit=10.0)
+            outside = start_poly.difference(corridor).area + \
+                p1.polygon_world(target).difference(corridor).difference(near_p2).area
+            state.check("seating push", outside <= threshold,
+                        f"the assembly is a contact configuration: the push is planned for {distance:.4g} of the "
+                        f"{seat_distance:.4g} to the seat (gains up to {1 + budget:.3g} stop {seat.standoff:.3g} "
+                        f"short); from t = {seat.dock_start:.4g} a dock (beta_d = {seat.dock_beta:.4g}, "
+                        f"critically damped at gain {1 + budget:.3g}) in P1's corridor presses it home with "
+                        f"{seat.press_force:.3g}, centred {seat.press_depth:.3g} past the seat; P1 arrives at "
+                        f"speed {seat.arrival_speed:.3g}, and P2 is pressed away by about {seat.press_depth:.3g}",
+                        failure=f"seating push: the dock's corridor leaves {outside:.3g} of the inserting part "
+                                f"outside at the start or at the seat, away from the inserted part "
+                                f"(threshold {threshold:.3g})")
+            fields = {s1: HalfPlaneField.build(FieldKind.PUSH_DOCK, {**push, **dock}, state.region(Role.INSERTING)),
+                      s2: HalfPlaneField.build(FieldKind.DOCK, dock, state.region(Role.INSERTED))}
+            magnitudes["beta_dock"] = seat.dock_beta
+            profile_text = f"FadeOut(tau={tau:.6g}); dock from t = {seat.dock_start:.6g}"
+            duration = seat.duration
+        else:
+            fields = {s1: HalfPlaneField.build(FieldKind.PUSH, push, state.region(Role.INSERTING)),
+                      s2: HalfPlaneField.build(FieldKind.NONE, {}, state.region(Role.INSERTED))}
+            profile_text = f"FadeOut(tau={tau:.6g})"
+            duration = design.duration
         state.centroid[Role.INSERTING] = c_goal
         state.add_stage(StagePlan(
-            "horizontal push", StageKind.HORIZONTAL_PUSH,
-            {s1: HalfPlaneField.build(FieldKind.PUSH, {"gamma": design.magnitude, "angle": 0.0 if dx >= 0 else math.pi,
-                                                       "distance": distance, "tau": tau}, state.region(Role.INSERTING)),
-             s2: HalfPlaneField.build(FieldKind.NONE, {}, state.region(Role.INSERTED))},
-            {"gamma_x": design.magnitude},
-            f"FadeOut(tau={tau:.6g})",
-            design.duration,
+            "horizontal push", StageKind.HORIZONTAL_PUSH, fields, magnitudes, profile_text, duration,
             {Role.INSERTING: target, Role.INSERTED: state.pose(Role.INSERTED)},
             crossing_after=tau * math.pi / 2,
         ))
 
     @staticmethod
-    def _vertical(state: PlanningState, c_start: np.ndarray, dy: float, push_tol: float) -> None:
-        """The vertical push of an asymmetric pair, with P2 held by its radial field."""
+    def _vertical(state: PlanningState, c_start: np.ndarray, dy: float, push_tol: float,
+                  budget: float | None = None) -> None:
+        """The vertical push of an asymmetric pair, with P2 held by its radial field.
+
+        With a gain budget (a seated assembly) a radial hold (eq. 6) centred on P1's raised position
+        switches on when the push's active phase ends: its equilibrium does not depend on the push's gain,
+        so P1 starts the final push on its line, whatever the push gain; critically damped at the gain
+        ``1 + budget`` (:mod:`fieldassembly.planning.seating`), the stage lasts until the worst gain in
+        the budget has settled to the push tolerance.
+        """
         problem, settings, k = state.problem, state.settings, state.damping
         p1 = problem.inserting
         theta1 = state.angle[Role.INSERTING]
         profile = FadeOut(tau=settings.push_tau)
         design = design_push(p1, (0.0, dy), push_tol, k, profile)
+        push = {"gamma": design.magnitude, "angle": math.copysign(math.pi / 2, dy), "distance": abs(dy),
+                "tau": settings.push_tau}
+        kind, duration, magnitudes, profile_text = FieldKind.PUSH, design.duration, {"gamma_y": design.magnitude}, \
+            f"FadeOut(tau={settings.push_tau:g})"
+        if budget is not None:
+            rho = p1.density
+            beta = k * k / (4.0 * rho * (1.0 + budget))
+            t_hold = profile.duration
+            reach, speed = (float(v) for v in cf.fadeout_response(design.magnitude / rho, k / rho, profile.tau,
+                                                                   t_hold))
+            duration = t_hold + max(
+                cf.centering_settle_time(g * reach - abs(dy), push_tol, rho, k, beta * h, g * speed)
+                for g in (1.0 - budget, 1.0 + budget) for h in (1.0 - budget, 1.0 + budget))
+            kind = FieldKind.PUSH_HOLD
+            push.update({"beta_r": beta, "center": (c_start + np.array([0.0, dy])).tolist(), "hold_start": t_hold})
+            magnitudes["beta_align"] = beta
+            profile_text += f"; radial hold from t = {t_hold:.6g}"
+            state.check("alignment hold", True,
+                        f"a radial hold (beta_r = {beta:.4g}) centred on the raised position from t = {t_hold:.4g} "
+                        f"puts P1 on its line within {push_tol:.3g} for push and hold gains in "
+                        f"[{1 - budget:.3g}, {1 + budget:.3g}]")
         xmin, xmax, ymin, ymax = allowed_centroids(p1, theta1, problem.workspace.half_bounds(state.side(Role.INSERTING)))
         slack = 1e-12 * problem.workspace.height
         ok = ymin - slack <= c_start[1] + dy <= ymax + slack
@@ -471,12 +536,7 @@ class PushPlanner(StagePlanner):
                                     state.region(Role.INSERTED))
         state.add_stage(StagePlan(
             "vertical push", StageKind.VERTICAL_PUSH,
-            {state.side(Role.INSERTING): HalfPlaneField.build(
-                FieldKind.PUSH, {"gamma": design.magnitude, "angle": math.copysign(math.pi / 2, dy),
-                                 "distance": abs(dy), "tau": settings.push_tau}, state.region(Role.INSERTING)),
+            {state.side(Role.INSERTING): HalfPlaneField.build(kind, push, state.region(Role.INSERTING)),
              state.side(Role.INSERTED): hold},
-            {"gamma_y": design.magnitude},
-            f"FadeOut(tau={settings.push_tau:g})",
-            design.duration,
-            state.poses(),
+            magnitudes, profile_text, duration, state.poses(),
         ))

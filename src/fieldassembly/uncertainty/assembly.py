@@ -7,22 +7,23 @@ obstacle at its assembled pose), the goal kernel, its preimage for the commanded
 and the guarantee verdict for the disk of radius r about the nominal start of the final push.
 
 :func:`verify_guarantee_by_simulation` is the full-physics check: it starts the final push of the
-plan from poses sampled in the guaranteed disk (and orientations within ±phi) and requires every
-run to end with P1's reference point in the goal region and no overlap on the way.
+plan from poses sampled in the guaranteed disk (orientations within ±phi, push directions within
+±eps) and runs it as the execution does — with contact between the parts, the pair's friction set to
+the model's mu — judging every run by the one success function of :mod:`fieldassembly.judge`.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import shapely
 
 from fieldassembly.fields import FadeOut
-from fieldassembly.dynamics import simulate_many
+from fieldassembly.execution import execute
 from fieldassembly.errors import UncertaintyError
-from fieldassembly.planning import AssemblyPlan, StageKind
+from fieldassembly.planning import AssemblyPlan, HalfPlaneField, StageKind
 from fieldassembly.problem import ROLES, AssemblyProblem, Role, worst_offset
 from fieldassembly.uncertainty.backprojection import FinalPushAnalysis, analyze_final_push
 from fieldassembly.uncertainty.cspace import CSpace, build_cspace
@@ -34,7 +35,7 @@ from fieldassembly.uncertainty.model import (
 )
 
 __all__ = ["SourceErrors", "UncertaintyReport", "sources_from_plan", "analyze_uncertainty", "analyze_section",
-           "verify_guarantee_by_simulation", "final_push_start"]
+           "verify_guarantee_by_simulation", "probe_starts", "guarantee_problem", "final_push_start"]
 
 
 @dataclass(frozen=True)
@@ -221,43 +222,99 @@ def analyze_section(problem: AssemblyProblem, plan: AssemblyPlan, section: dict 
     return analyze_uncertainty(problem, plan, model, **common)
 
 
-def verify_guarantee_by_simulation(problem: AssemblyProblem, plan: AssemblyPlan, report: UncertaintyReport,
-                                   starts: int = 200, seed: int = 0, samples: int = 2000) -> dict:
-    """Run the plan's final push from ``starts`` poses inside the guaranteed disk; count the successes.
+def _final_push_trial(problem: AssemblyProblem, plan: AssemblyPlan, centroid, theta: float, turn: float):
+    """Run the plan's final push from P1 at ``centroid``, ``theta`` (P2 at its assembled pose), the push
+    direction turned by ``turn``; judged by :func:`fieldassembly.judge.judge` through ``execute``."""
+    index = plan.final_push_index
+    stage = plan.stages[index]
+    if turn != 0.0:
+        fields = {side: (HalfPlaneField.build(f.kind, dict(f.parameters, angle=f.parameters["angle"] + turn),
+                                              problem.workspace.region(side)) if f.kind.has_push else f)
+                  for side, f in stage.fields.items()}
+        plan = replace(plan, stages=plan.stages[:index] + (replace(stage, fields=fields),) + plan.stages[index + 1:])
+    poses = {Role.INSERTING: problem.inserting.pose_from_centroid(np.asarray(centroid, dtype=float), theta),
+             Role.INSERTED: plan.targets[Role.INSERTED]}
+    return execute(problem, plan, initial_poses=poses, start_stage=index)
 
-    Each start puts P1's centroid uniformly in the disk of radius r about the nominal start and its
-    angle uniformly within ±phi of the assembly angle; P2 sits at its assembled pose; the core
-    simulator runs the final push stage. A run succeeds when P1's reference point reaches the goal
-    region before the parts first overlap (or without any overlap). The execution has no
-    part-part contact, so after reaching the goal a part may go on into P2 where a real contact
-    would stop it (a flush fit with a start ahead of nominal); that is counted as ``overlapped``
-    but not as a failure, matching the preimage's model in which the goal is reached and held.
+
+def guarantee_problem(problem: AssemblyProblem, report: UncertaintyReport) -> AssemblyProblem:
+    """The problem with its contact model's pair friction set to the model's ``mu`` (the backprojection's)."""
+    if problem.contact is None:
+        return problem
+    return problem.with_changes(contact=replace(problem.contact, friction=report.model.friction))
+
+
+def verify_guarantee_by_simulation(problem: AssemblyProblem, plan: AssemblyPlan, report: UncertaintyReport,
+                                   starts: int = 200, seed: int = 0, first: int = 0) -> dict:
+    """Run the plan's final push from ``starts`` states inside the guaranteed disk; count the successes.
+
+    Each start puts P1's centroid uniformly in the disk of radius r about the nominal start, its angle
+    uniformly within ±phi of the assembly angle, and turns the push direction uniformly within ±eps
+    (the velocity uncertainty); P2 sits at its assembled pose. The final push then runs as the
+    execution runs it — with the problem's contact model (:mod:`fieldassembly.hybrid`), whose pair
+    friction is set to the model's ``mu``, so the compliant motion along P2 that the backprojection
+    assumes is simulated — and each run is judged by the one success function
+    (:func:`fieldassembly.judge.judge`): the final relative pose within the tolerance once the motion
+    has settled, no penetration beyond the contact slop.
+
+    Parameters
+    ----------
+    starts : int
+        How many starts.
+    seed : int
+        The random generator's seed; start ``i`` is drawn from ``default_rng([seed, first + i])``, so
+        that a run split into blocks (``first``) draws the same starts.
+    first : int
+        Index of the first start (for runs split across processes).
+
+    Returns
+    -------
+    dict
+        ``starts``, ``succeeded``, ``causes`` (failure cause -> count), ``pair_states`` (final state of
+        the pair -> count), ``friction`` (the mu simulated), ``failed`` (the failed starts: centroid,
+        angle, turn, cause).
     """
-    rng = np.random.default_rng(seed)
-    stage = plan.final_push
-    field = stage.world_field()
+    checked = guarantee_problem(problem, report)
     r = report.model.position_uncertainty
     phi = report.model.orientation_uncertainty
-    theta = plan.targets["inserting"].theta
-    goal = report.cspace.goal_region
-    shapely.prepare(goal)
-    times = np.linspace(0.0, stage.duration, samples)
-    succeeded = reached = overlapped = 0
-    for _ in range(starts):
+    eps = report.model.velocity_uncertainty
+    theta = plan.targets[Role.INSERTING].theta
+    succeeded, causes, pairs, failed = 0, {}, {}, []
+    for i in range(starts):
+        rng = np.random.default_rng([seed, first + i])
         radius = r * math.sqrt(rng.uniform())
         angle = rng.uniform(0, 2 * math.pi)
         c = report.start + radius * np.array([math.cos(angle), math.sin(angle)])
         th = theta + rng.uniform(-phi, phi)
-        run = simulate_many([problem.inserting, problem.inserted], field,
-                            [problem.inserting.pose_from_centroid(c, th), plan.targets["inserted"]],
-                            plan.damping, stage.duration)
-        path = run.trajectories[0].state_at(times)[:, :2]
-        inside = shapely.contains_xy(goal, path[:, 0], path[:, 1]) | \
-            shapely.intersects_xy(goal.boundary, path[:, 0], path[:, 1])
-        t_goal = times[np.argmax(inside)] if inside.any() else math.inf
-        first = run.first_overlap
-        reached += bool(inside.any())
-        overlapped += first is not None
-        succeeded += bool(inside.any()) and (first is None or first.first_time >= t_goal)
-    return {"starts": starts, "succeeded": int(succeeded), "reached_goal": int(reached),
-            "overlapped": int(overlapped)}
+        turn = rng.uniform(-eps, eps)
+        result = _final_push_trial(checked, plan, c, th, turn)
+        pair = result.contact.pair if result.contact is not None else "free"
+        pairs[pair] = pairs.get(pair, 0) + 1
+        if result.success:
+            succeeded += 1
+        else:
+            causes[result.failure] = causes.get(result.failure, 0) + 1
+            failed.append({"centroid": c.tolist(), "theta": th, "turn": turn, "cause": result.failure})
+    return {"starts": starts, "succeeded": succeeded, "causes": causes, "pair_states": pairs,
+            "friction": None if checked.contact is None else checked.contact.friction, "failed": failed}
+
+
+def probe_starts(problem: AssemblyProblem, plan: AssemblyPlan, report: UncertaintyReport, distance: float,
+                 directions: int = 8) -> list[dict]:
+    """The final push from starts ``distance`` away from the nominal one, in ``directions`` directions.
+
+    With the nominal angle and push direction, each judged like :func:`verify_guarantee_by_simulation`;
+    a distance well outside the preimage shows where the guarantee ends (issue 11, section 4).
+    """
+    checked = guarantee_problem(problem, report)
+    theta = plan.targets[Role.INSERTING].theta
+    out = []
+    for k in range(directions):
+        a = 2 * math.pi * k / directions
+        c = report.start + distance * np.array([math.cos(a), math.sin(a)])
+        result = _final_push_trial(checked, plan, c, theta, 0.0)
+        preimage = report.preimage
+        out.append({"direction": a, "centroid": c.tolist(), "success": bool(result.success),
+                    "cause": result.failure,
+                    "inside_preimage": preimage is not None and bool(preimage.contains(shapely.Point(c)))})
+    return out

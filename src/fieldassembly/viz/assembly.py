@@ -80,6 +80,22 @@ def _poses_at(result: ExecutionResult, stage_index: int, time: float, problem: A
     return {r: pose_from_state(problem.part(r), traj.trajectories[i].state_at(t)) for i, r in enumerate(ROLES)}
 
 
+def _draw_contacts(ax, result: ExecutionResult, scale: float) -> None:
+    """The contacts at the end: points, and the normal impulses as ticks along the normals (longest = scale)."""
+    contact = result.contact
+    if contact is None or not contact.final:
+        return
+    points = np.array([p.point_world for p in contact.final])
+    normals = np.array([p.normal_world for p in contact.final])
+    impulses = np.array([p.impulse for p in contact.final])
+    length = scale * impulses / max(float(impulses.max()), 1e-300)
+    ax.plot(points[:, 0], points[:, 1], "o", color="#e31a1c", ms=3.5, zorder=5, label="contacts")
+    ax.quiver(points[:, 0], points[:, 1], normals[:, 0] * length, normals[:, 1] * length, angles="xy",
+              scale_units="xy", scale=1.0, color="#e31a1c", width=0.006, zorder=5)
+    ax.text(0.02, 0.98, f"{len(points)} contact point(s), {contact.pair}; largest impulse {impulses.max():.2e}",
+            transform=ax.transAxes, fontsize=6.5, va="top", color="#e31a1c")
+
+
 def plot_snapshots(problem: AssemblyProblem, plan: AssemblyPlan, result: ExecutionResult, path: str | Path) -> Path:
     """The paper's Figure 1 panels (a)–(f): initial, centered, curl applied, oriented, push applied, assembled."""
     i_rot = plan.stages.index(plan.stage(StageKind.ROTATION))
@@ -103,6 +119,7 @@ def plot_snapshots(problem: AssemblyProblem, plan: AssemblyPlan, result: Executi
         if fld is not None:
             _quiver(ax, fld, problem, t, n=11)
         _draw_parts(ax, problem, poses)
+    _draw_contacts(axes[1, 2], result, 0.25 * min(problem.inserting.radius, problem.inserted.radius))
     axes[0, 0].legend(handles=[part_patch(problem.part(r), Pose(0, 0, 0), COLORS[r]) for r in ROLES],
                       labels=[LABELS[r] for r in ROLES], fontsize=7, loc="lower left")
     verdict = "succeeded" if result.success else f"failed ({result.failure})"
@@ -159,13 +176,32 @@ def plot_trajectory(problem: AssemblyProblem, plan: AssemblyPlan, result: Execut
             ax.axvline(t0, color="0.7", lw=0.7)
             if row == 0:
                 ax.text(t0, 1.0, f" {stage.name}", transform=ax.get_xaxis_transform(), fontsize=6, va="top")
+        for t_contact, name in _contact_times(result, stage_starts):
+            ax.axvline(t_contact, color="#e31a1c", lw=0.8, ls="--")
+            if row == 0:
+                ax.text(t_contact, 0.85, f" {name}", transform=ax.get_xaxis_transform(), fontsize=6, va="top",
+                        color="#e31a1c")
         ax.set_ylabel(label, fontsize=8)
         ax.tick_params(labelsize=7)
     ax.set_xlabel("time", fontsize=8)
-    fig.suptitle(f"{problem.name}: trajectories (stage boundaries in grey)", fontsize=10)
+    title = "stage boundaries in grey" + ("; contact events dashed red" if result.contact is not None else "")
+    fig.suptitle(f"{problem.name}: trajectories ({title})", fontsize=10)
     fig.tight_layout()
     fig.savefig(path)
     return Path(path)
+
+
+def _contact_times(result: ExecutionResult, stage_starts: list[float]) -> list[tuple[float, str]]:
+    """The contact events on the plan's clock: the first contact of each contact-engine run."""
+    out = []
+    for start, stage in zip(stage_starts, result.stages):
+        report = stage.trajectory.contact
+        if report is None:
+            continue
+        for run in report.runs:
+            if run.first_contact_time is not None:
+                out.append((start + run.first_contact_time, "first contact"))
+    return out
 
 
 def animate_assembly(problem: AssemblyProblem, plan: AssemblyPlan, result: ExecutionResult, path: str | Path,

@@ -1,10 +1,8 @@
-"""Equilibria in static potential fields, squeeze functions and plans, and the strategy comparison."""
+"""Equilibria of parts in static potential fields (elliptic, squeeze, radial plus gravity) and landscapes."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,11 +13,6 @@ from shapely import affinity
 from shapely.geometry import Polygon, box
 
 from fieldassembly import InvalidFieldError, InvalidGeometryError, Part
-from fieldassembly.fields import UnitRadial
-from fieldassembly.orientation import orientation_strategies, plan_squeezes, squeeze_function
-from fieldassembly.polygons import hull_symmetry, radial_integrals, rotational_symmetry
-from fieldassembly.shapes import reference_shapes
-from fieldassembly.statics import equilibria, orientation_landscape
 from fieldassembly.dynamics import IntegratorSettings, simulate
 from fieldassembly.fields import (
     Affine,
@@ -31,14 +24,17 @@ from fieldassembly.fields import (
     Push,
     Radial,
     RadialGravity,
+    UnitRadial,
     squeeze,
 )
+from fieldassembly.polygons import pivot_point
+from fieldassembly.shapes import reference_shapes
+from fieldassembly.statics import equilibria, orientation_landscape
 
 from tests.conftest import random_star
 
 SHAPES = reference_shapes()
 FAST = IntegratorSettings(rtol=1e-9, atol=1e-11)
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def rectangle(w: float, h: float, name: str = "rect") -> Part:
@@ -50,7 +46,7 @@ def angle_gap(a: float, b: float, period: float = 2 * math.pi) -> float:
 
 
 # ----------------------------------------------------------------------------------------------
-# Acceptance 1: elliptic field on a rectangle
+# Elliptic field on a rectangle
 # ----------------------------------------------------------------------------------------------
 
 
@@ -103,7 +99,7 @@ def test_square_in_an_elliptic_field_is_a_neutral_continuum():
 
 
 # ----------------------------------------------------------------------------------------------
-# Acceptance 2: squeeze field, checked against an independent shapely calculation
+# Squeeze field, checked against an independent shapely calculation
 # ----------------------------------------------------------------------------------------------
 
 
@@ -170,6 +166,7 @@ def test_square_squeeze_is_stable_with_a_diagonal_across_the_line():
 
 
 def test_triangle_squeeze_equilibria_repeat_every_pi_over_3():
+    # NOTES.md: an equilateral triangle (r = 3) has a squeeze period 2 pi / (r (1 + r mod 2)) = pi/3
     tri = SHAPES["triangle"]
     eqs = equilibria(tri, squeeze(0.0))
     assert len(eqs) == 12
@@ -178,10 +175,6 @@ def test_triangle_squeeze_equilibria_repeat_every_pi_over_3():
         assert len(thetas) == 6
         for t in thetas:
             assert angle_gap(t, thetas[0], math.pi / 3) < 1e-9
-    sf = squeeze_function(tri)
-    assert sf.period == pytest.approx(math.pi / 3)
-    # NOTES.md: squeeze-function period 2 pi / (r (1 + r mod 2)) = pi/3 for r = 3
-    assert rotational_symmetry(tri) == 3
 
 
 def test_squeeze_stable_equilibrium_holds_in_a_long_simulation():
@@ -236,55 +229,13 @@ def test_energy_gradient_is_the_exact_wrench_for_random_parts(star, theta, cx, c
 
 
 # ----------------------------------------------------------------------------------------------
-# Acceptance 3: radial plus gravity
+# Radial plus gravity
 # ----------------------------------------------------------------------------------------------
-
-
-def test_radial_integrals_match_gauss_quadrature():
-    # FunctionField integrates by collapsed Gauss quadrature on a triangulation: independent of the
-    # edge formulas; the point lies outside the part so the integrand is smooth
-    part = SHAPES["T"]
-    q = np.array([-0.4, 2.3])
-    ints = radial_integrals(part.rings_local, q)
-
-    def unit(x, y, t):
-        r = np.hypot(x - q[0], y - q[1])
-        return (x - q[0]) / r, (y - q[1]) / r
-
-    def dist(x, y, t):
-        return np.hypot(x - q[0], y - q[1]), np.zeros_like(x)
-
-    pose = (0.0, 0.0, 0.0)
-    assert np.allclose(FunctionField(unit, order=14).wrench(part, pose, 0.0).force_world, ints.direction, atol=1e-11)
-    assert FunctionField(dist, order=14).wrench(part, pose, 0.0).force_world[0] == pytest.approx(ints.distance,
-                                                                                              rel=1e-11)
-
-
-def test_unit_radial_wrench_matches_gauss_quadrature():
-    part = SHAPES["dovetail"]
-    pose = (0.3, -1.4, 0.8)  # field center outside the part
-    fld = UnitRadial(1.3, center=(0.1, 0.2))
-
-    def law(x, y, t):
-        r = np.hypot(x - 0.1, y - 0.2)
-        return -1.3 * (x - 0.1) / r, -1.3 * (y - 0.2) / r
-
-    w, ref = fld.wrench(part, pose, 0.0), FunctionField(law, order=26).wrench(part, pose, 0.0)
-    assert np.allclose(w.force_world, ref.force_world, atol=1e-12)
-    assert w.torque == pytest.approx(ref.torque, abs=1e-12)
-
-
-def pivot(part: Part) -> np.ndarray:
-    """The pivot: the point minimizing ∫|p - q| dA (the area's geometric median), local frame."""
-    res = optimize.minimize(lambda q: radial_integrals(part.rings_local, q).distance, part.centroid,
-                            jac=lambda q: -radial_integrals(part.rings_local, q).direction, method="BFGS",
-                            options={"gtol": 1e-12})
-    return res.x
 
 
 def test_radial_plus_gravity_gives_a_part_with_an_off_centroid_pivot_a_unique_stable_orientation():
     part = SHAPES["L"]
-    assert np.linalg.norm(pivot(part) - part.centroid) > 0.05
+    assert np.linalg.norm(pivot_point(part) - part.centroid) > 0.05
     fld = UnitRadial(1.0) + Push(0.1, -math.pi / 2)
     eqs = equilibria(part, fld)
     stable = [e for e in eqs if e.stability == "stable"]
@@ -323,88 +274,8 @@ def test_gravity_stronger_than_the_radial_field_has_no_equilibrium():
 
 
 # ----------------------------------------------------------------------------------------------
-# Squeeze functions and Goldberg plans
+# Landscapes and bad inputs
 # ----------------------------------------------------------------------------------------------
-
-
-def test_hull_squeeze_function_of_a_rectangle_is_goldbergs():
-    # a jaw squeeze of a 2 x 1 rectangle stops with either side flat: stable at 0 and pi/2
-    sf = squeeze_function(SHAPES["rectangle"], "hull")
-    assert sf.period == pytest.approx(math.pi)
-    assert np.allclose(sorted(np.mod(sf.stable, math.pi)), [0.0, math.pi / 2], atol=1e-9)
-    assert hull_symmetry(SHAPES["slot_block"]) == 2 and rotational_symmetry(SHAPES["slot_block"]) == 1
-
-
-@pytest.mark.parametrize("name", ["T", "dovetail", "slot_block", "L"])
-def test_goldberg_plan_brings_every_orientation_to_the_target(name):
-    sf = squeeze_function(SHAPES[name])
-    plan = plan_squeezes(sf, 0.4)
-    assert plan.feasible
-    assert plan.widths[-1] == pytest.approx(sf.period)
-    for theta0 in np.linspace(0.0, 2 * math.pi, 97):
-        assert angle_gap(plan.apply(sf, theta0), 0.4, sf.period) < 1e-9
-
-
-def test_two_squeeze_plan_holds_in_simulation():
-    part = SHAPES["T"]
-    sf = squeeze_function(part)
-    plan = plan_squeezes(sf, 0.4)
-    assert len(plan.angles) == 2
-    for theta0 in (0.3, 2.0):
-        pose, vel = part.pose_from_centroid((0.0, 0.0), theta0), (0.0, 0.0, 0.0)
-        for phi in plan.angles:
-            traj = simulate(part, squeeze(phi), pose, damping=1.0, duration=30.0, velocity=vel, settings=FAST)
-            pose, vel = traj.final_pose, traj.states[-1, 3:]
-        assert angle_gap(pose.theta, plan.apply(sf, theta0)) < 1e-3
-
-
-# ----------------------------------------------------------------------------------------------
-# Acceptance 6: the comparison
-# ----------------------------------------------------------------------------------------------
-
-
-@pytest.mark.parametrize("name", sorted(SHAPES))
-def test_orientation_strategies_runs_for_every_reference_shape(name):
-    part = SHAPES[name]
-    comp = orientation_strategies(part, 0.5, timing_samples=0)
-    assert [s.strategy for s in comp.strategies] == ["curl", "squeeze", "elliptic", "radial_gravity"]
-    curl = comp.strategy("curl")
-    assert curl.reaches_target and curl.coverage == 1.0 and curl.needs_sensing and curl.outcomes == 1
-    sq = comp.strategy("squeeze")
-    assert not sq.needs_sensing
-    # squeezes orient modulo the squeeze period: exact only when it is a multiple of the symmetry period
-    exact = abs(math.remainder(sq.steps and comp.squeeze_period, 2 * math.pi / comp.symmetry)) < 1e-9
-    assert sq.coverage == pytest.approx(1.0 if exact else 0.5, abs=1e-9)
-    ell = comp.strategy("elliptic")
-    isotropic = np.allclose(np.linalg.eigvalsh(part.second_moments), part.second_moments[0, 0], rtol=1e-9)
-    assert ell.reaches_target is not isotropic
-    for s in comp.strategies:
-        assert 0.0 <= s.coverage <= 1.0
-        assert all(0.0 <= lo < hi <= 2 * math.pi for lo, hi in s.from_orientations)
-
-
-def test_orientation_strategies_durations_come_from_simulation():
-    comp = orientation_strategies(SHAPES["L"], 0.5, timing_samples=1, tolerance=1e-3)
-    for s in comp.strategies:
-        assert s.duration is not None and 0 < s.duration < math.inf
-    for s in comp.strategies[1:]:
-        assert s.matched == s.sampled == 1
-    # the curl's time is exact: the active phase plus the decay of the remaining turn below 1e-3
-    curl = comp.strategy("curl")
-    assert curl.duration > math.pi / 2
-
-
-def test_strategies_script_writes_the_table(tmp_path):
-    spec = importlib.util.spec_from_file_location("strategies_table", ROOT / "scripts" / "strategies_table.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    out = tmp_path / "strategies.md"
-    assert module.main(["--samples", "0", "--shapes", "square", "triangle", "--output", str(out)]) == 0
-    text = out.read_text(encoding="utf-8")
-    assert "| square |" in text and "| triangle |" in text
-    committed = (ROOT / "docs" / "strategies.md").read_text(encoding="utf-8")
-    for name in SHAPES:
-        assert f"| {name} |" in committed
 
 
 def test_orientation_landscape_and_figure():
@@ -420,11 +291,6 @@ def test_orientation_landscape_and_figure():
 
     fig = plot_orientation_landscapes(part, samples=37)
     assert len(fig.axes) == 8
-
-
-# ----------------------------------------------------------------------------------------------
-# Bad inputs
-# ----------------------------------------------------------------------------------------------
 
 
 @pytest.mark.parametrize("field, words", [
@@ -446,11 +312,5 @@ def test_bad_inputs_name_what_was_expected():
         equilibria("square", Radial(1.0))
     with pytest.raises(InvalidFieldError, match="integer >= 8"):
         equilibria(SHAPES["square"], Radial(1.0), samples=3)
-    with pytest.raises(InvalidFieldError, match="'field' or 'hull'"):
-        squeeze_function(SHAPES["square"], "jaw")
-    with pytest.raises(InvalidFieldError, match="0 < alpha < beta"):
-        orientation_strategies(SHAPES["square"], 0.0, elliptic=(2.0, 1.0), timing_samples=0)
-    with pytest.raises(InvalidFieldError, match="0 < ratio < 1"):
-        orientation_strategies(SHAPES["square"], 0.0, gravity_ratio=1.5, timing_samples=0)
     with pytest.raises(InvalidFieldError, match="UnitRadial.center"):
         UnitRadial(1.0, center=(0.0, math.nan))

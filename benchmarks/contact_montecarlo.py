@@ -16,7 +16,8 @@ Sections
     engine).
 ``flush``
     Every flush example (the assembly pose is a seat) with a gaussian push-gain error of 2 %: success
-    rate with its Wilson 95 % interval, failure causes, final pair states, the largest penetration.
+    rate with its Wilson 95 % interval, failure causes, final pair states, the largest penetration;
+    and, for comparison, the success rate of the same trials without a contact model.
 ``guarantee``
     The dovetail's section-4 guarantee with contact: ``--starts`` starts inside the guaranteed disk
     (split over the workers), judged by the one success function, then starts 10x and 60x the disk's
@@ -102,8 +103,19 @@ def section_default(trials: int, seed: int) -> None:
     _profile_split(DEFAULT_EXAMPLE, min(trials, 2000), seed)
 
 
+def _without_contact(name: str, trials: int, seed: int) -> float:
+    """Success rate of the paper's plan with no contact model (in-process batch engine)."""
+    scenario = load_example(name)
+    problem = scenario.to_problem().with_changes(contact=None)
+    plan = plan_assembly(problem, scenario.planner_settings())
+    result = run_batch(problem, plan, draw_trials(problem, plan, _spec(trials, seed), 0, trials))
+    return float(result.success.mean())
+
+
 def section_flush(trials: int, seed: int, workers: int) -> None:
     print(f"== flush examples, gaussian push-gain error {PUSH_ERROR:.0%}, {trials} trials each, {workers} workers")
+    print("  without a contact model (the paper's plan, the same trials): "
+          + ", ".join(f"{name} {_without_contact(name, trials, seed):.3f}" for name in FLUSH))
     for name in FLUSH:
         summary, wall = _run(name, _spec(trials, seed, chunk=max(1, trials // (4 * workers))), workers)
         low, high = summary.wilson_95

@@ -57,6 +57,12 @@ def test_run_json_and_example(tmp_path, capsys):
     assert code == 0
     report = json.loads(capsys.readouterr().out)
     assert report["plan"]["pushes"] == 2 and report["success"]
+    # a flush fit: P1 is pressed onto the seat by the dock, and report.json says so (issue 11, acceptance 5)
+    contact = report["contact"]
+    assert contact == report["execution"]["contact"]
+    assert contact["touched"] and contact["pair"] == "seated" and contact["first_stage"] == "horizontal push"
+    assert contact["final"] and all(p["impulse"] > 0 for p in contact["final"])
+    assert 0 < contact["max_penetration"] <= 1.1 * contact["slop"]
     assert not (tmp_path / "o" / "assembly.gif").exists()
 
 

@@ -23,7 +23,7 @@ from fieldassembly.geometry import Pose
 from fieldassembly.planning import FieldKind, HalfPlaneField, plan_assembly
 from fieldassembly.planning.plan import dock_field
 from fieldassembly.planning.seating import corridor_clearance, is_seat, overdamped_approach
-from fieldassembly.problem import Role
+from fieldassembly.problem import Role, Workspace
 from fieldassembly.scenario import load_example
 
 FLUSH = ("asymmetric_pair", "dovetail", "figure1", "l_in_notch", "peg_in_hole", "rectangle_pair", "t_slot")
@@ -185,3 +185,19 @@ def test_every_flush_example_seats_at_the_budgets_gains(name):
         result = execute(problem, _with_push_gain(problem, plan, gain))
         assert result.success, (name, gain, result.failure)
         assert result.contact.pair == "seated"
+
+
+def test_the_alignment_hold_is_checked_against_the_half_plane():
+    """The vertical push's hold is checked with the gain budget's worst stray, not only its nominal end.
+
+    In a workspace 3.6 high the raised position (y 0.706) lies inside the half plane's allowed band
+    [-1.4, 1.4], so the nominal check passes, but a push gain of 1.1 could carry P1 1.03 past it.
+    """
+    sc = load_example("asymmetric_pair")
+    checks = {c.name: c for c in plan_assembly(sc.to_problem(), sc.planner_settings()).checks}
+    assert checks["alignment hold"].passed
+    low = sc.to_problem().with_changes(workspace=Workspace(20.0, 3.6), inserting_pose=Pose(-5.5, 0.0, 1.3),
+                                       inserted_pose=Pose(4.0, -0.5, -0.4))
+    checks = {c.name: c for c in plan_assembly(low, sc.planner_settings()).checks}
+    assert checks["workspace (vertical push stays in the half plane)"].passed
+    assert not checks["alignment hold"].passed

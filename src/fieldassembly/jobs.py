@@ -220,7 +220,12 @@ class RunOutcome:
 
 
 def build_report(scenario: Scenario, plan: AssemblyPlan, result: ExecutionResult) -> dict:
-    """The content of ``report.json``: scenario echo, plan, stage end states, errors, success, warnings."""
+    """The content of ``report.json``: scenario echo, plan, stage end states, errors, success, warnings.
+
+    ``contact`` (also under ``execution``) is the contact engine's summary: first contact, impacts with
+    points, normals and impulses, the deepest penetration, the pair's final state; None without a
+    contact model.
+    """
     execution = result.to_dict()
     warnings = list(execution.pop("warnings"))
     warnings.extend(f"plan adjusted: {a}" for a in plan.adjustments)
@@ -229,6 +234,7 @@ def build_report(scenario: Scenario, plan: AssemblyPlan, result: ExecutionResult
         "plan": plan.to_dict(),
         "execution": execution,
         "errors": execution["errors"],
+        "contact": execution["contact"],
         "success": result.success,
         "warnings": warnings,
     }

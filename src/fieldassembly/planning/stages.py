@@ -25,7 +25,11 @@ The paper's stages (sections 1.3 and 3):
    Checks: the active push phase (P1 wholly in its half plane while the push is on; NOTES.md: d1/d
    depends on ``a = k tau / rho``, and the paper's d2/d > 1/2 fails for k/rho > 0.613; repair: lower
    the push's tau), the approach path (the swept area must clear P2; no repair), the vertical push
-   staying in the half plane.
+   staying in the half plane. Where the assembly pose is a seat and the problem has a contact model,
+   the final push is the seating push of :mod:`fieldassembly.planning.seating` (push short of the
+   seat by the gain-error budget, then a radial dock confined to P1's corridor presses P1 home;
+   check "seating push"), and the vertical push of an asymmetric pair ends in an alignment hold (a
+   radial field at the raised position; check "alignment hold"). ``docs/contact.md`` has the design.
 
 :class:`WorkspaceCheck` plans no stage: it checks that each part can turn in its half plane and that
 the assembled parts lie inside the workspace.
@@ -520,12 +524,20 @@ class PushPlanner(StagePlanner):
             push.update({"beta_r": beta, "center": (c_start + np.array([0.0, dy])).tolist(), "hold_start": t_hold})
             magnitudes["beta_align"] = beta
             profile_text += f"; radial hold from t = {t_hold:.6g}"
-            state.check("alignment hold", True,
-                        f"a radial hold (beta_r = {beta:.4g}) centred on the raised position from t = {t_hold:.4g} "
-                        f"puts P1 on its line within {push_tol:.3g} for push and hold gains in "
-                        f"[{1 - budget:.3g}, {1 + budget:.3g}]")
         xmin, xmax, ymin, ymax = allowed_centroids(p1, theta1, problem.workspace.half_bounds(state.side(Role.INSERTING)))
         slack = 1e-12 * problem.workspace.height
+        if budget is not None:
+            # from the hold's start P1 is at most |g reach - |dy|| off the raised position, moving at g speed;
+            # the hold pulls it back, so it strays at most a further g speed rho / k (the free coast)
+            stray = max(abs(g * reach - abs(dy)) + g * speed * rho / k for g in (1.0 - budget, 1.0 + budget))
+            raised = c_start[1] + dy
+            state.check("alignment hold", ymin - slack <= raised - stray and raised + stray <= ymax + slack,
+                        f"a radial hold (beta_r = {beta:.4g}) centred on the raised position from t = {t_hold:.4g} "
+                        f"puts P1 on its line within {push_tol:.3g} for push and hold gains in "
+                        f"[{1 - budget:.3g}, {1 + budget:.3g}]; P1 strays at most {stray:.3g} from it, within "
+                        f"[{ymin:.6g}, {ymax:.6g}]",
+                        failure="with the gain-error budget the vertical push could carry the inserting part out of "
+                                "its half plane")
         ok = ymin - slack <= c_start[1] + dy <= ymax + slack
         state.check("workspace (vertical push stays in the half plane)", ok,
                     f"raised centroid y {c_start[1] + dy:.6g} within [{ymin:.6g}, {ymax:.6g}]",

@@ -2,12 +2,21 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
+from hypothesis import settings
 from hypothesis import strategies as st
 
 from fieldassembly import Part
 from fieldassembly.scenario import example_text
+
+# make test draws the same hypothesis examples on every run, so that a CI result can be reproduced;
+# HYPOTHESIS_PROFILE=explore draws new ones (a case it finds belongs in an @example of its test)
+settings.register_profile("repro", derandomize=True)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "repro"))
 
 
 @pytest.fixture

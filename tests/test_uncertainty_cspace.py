@@ -8,7 +8,7 @@ import numpy as np
 import pyclipper
 import pytest
 import shapely
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from scipy.spatial import ConvexHull
 from shapely.geometry import Polygon, box
@@ -27,7 +27,7 @@ from fieldassembly.uncertainty import (
     size_difference_rate,
 )
 from fieldassembly.polygons import convex_decomposition, minkowski_sum, minkowski_sum_convex
-from tests.conftest import random_star
+from tests.conftest import random_star, star_polygon
 
 FAST = settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -64,13 +64,18 @@ def shoelace(ring: np.ndarray) -> float:
 
 
 def brute_force_sum(pieces_a, pieces_b) -> shapely.Geometry:
-    """Union over convex-piece pairs of the hull of the pairwise vertex sums (acceptance 2)."""
+    """Union over convex-piece pairs of the hull of the pairwise vertex sums (acceptance 2).
+
+    The union is taken on a 1e-12 grid: many hulls share edges exactly (star polygons with common
+    vertex directions), and GEOS's floating union can then drop a piece (measured: 12.56 instead of
+    13.08 for the example below, which pyclipper and a convex-hull union both give as 13.08).
+    """
     sums = []
     for pa in pieces_a:
         for pb in pieces_b:
             pts = (pa[:, None, :] + pb[None, :, :]).reshape(-1, 2)
             sums.append(Polygon(hull_ring(pts)))
-    return shapely.unary_union(sums)
+    return shapely.union_all(sums, grid_size=1e-12)
 
 
 def fan(ring: np.ndarray) -> list[np.ndarray]:
@@ -150,6 +155,7 @@ def test_convex_sum_merges_parallel_edges():
 
 @FAST
 @given(random_star, random_star)
+@example(star_polygon([1.0] * 8, 2.4375), star_polygon([2.0, 1.0, 1.0, 0.5, 1.0, 1.0, 1.0, 1.0], 2.4375))
 def test_non_convex_c_obstacle_matches_brute_force(obstacle, robot):
     cobs = c_obstacle(Polygon(obstacle), Polygon(robot))
     reference = brute_force_sum(fan(obstacle), [-t for t in fan(robot)])

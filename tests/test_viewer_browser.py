@@ -30,6 +30,7 @@ from fieldassembly.geometry import Pose
 from fieldassembly.planning import HalfPlaneField, plan_assembly
 from fieldassembly.scenario import load_example
 from fieldassembly.viz.viewer import build_viewer_data, write_viewer
+from tests.test_viewer import reference_pose, stage_starts
 
 pytestmark = pytest.mark.browser
 
@@ -164,20 +165,6 @@ class Viewer:
         self.page.close()
 
 
-def starts_of(result) -> list[float]:
-    return [sum(s.duration for s in result.stages[:i]) for i in range(len(result.stages))]
-
-
-def reference_pose(result, t: float, role: str) -> np.ndarray:
-    """The execution's dense-output pose at global time t (a boundary belongs to the stage it ends)."""
-    starts = starts_of(result)
-    for i, stage in enumerate(result.stages):
-        if t <= starts[i] + stage.duration + 1e-12 or i == len(result.stages) - 1:
-            local = min(max(t - starts[i], 0.0), stage.duration)
-            return stage.trajectory.trajectories[ROLES.index(role)].pose_at(local)
-    raise AssertionError("unreachable")
-
-
 def assert_pose(actual, expected, tol=POSE_TOL):
     assert np.abs(np.asarray(actual) - np.asarray(expected)).max() <= tol, (actual, expected)
 
@@ -247,7 +234,7 @@ def test_stage_buttons_jump_to_each_stage_start(browser, runs):
     run = runs["default"]
     v = Viewer(browser, run)
     v.slide_to(len(run.data["frames"]["t"]) - 1)
-    for i, start in enumerate(starts_of(run.result)):
+    for i, start in enumerate(stage_starts(run.result)):
         v.page.click(f'button.stage-button[data-stage="{i}"]')
         assert v.js("viewer.currentTime()") == pytest.approx(start, abs=1e-9)
         assert "current" in v.page.get_attribute(f'button.stage-button[data-stage="{i}"]', "class")
@@ -472,7 +459,7 @@ def test_a_contact_run_draws_its_contacts_and_marks_the_first(browser, written_r
     problem = sc.to_problem()
     result = execute(problem, plan_assembly(problem, sc.planner_settings()))
     index = [s.name for s in result.stages].index(summary["first_stage"])
-    start = starts_of(result)[index]
+    start = stage_starts(result)[index]
     (run, *_) = [r for r in result.stages[index].trajectory.contact.runs if r.first_contact_time is not None]
     assert run.first_contact_time == summary["first_time"]
     v = Viewer(browser, folder / "viewer.html")

@@ -20,7 +20,7 @@ import numpy as np
 from fieldassembly.contact import ContactPoint, ContactSettings
 from fieldassembly.dynamics import STATE_SIZE, IntegratorSettings, MultiTrajectory, pose_from_state, simulate_many
 from fieldassembly.errors import PlanningError
-from fieldassembly.hybrid import HANDOVER_FRACTION, simulate_hybrid
+from fieldassembly.hybrid import handover_margin as parts_handover_margin, simulate_hybrid
 from fieldassembly.judge import CONTACT, NO_CONTACT, OPPOSING_CONTACT, AssemblyErrors, assembly_errors, contact_slop, judge
 from fieldassembly.planning import AssemblyPlan, StagePlan
 from fieldassembly.problem import ROLES, AssemblyProblem, Role
@@ -257,7 +257,7 @@ def simulate_stage(problem: AssemblyProblem, stage: StagePlan, damping: float, p
 
 def handover_margin(problem: AssemblyProblem) -> float:
     """Where the hybrid engine hands the parts to the contact engine: the distance between them (length)."""
-    return HANDOVER_FRACTION * max(problem.inserting.radius, problem.inserted.radius)
+    return parts_handover_margin(problem.inserting, problem.inserted)
 
 
 def _contact_summary(problem: AssemblyProblem, results: list[StageResult], pair: str) -> ContactSummary:

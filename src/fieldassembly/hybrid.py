@@ -43,10 +43,16 @@ from fieldassembly.fields import Field
 from fieldassembly.geometry import Part
 from fieldassembly.validators import positive
 
-__all__ = ["ContactReport", "simulate_hybrid", "gap_event", "HANDOVER_FRACTION"]
+__all__ = ["ContactReport", "simulate_hybrid", "gap_event", "handover_margin", "HANDOVER_FRACTION"]
 
 HANDOVER_FRACTION = 0.002
 """Default handover margin, as a fraction of the larger part's radius."""
+
+
+def handover_margin(*parts: Part) -> float:
+    """The distance between the parts at which the contact engine takes over (length):
+    :data:`HANDOVER_FRACTION` of the larger part's radius."""
+    return HANDOVER_FRACTION * max(p.radius for p in parts)
 
 
 @dataclass(frozen=True, eq=False)
@@ -221,9 +227,8 @@ def simulate_hybrid(parts: Sequence[Part], field: Field, poses, damping: float, 
     settings = settings or IntegratorSettings()
     k = positive(damping, "damping", InvalidFieldError)
     duration = positive(duration, "duration", InvalidFieldError)
-    size = max(p.radius for p in parts)
-    margin = HANDOVER_FRACTION * size if margin is None else positive(margin, "simulate_hybrid.margin",
-                                                                        InvalidFieldError)
+    margin = handover_margin(*parts) if margin is None else positive(margin, "simulate_hybrid.margin",
+                                                                       InvalidFieldError)
     velocities = [(0.0, 0.0, 0.0)] * 2 if velocities is None else list(velocities)
     y = np.concatenate([state_from_pose(p, q, v) for p, q, v in zip(parts, poses, velocities)])
     rates = np.array([k / p.density for p in parts])
@@ -272,7 +277,7 @@ def simulate_hybrid(parts: Sequence[Part], field: Field, poses, damping: float, 
             t = t_end
     all_times = np.concatenate(times)
     all_states = np.vstack(states)
-    slop = runs[0].slop if runs else contact.slop_fraction * size
+    slop = runs[0].slop if runs else contact.slop_fraction * min(p.radius for p in parts)
     report = ContactReport(tuple(runs), slop, final_state)
     te = tuple(np.asarray(v, dtype=float) for v in t_events)
     ye = tuple(np.asarray(v, dtype=float).reshape(len(v), len(y)) for v in y_events)

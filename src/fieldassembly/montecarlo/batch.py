@@ -39,7 +39,7 @@ import shapely
 
 from fieldassembly import closed_form as cf
 from fieldassembly.execution import execute, final_contact_code
-from fieldassembly.hybrid import HANDOVER_FRACTION
+from fieldassembly.hybrid import handover_margin
 from fieldassembly.judge import (
     FAILURE_CAUSES,
     NO_CONTACT,
@@ -379,11 +379,12 @@ def run_batch(problem: AssemblyProblem, plan: AssemblyPlan, trials: TrialSet, ex
         per-cell forces have no closed-form motion, so every trial runs on the exact engine.
 
 
-    With a contact model (``problem.contact``) the closed forms run up to the final push; there a trial
-    whose parts come within the hybrid engine's handover margin at a sample (less the largest move
-    between samples) continues from the state at the start of the final push on the per-trial engine
-    (:func:`fieldassembly.execution.execute` with ``start_stage``), which simulates the contact. A seated
-    plan (a dock in the final push, :mod:`fieldassembly.planning.seating`) hands every trial over there.
+    With a contact model (``problem.contact``) the closed forms run into the final push as far as the
+    parts are certain to stay farther apart than the hybrid engine's handover margin
+    (:func:`_handover_index`); from the closed-form state at that sample the trial continues on the
+    per-trial engine (:func:`fieldassembly.execution.execute` with ``start_stage`` and ``start_time``),
+    which simulates the contact. A seated plan (a dock in the final push,
+    :mod:`fieldassembly.planning.seating`) hands every trial over.
     """
     force_exact = force_exact or actuator_pitch is not None
     n = len(trials)
@@ -402,21 +403,17 @@ def run_batch(problem: AssemblyProblem, plan: AssemblyPlan, trials: TrialSet, ex
     first_overlap = np.full(n, never)
     contact = problem.contact is not None
     handover = np.zeros(n, dtype=bool)
-    margin = HANDOVER_FRACTION * max(parts[r].radius for r in ROLES)
+    margin = handover_margin(*(parts[r] for r in ROLES))
     unit = np.linspace(0.0, 1.0, SAMPLES)[None, :]
     final_push = plan.final_push_index
     final_starts = {}
     final_over = {}
     hand_time = np.zeros(n)
-    violated_before = violated
     for s_index, spec in enumerate(arrays):
         T = spec.duration
         crossing = spec.crossing_after is not None
         if s_index == final_push:
             push_start = _frame_poses(parts["inserting"], states["inserting"].c, states["inserting"].th)
-            final_starts = {r: (states[r].c.copy(), states[r].v.copy(), states[r].th.copy(), states[r].om.copy())
-                            for r in ROLES}
-            violated_before = violated.copy()
         samples = {}
         starts = {}
         for role in ROLES:
@@ -466,7 +463,7 @@ def run_batch(problem: AssemblyProblem, plan: AssemblyPlan, trials: TrialSet, ex
             if role == "inserting" and s_index == final_push and not contact:
                 # the overlap can only change where the part has moved: keep the samples that are
                 # a hundredth of its radius (or a milliradian) past the last kept one, and the end
-                crossed = depth > (-(margin + 0.01 * radius) if contact else 0.0)
+                crossed = depth > 0.0
                 crossed &= _moved(c_s, th_s, 0.01 * radius, 1e-3)
                 rows, cols = np.nonzero(crossed)
                 if rows.size:

@@ -44,7 +44,7 @@ from scipy import optimize
 from fieldassembly import closed_form as cf
 from fieldassembly.fields import FadeOut
 from fieldassembly.geometry import Part
-from fieldassembly.hybrid import HANDOVER_FRACTION
+from fieldassembly.hybrid import handover_margin
 from fieldassembly.polygons import clean, convex_decomposition, swept_translation
 
 __all__ = [
@@ -74,7 +74,7 @@ def corridor_clearance(inserting: Part, inserted: Part) -> float:
     of P1 within the clearance of P2 feels no dock, which shifts the dock's resultant on P1 by a
     fraction of the clearance (measured: below 3e-5 on the examples).
     """
-    return CLEARANCE_FRACTION * HANDOVER_FRACTION * max(inserting.radius, inserted.radius)
+    return CLEARANCE_FRACTION * handover_margin(inserting, inserted)
 
 
 def is_seat(p1_polygon, p2_polygon, direction, size: float) -> bool:

@@ -13,7 +13,7 @@ SRC = Path(__file__).resolve().parent.parent / "src" / "fieldassembly"
 
 # docs/conventions.md, "Layers"
 LAYERS = {
-    0: {"errors", "validators", "version", "geometry", "polygons", "shapes"},
+    0: {"errors", "interrupts", "validators", "version", "geometry", "polygons", "shapes"},
     1: {"fields", "closed_form", "dynamics", "contact", "hybrid", "actuators", "friction"},
     2: {"problem", "planning", "execution", "judge"},
     3: {"uncertainty", "montecarlo", "statics", "orientation", "friction_study"},

@@ -728,3 +728,59 @@ def test_whitney_wedging_region_is_reproduced():
                 misses.append((theta, mu, outcome))
     assert considered >= 30
     assert agree >= 0.95 * considered, f"{agree} of {considered} cells agree; misses {misses}"
+
+
+# ---- signals during a step (issue 21, defect 2) --------------------------------------------------
+
+
+@pytest.mark.parametrize("where", ["post_solve", "pre_solve"])
+def test_a_signal_inside_a_pymunk_callback_stops_the_run(monkeypatch, where):
+    # cffi discards an exception raised inside a callback ("Exception ignored from cffi callback"): a
+    # Ctrl-C that arrived while pymunk ran this package's contact callback used to be lost and the run went
+    # on to its end. The signal is sent from inside the callback itself, so it lands there for certain.
+    import os
+    import signal
+
+    import fieldassembly.contact as contact
+
+    sent = []
+    original = contact._Engine._record
+
+    def record_and_signal(self, arbiter, space, data):
+        if not sent:
+            sent.append(self.step_index)
+            os.kill(os.getpid(), signal.SIGINT)
+        return original(self, arbiter, space, data)
+
+    if where == "post_solve":
+        monkeypatch.setattr(contact._Engine, "_record", record_and_signal)
+        parts, state, statics = [SQUARE], [1.4, 0, 0, 0, 0, 0], WALL_AT_2
+    else:
+        # three dynamic parts: the pre_solve pair_values callback runs for the pairs without the first part
+        real_space = contact.pymunk.Space
+
+        class SignallingSpace(real_space):
+            def on_collision(self, a=None, b=None, pre_solve=None, **kw):
+                if pre_solve is not None:
+                    inner = pre_solve
+
+                    def pre_solve(arbiter, space_, data):
+                        if not sent:
+                            sent.append(True)
+                            os.kill(os.getpid(), signal.SIGINT)
+                        inner(arbiter, space_, data)
+                return super().on_collision(a, b, pre_solve=pre_solve, **kw)
+
+        monkeypatch.setattr(contact.pymunk, "Space", SignallingSpace)
+        parts = [SQUARE, SQUARE, SQUARE]
+        state = [-5.0, 0, 0, 0, 0, 0, 0, 0, 0, 0.5, 0, 0, 0, 3, 0, 0, 0, 0]
+        statics = WALL_AT_2
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            simulate_contact(parts, Push(1.0, 0.0), state, 0.3, 0.0, 20.0, static_parts=statics)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert sent
+    # the handlers are restored: the engine leaves no deferral behind
+    assert signal.getsignal(signal.SIGINT) is previous

@@ -8,7 +8,7 @@ Exit codes (the contract, also in the README and tested for every command):
 * 2 — bad input, bad usage or an environment problem (unreadable, unwritable, not UTF-8, too
   large, an output folder that holds a user's files); one line on stderr, nothing written;
 * 3 — an internal error (a bug): one line saying so; ``--debug`` shows the traceback;
-* 130 — interrupted (Ctrl-C or SIGTERM); one line, saying how to resume where that applies.
+* 130 — interrupted (Ctrl-C, SIGTERM or SIGHUP); one line, saying how to resume where that applies.
 
 No traceback reaches the user unless ``--debug`` is given. Progress goes to stderr, so ``--json``
 output on stdout stays machine-readable.
@@ -33,6 +33,7 @@ from typer.exceptions import TyperException
 
 from fieldassembly import jobs
 from fieldassembly.errors import FieldAssemblyError
+from fieldassembly.interrupts import STOPPING_SIGNALS
 
 app = typer.Typer(
     name="fieldassembly",
@@ -387,13 +388,15 @@ def main(argv: Optional[list[str]] = None) -> int:
     """Run the command line and return the exit code (see the module docstring for the contract)."""
     args = list(sys.argv[1:] if argv is None else argv)
     _state["debug"] = "--debug" in args
-    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    previous = {sig: signal.getsignal(sig) for sig in STOPPING_SIGNALS}
     on_main_thread = True
     try:
-        # Ctrl-C and SIGTERM both raise KeyboardInterrupt, even when the shell started us with SIGINT
-        # ignored (a background job), so that every command stops, cleans up and says so
+        # Ctrl-C, SIGTERM and SIGHUP all raise KeyboardInterrupt, even when the shell started us with
+        # SIGINT ignored (a background job), so that every command stops, cleans up and says so
         signal.signal(signal.SIGINT, signal.default_int_handler)
-        signal.signal(signal.SIGTERM, _raise_interrupt)
+        for sig in STOPPING_SIGNALS:
+            if sig != signal.SIGINT:
+                signal.signal(sig, _raise_interrupt)
     except ValueError:
         on_main_thread = False
     try:

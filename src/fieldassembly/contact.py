@@ -75,6 +75,7 @@ from shapely.geometry import Polygon
 from fieldassembly.errors import InvalidFieldError, InvalidGeometryError, SimulationError
 from fieldassembly.fields import Field, FieldSum, Profile
 from fieldassembly.geometry import Part, Pose, signed_area
+from fieldassembly.interrupts import SignalLatch, deferred_signals
 from fieldassembly.polygons import convex_decomposition
 from fieldassembly.validators import in_range, integer, nonnegative, number, positive
 
@@ -689,11 +690,14 @@ def simulate_contact(parts: Sequence[Part], field: Field, state0, damping: float
         raise InvalidFieldError(f"simulate_contact.settled: expected a callable settled(t, state), got "
                                 f"{type(settled).__name__}")
     engine = _Engine(parts, statics, k, settings)
-    return _run(engine, field, y0, t0, t1, margin, settle, settled)
+    # pymunk calls _record and pair_values through cffi, which swallows an exception raised there:
+    # signals are recorded during the run and acted on between two steps (fieldassembly.interrupts)
+    with deferred_signals() as latch:
+        return _run(engine, field, y0, t0, t1, margin, settle, settled, latch)
 
 
 def _run(engine: _Engine, fld: Field, y0: np.ndarray, t0: float, t1: float, margin: float | None,
-         settle: float | None, settled=None) -> ContactRun:
+         settle: float | None, settled, latch: SignalLatch) -> ContactRun:
     settings = engine.settings
     count = engine.count
     bodies = engine.bodies
@@ -827,6 +831,7 @@ def _run(engine: _Engine, fld: Field, y0: np.ndarray, t0: float, t1: float, marg
         engine.step_index = n + 1
         engine.step_impulse = 0.0
         space.step(h)
+        latch.deliver()
         n += 1
         t = t_stop if h == remaining else t + h
         h_prev = h

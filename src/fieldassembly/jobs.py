@@ -12,7 +12,6 @@ studies and figures: the file format itself imports nothing above the planner.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 import stat
@@ -36,6 +35,7 @@ from fieldassembly.outputs import (
     claim_output_directory,
     output_directory,
     record_outputs,
+    remove_previous_outputs,
     write_json_atomic,
     write_text_atomic,
 )
@@ -651,9 +651,7 @@ def prepare_sweep(scenario: Scenario, grids: list[tuple[str, np.ndarray]], out: 
 def _start(job: MonteCarloJob) -> ResultStore:
     """Replace earlier outputs when overwriting, record the store as ours, and open it."""
     if not job.resume:
-        for rel in job.claim.previous:
-            with contextlib.suppress(FileNotFoundError):
-                os.unlink(job.claim.path / rel)
+        remove_previous_outputs(job.claim)
     record_outputs(job.claim, list(STORE_FILES))
     return ResultStore(job.store_path, job.settings, job.resume)
 

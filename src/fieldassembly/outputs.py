@@ -47,6 +47,7 @@ __all__ = [
     "claim_output_directory",
     "output_directory",
     "record_outputs",
+    "remove_previous_outputs",
     "remove_stale_partials",
     "new_file_path",
     "write_json_atomic",
@@ -94,6 +95,14 @@ def _refuse_special(path: Path) -> None:
 
 
 def _read_manifest(folder: Path) -> dict | None:
+    """The folder's manifest, or None where there is none or it is not this tool's.
+
+    Raises
+    ------
+    OutputError
+        The manifest is this tool's but names a path that does not stay inside the folder (see
+        :func:`_inside`): it was edited, and nothing it lists may be replaced or removed.
+    """
     path = folder / MANIFEST
     try:
         info = os.lstat(path)
@@ -103,12 +112,44 @@ def _read_manifest(folder: Path) -> dict | None:
         return None
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+    except (OSError, ValueError, RecursionError):
         return None
     if not (isinstance(data, dict) and data.get("tool") == "fieldassembly" and isinstance(data.get("files"), list)
             and all(isinstance(f, str) for f in data["files"])):
         return None
+    for entry in data["files"]:
+        problem = _inside(folder, entry)
+        if problem is not None:
+            raise OutputError(f"{_describe(folder)}: its {MANIFEST} lists {entry[:200]!r}, which {problem}; the "
+                              "manifest was edited, so nothing in the folder is replaced or removed (choose a "
+                              "new folder, or delete the manifest yourself)")
     return data
+
+
+def _inside(folder: Path, entry: str) -> str | None:
+    """Why the manifest entry ``entry`` could name something outside ``folder``, or None if it cannot.
+
+    An entry must be a relative POSIX path in normal form (no empty, ``.`` or ``..`` component, no
+    backslash, no NUL), not the manifest itself, and every folder on its way must be a real folder
+    inside ``folder``: never a symbolic link, which could lead anywhere.
+    """
+    if not entry or "\x00" in entry or "\\" in entry:
+        return "is not a relative path"
+    if entry.startswith("/") or os.path.isabs(entry):
+        return "is an absolute path"
+    parts = entry.split("/")
+    if any(part in ("", ".", "..") for part in parts):
+        return "is not a plain relative path inside the folder (empty, '.' or '..' components)"
+    if entry == MANIFEST:
+        return "is the manifest itself"
+    probe = folder
+    for part in parts[:-1]:
+        probe = probe / part
+        if probe.is_symlink():
+            return f"passes through the symbolic link {part!r}"
+        if probe.exists() and not probe.is_dir():
+            return f"passes through {part!r}, which is not a folder"
+    return None
 
 
 def _entries(folder: Path) -> Iterator[str]:
@@ -330,6 +371,40 @@ def _signals_held() -> Iterator[None]:
         signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
+def _check_paths(final: Path, entries) -> None:
+    """Refuse, before anything is touched, any entry whose way out of ``final`` is not plain (:func:`_inside`)."""
+    for rel in sorted(set(entries)):
+        problem = _inside(final, rel)
+        if problem is not None:
+            raise OutputError(f"{_describe(final)}: {rel[:200]!r} {problem}; refusing to write or delete through it "
+                              "(remove the link, or choose another --out)")
+
+
+def remove_previous_outputs(claim: OutputClaim, keep=()) -> None:
+    """Remove the claim's earlier outputs (those not in ``keep``), and the subfolders this empties.
+
+    Every path is checked first (:func:`_inside`); then only files and links are unlinked, never
+    followed: a folder found where a file was listed is left as it is. Nothing outside the claimed
+    folder is ever touched, whatever the manifest said.
+    """
+    final = claim.path
+    stale = set(claim.previous) - set(keep)
+    _check_paths(final, stale)
+    for rel in sorted(stale):
+        target = final / rel
+        try:
+            info = os.lstat(target)
+        except FileNotFoundError:
+            continue
+        if stat.S_ISDIR(info.st_mode):
+            continue
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(target)
+    for rel in sorted({Path(r).parent for r in stale if Path(r).parent != Path(".")}, reverse=True):
+        with contextlib.suppress(OSError):
+            os.rmdir(final / rel)
+
+
 def _move_into(tmp: Path, final: Path, new_files: list[str], claim: OutputClaim) -> None:
     """Move new files into an existing folder that holds nothing but this command's own outputs.
 
@@ -337,24 +412,12 @@ def _move_into(tmp: Path, final: Path, new_files: list[str], claim: OutputClaim)
     replaced one of our subfolders is refused before anything is moved (writing or deleting through it
     would touch files we did not create).
     """
-    for rel in sorted(set(new_files) | set(claim.previous)):
-        folder = final
-        for part in Path(rel).parts[:-1]:
-            folder = folder / part
-            if folder.is_symlink():
-                raise OutputError(f"{_describe(folder)}: is a symbolic link where this command wrote a folder; "
-                                  "refusing to write or delete through it (remove the link, or choose another --out)")
+    _check_paths(final, set(new_files) | set(claim.previous))
     for rel in new_files:
         target = final / rel
         target.parent.mkdir(parents=True, exist_ok=True)
         os.replace(tmp / rel, target)
-    stale = set(claim.previous) - set(new_files)
-    for rel in sorted(stale):
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(final / rel)
-    for rel in sorted({Path(r).parent for r in stale if Path(r).parent != Path(".")}, reverse=True):
-        with contextlib.suppress(OSError):
-            os.rmdir(final / rel)
+    remove_previous_outputs(claim, keep=new_files)
     _write_manifest(final, claim.command, new_files)
 
 

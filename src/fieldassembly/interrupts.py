@@ -1,0 +1,97 @@
+"""Signals that always stop a computation, even while foreign code calls back into Python.
+
+pymunk runs Chipmunk2D through cffi and calls this package's collision callbacks from inside
+``Space.step``. A ``KeyboardInterrupt`` that Python's signal handler raises inside such a callback
+never reaches the caller: cffi prints "Exception ignored from cffi callback" and discards it, the
+step goes on with a callback cut short, and the run continues as if nothing had been asked. A
+``try`` inside the callback cannot close the gap, since CPython may run the handler on the
+callback's very first instruction.
+
+:func:`deferred_signals` closes it: for the duration of a block it replaces every *Python* handler
+of SIGINT, SIGTERM and SIGHUP by one that only records the signal. The block polls
+:meth:`SignalLatch.deliver` at points where an exception is safe (between two engine steps); the
+first recorded signal is then handed to the handler that was installed before, which raises as it
+always would (``KeyboardInterrupt`` for Ctrl-C). Handlers that are not Python callables
+(``SIG_DFL``, ``SIG_IGN``) are left alone, and off the main thread the block changes nothing
+(Python runs signal handlers only there). A signal that arrives during the block is therefore
+acted on within one engine step, and never inside a callback.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import threading
+from typing import Iterator
+
+__all__ = ["SignalLatch", "deferred_signals", "STOPPING_SIGNALS"]
+
+STOPPING_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
+"""The signals that stop a command (README, exit codes)."""
+
+
+class SignalLatch:
+    """The signals recorded while handlers are deferred, and the handlers they belong to."""
+
+    def __init__(self) -> None:
+        self.pending: tuple[int, object] | None = None
+        self._previous: dict[int, object] = {}
+
+    def _record(self, signum, frame) -> None:
+        if self.pending is None:
+            self.pending = (signum, frame)
+
+    def _restore(self) -> None:
+        for signum, handler in self._previous.items():
+            signal.signal(signum, handler)
+        self._previous = {}
+
+    def deliver(self) -> None:
+        """If a signal was recorded, restore the earlier handlers and run the recorded signal's (it raises)."""
+        if self.pending is None:
+            return
+        signum, frame = self.pending
+        self.pending = None
+        handler = self._previous.get(signum)
+        self._restore()
+        if callable(handler):
+            handler(signum, frame)
+        else:
+            raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def deferred_signals() -> Iterator[SignalLatch]:
+    """Record SIGINT, SIGTERM and SIGHUP instead of acting on them inside the block (see the module docstring).
+
+    Yields
+    ------
+    SignalLatch
+        Call its ``deliver()`` where an exception is safe; a signal still pending when the block ends
+        is delivered then.
+
+    Examples
+    --------
+    >>> import os, signal
+    >>> try:
+    ...     with deferred_signals() as latch:
+    ...         os.kill(os.getpid(), signal.SIGINT)   # recorded, not raised here
+    ...         reached = True
+    ...         latch.deliver()                       # raised here, by the earlier handler
+    ... except KeyboardInterrupt:
+    ...     print(reached)
+    True
+    """
+    latch = SignalLatch()
+    if threading.current_thread() is threading.main_thread():
+        for signum in STOPPING_SIGNALS:
+            handler = signal.getsignal(signum)
+            if callable(handler):
+                latch._previous[signum] = handler
+                signal.signal(signum, latch._record)
+    try:
+        yield latch
+    finally:
+        if latch.pending is not None:
+            latch.deliver()
+        latch._restore()

@@ -7,7 +7,7 @@ Prints, for a sequence of pitches h:
 2. the centering residual: distance from the radial center to where the array's exact force
    vanishes, worst over the same placements, and its order;
 3. the pitch at which the three-stage assembly (radial centering, FadeOut curl, FadeOut push, from
-   :func:`fieldassembly.friction_study.three_stage_sequence`) run on arrays stops meeting the peg/slot
+   :func:`fieldassembly.studies.friction_study.three_stage_sequence`) run on arrays stops meeting the peg/slot
    clearance;
 4. a Luntz–Messner–Choset case: an orientation stable in the continuous elliptic field that the
    array makes unstable.
@@ -22,14 +22,16 @@ import math
 import numpy as np
 from scipy import optimize
 
-from fieldassembly.actuators import ActuatorArray
-from fieldassembly.shapes import reference_shapes
-from fieldassembly.statics import equilibria
-from fieldassembly.closed_form import rotation_angle
-from fieldassembly.dynamics import IntegratorSettings, simulate
-from fieldassembly.fields import Curl, Elliptic, FadeOut, Radial
-from fieldassembly.friction_study import three_stage_sequence
-from fieldassembly.geometry import Part, Pose
+from fieldassembly.geometry.part import Part
+from fieldassembly.geometry.pose import Pose
+from fieldassembly.geometry.shapes import reference_shapes
+from fieldassembly.physics.actuators import ActuatorArray
+from fieldassembly.physics.closed_form import rotation_angle
+from fieldassembly.physics.dynamics import IntegratorSettings, simulate
+from fieldassembly.physics.fields.affine import Curl, Elliptic, Radial
+from fieldassembly.physics.fields.profiles import FadeOut
+from fieldassembly.studies.friction_study import three_stage_sequence
+from fieldassembly.studies.statics import equilibria
 
 SETTINGS = IntegratorSettings(rtol=1e-10, atol=1e-12)
 OFFSETS = [(0.013, 0.029), (0.37, 0.11), (0.21, 0.43)]

@@ -16,9 +16,13 @@ import time
 import numpy as np
 
 from fieldassembly import Pose
-from fieldassembly.contact import ContactSettings, classify_contact, simulate_contact
-from fieldassembly.fields import FadeOut, HalfPlane, Push
-from fieldassembly.shapes import make_shape
+from fieldassembly.geometry.shapes import make_shape
+from fieldassembly.physics.contact.engine import simulate_contact
+from fieldassembly.physics.contact.records import classify_contact
+from fieldassembly.physics.contact.settings import ContactSettings
+from fieldassembly.physics.fields.affine import Push
+from fieldassembly.physics.fields.profiles import FadeOut
+from fieldassembly.physics.fields.regions import HalfPlane
 
 BAR = make_shape("rectangle", width=3, height=1)
 BLOCK = make_shape("slot_block", width=4, height=3, slot_width=1.2, slot_depth=1.5)

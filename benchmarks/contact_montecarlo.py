@@ -9,7 +9,7 @@ Sections
 --------
 ``default``
     The default example (``rectangle_in_slot``) with a gaussian push-gain error of 2 % (every other
-    error zero, uniform initial positions), through :func:`fieldassembly.jobs.run_montecarlo` (local
+    error zero, uniform initial positions), through :func:`fieldassembly.app.jobs.run_montecarlo` (local
     backend, SQLite store in a temporary folder, no figures) with 1 and 2 workers: trials/s, how many
     trials the contact engine finished, and where the time goes (a ``cProfile`` of one in-process
     chunk, split into the batch engine's closed forms, the exact per-trial engine and the contact
@@ -36,13 +36,14 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from fieldassembly.jobs import prepare_montecarlo, run_montecarlo, scenario_uncertainty
-from fieldassembly.montecarlo.batch import run_batch
-from fieldassembly.montecarlo.runner import wilson_interval
-from fieldassembly.montecarlo.sampling import ErrorModel, MonteCarloSpec, draw_trials
-from fieldassembly.planning import plan_assembly
-from fieldassembly.scenario import DEFAULT_EXAMPLE, load_example
-from fieldassembly.uncertainty.assembly import probe_starts, verify_guarantee_by_simulation
+from fieldassembly.app.jobs.common import scenario_uncertainty
+from fieldassembly.app.jobs.montecarlo import prepare_montecarlo, run_montecarlo
+from fieldassembly.assembly.planning import plan_assembly
+from fieldassembly.io.scenario import DEFAULT_EXAMPLE, load_example
+from fieldassembly.studies.montecarlo.batch import run_batch
+from fieldassembly.studies.montecarlo.runner import wilson_interval
+from fieldassembly.studies.montecarlo.sampling import ErrorModel, MonteCarloSpec, draw_trials
+from fieldassembly.studies.uncertainty.assembly import probe_starts, verify_guarantee_by_simulation
 
 FLUSH = ("asymmetric_pair", "dovetail", "figure1", "l_in_notch", "peg_in_hole", "rectangle_pair", "t_slot")
 PUSH_ERROR = 0.02

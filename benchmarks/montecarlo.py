@@ -44,11 +44,13 @@ from scipy.integrate import solve_ivp
 from shapely.geometry.polygon import orient
 
 import fieldassembly
-from fieldassembly.fields import FieldSum
-from fieldassembly.geometry import rings_moments
-from fieldassembly.montecarlo.batch import run_batch
-from fieldassembly.jobs import prepare_montecarlo, run_montecarlo
-from fieldassembly.montecarlo.sampling import (
+from fieldassembly.app.jobs.montecarlo import prepare_montecarlo, run_montecarlo
+from fieldassembly.assembly.planning import plan_assembly
+from fieldassembly.geometry.moments import rings_moments
+from fieldassembly.io.scenario import load_example
+from fieldassembly.physics.fields.base import FieldSum
+from fieldassembly.studies.montecarlo.batch import run_batch
+from fieldassembly.studies.montecarlo.sampling import (
     ROLES,
     ErrorModel,
     MonteCarloSpec,
@@ -57,8 +59,6 @@ from fieldassembly.montecarlo.sampling import (
     trial_plan,
     trial_problem,
 )
-from fieldassembly.planning import plan_assembly
-from fieldassembly.scenario import load_example
 
 CHUNK = 500
 BIG = 1.0e4          # half-width of the polygons standing for the half planes x <= 0 and x >= 0

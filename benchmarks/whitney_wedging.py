@@ -55,11 +55,14 @@ from multiprocessing import Pool
 import numpy as np
 
 from fieldassembly import Part, Pose
-from fieldassembly.contact import ContactSettings, classify_contact, simulate_contact
-from fieldassembly.dynamics import state_from_pose
-from fieldassembly.fields import FadeOut, Push
-from fieldassembly.geometry import rotation_matrix
-from fieldassembly.shapes import make_shape
+from fieldassembly.geometry.pose import rotation_matrix
+from fieldassembly.geometry.shapes import make_shape
+from fieldassembly.physics.contact.engine import simulate_contact
+from fieldassembly.physics.contact.records import classify_contact
+from fieldassembly.physics.contact.settings import ContactSettings
+from fieldassembly.physics.dynamics import state_from_pose
+from fieldassembly.physics.fields.affine import Push
+from fieldassembly.physics.fields.profiles import FadeOut
 
 PEG_L, PEG_D, SLOT_D, SLOT_DEPTH, BLOCK_H = 3.0, 1.0, 1.1, 2.0, 3.0
 DAMPING = 0.3

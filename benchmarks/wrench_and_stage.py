@@ -11,8 +11,11 @@ import timeit
 import numpy as np
 
 from fieldassembly import Part, Pose, simulate
-from fieldassembly.closed_form import curl_beta_for_angle, rotation_angle
-from fieldassembly.fields import Curl, FadeOut, FunctionField, HalfPlane, Push
+from fieldassembly.physics.closed_form import curl_beta_for_angle, rotation_angle
+from fieldassembly.physics.fields.affine import Curl, Push
+from fieldassembly.physics.fields.nonaffine import FunctionField
+from fieldassembly.physics.fields.profiles import FadeOut
+from fieldassembly.physics.fields.regions import HalfPlane
 
 
 def per_call(stmt, number: int) -> float:

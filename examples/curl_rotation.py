@@ -8,8 +8,8 @@ from __future__ import annotations
 import math
 
 from fieldassembly import Part, simulate
-from fieldassembly.closed_form import curl_beta_for_angle, rotation_angle
-from fieldassembly.fields import Curl, FadeOut
+from fieldassembly.physics.closed_form import curl_beta_for_angle, rotation_angle
+from fieldassembly.physics.fields import Curl, FadeOut
 
 
 def main() -> dict:

@@ -1,7 +1,7 @@
 """Make the viewer's browser tests runnable: the playwright package and a system Chromium.
 
 ``make test`` runs this before pytest. ``tests/test_viewer_browser.py`` drives the page of
-``fieldassembly.viz.viewer`` in headless Chromium through Playwright's Python API, using the
+``fieldassembly.app.viz.viewer`` in headless Chromium through Playwright's Python API, using the
 system's Chromium (``playwright install`` downloads a browser build of its own, which this project
 does not rely on).
 

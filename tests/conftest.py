@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,7 +12,7 @@ from hypothesis import settings
 from hypothesis import strategies as st
 
 from fieldassembly import Part
-from fieldassembly.scenario import example_text
+from fieldassembly.io.scenario import example_text
 
 # make test draws the same hypothesis examples on every run, so that a CI result can be reproduced;
 # HYPOTHESIS_PROFILE=explore draws new ones (a case it finds belongs in an @example of its test)
@@ -66,3 +68,43 @@ def contact_free_example(folder, name: str):
     path = folder / f"{name}.yaml"
     path.write_text(example_text(name) + "contact: {enabled: false}\n")
     return path
+
+
+def snapshot(root: Path) -> dict:
+    """Every entry under root: kind, link target or content hash (links are not followed)."""
+    out = {}
+    for dirpath, dirnames, filenames in os.walk(root, followlinks=False):
+        for name in dirnames + filenames:
+            p = Path(dirpath) / name
+            rel = p.relative_to(root).as_posix()
+            if p.is_symlink():
+                out[rel] = ("link", os.readlink(p))
+            elif p.is_dir():
+                out[rel] = ("dir",)
+            elif p.is_fifo():
+                out[rel] = ("fifo",)
+            else:
+                out[rel] = ("file", hashlib.sha256(p.read_bytes()).hexdigest())
+    return out
+
+
+@pytest.fixture
+def scratch(tmp_path, monkeypatch):
+    """A scratch folder with a user's files in it: the current folder, with the home folder inside."""
+    root = tmp_path / "work"
+    root.mkdir()
+    (root / "thesis.tex").write_text("\\documentclass{article} my thesis\n")
+    (root / "notes.txt").write_text("my notes\n")
+    (root / "data").mkdir()
+    (root / "data" / "measurements.csv").write_text("t,x\n0,1\n")
+    (root / "link_to_data").symlink_to(root / "data")
+    (root / "results").mkdir()
+    (root / "results" / "summary.json").write_text('{"mine": true}\n')
+    (root / "results" / "histograms.png").write_bytes(b"\x89PNG user figure")
+    (root / "out").mkdir()
+    (root / "out" / "keep.txt").write_text("a user's file in ./out\n")
+    (root / "home").mkdir()
+    (root / "home" / ".bashrc").write_text("# a user's settings\n")
+    monkeypatch.chdir(root)
+    monkeypatch.setenv("HOME", str(root / "home"))
+    return root

@@ -12,23 +12,16 @@ from scipy import optimize
 from shapely.geometry import box
 
 from fieldassembly import InvalidFieldError, Part, Pose
-from fieldassembly.actuators import ActuatorArray, clip_batch
-from fieldassembly.shapes import reference_shapes
-from fieldassembly.statics import equilibria
-from fieldassembly.closed_form import rotation_angle
-from fieldassembly.dynamics import IntegratorSettings, simulate
-from fieldassembly.fields import (
-    Curl,
-    Elliptic,
-    FadeOut,
-    FunctionField,
-    HalfPlane,
-    Push,
-    Radial,
-    squeeze,
-)
-from fieldassembly.geometry import ring_moments
-
+from fieldassembly.geometry.moments import ring_moments
+from fieldassembly.geometry.shapes import reference_shapes
+from fieldassembly.physics.actuators import ActuatorArray, clip_batch
+from fieldassembly.physics.closed_form import rotation_angle
+from fieldassembly.physics.dynamics import IntegratorSettings, simulate
+from fieldassembly.physics.fields.affine import Curl, Elliptic, Push, Radial
+from fieldassembly.physics.fields.nonaffine import FunctionField, squeeze
+from fieldassembly.physics.fields.profiles import FadeOut
+from fieldassembly.physics.fields.regions import HalfPlane
+from fieldassembly.studies.statics import equilibria
 from tests.conftest import random_star
 
 SHAPES = reference_shapes()

@@ -1,27 +1,33 @@
-"""The layers of docs/conventions.md hold: no module imports one above its layer, there is no import
-cycle (imports inside functions count), the CLI only calls the jobs, and the checks, angle wraps,
-settle times and ring extractors are each written once."""
+"""The layers of docs/conventions.md hold: the folders are the layers, no module imports one above its
+layer, there is no import cycle (imports inside functions count), the CLI only calls the jobs and starts
+without the heavy libraries, no module is over 800 lines and no function over 100, and the checks, angle
+wraps, settle times and ring extractors are each written once."""
 
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
 SRC = Path(__file__).resolve().parent.parent / "src" / "fieldassembly"
 
-# docs/conventions.md, "Layers"
+# docs/conventions.md, "Layers": the top-level name under fieldassembly -> its layer
 LAYERS = {
-    0: {"errors", "interrupts", "validators", "version", "geometry", "polygons", "shapes"},
-    1: {"fields", "closed_form", "dynamics", "contact", "hybrid", "actuators", "friction"},
-    2: {"problem", "planning", "execution", "judge"},
-    3: {"uncertainty", "montecarlo", "statics", "orientation", "friction_study"},
-    4: {"loading", "scenario"},
-    5: {"outputs", "viz", "jobs"},
-    6: {"cli"},
+    0: {"errors", "validators", "version", "interrupts"},
+    1: {"geometry"},
+    2: {"physics"},
+    3: {"assembly"},
+    4: {"studies"},
+    5: {"io"},
+    6: {"app"},
 }
 LAYER_OF = {name: layer for layer, names in LAYERS.items() for name in names}
+MAX_MODULE_LINES = 800
+MAX_FUNCTION_LINES = 100
+HEAVY = ("scipy", "matplotlib", "shapely", "pymunk")
 
 
 def module_name(path: Path) -> str:
@@ -108,8 +114,46 @@ def test_there_is_no_import_cycle():
 
 
 def test_the_cli_only_parses_and_calls_the_jobs():
-    tree = modules()["fieldassembly.cli"]
-    assert imports_of("fieldassembly.cli", tree) == {"fieldassembly.jobs", "fieldassembly.errors"}
+    tree = modules()["fieldassembly.app.cli"]
+    assert imports_of("fieldassembly.app.cli", tree) <= {"fieldassembly.app.jobs", "fieldassembly.errors",
+                                                         "fieldassembly.interrupts", "fieldassembly.io.catalog"}
+
+
+def test_the_command_line_starts_without_the_heavy_libraries():
+    # `fieldassembly --help` and `examples` must start fast: the jobs (and with them scipy, matplotlib,
+    # shapely and pymunk) are imported only when a command needs them
+    code = ("import sys, fieldassembly.cli\n"
+            f"print(','.join(m for m in {HEAVY!r} if m in sys.modules))")
+    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert loaded == "", f"import fieldassembly.cli loaded {loaded}"
+
+
+def _lines(path: Path) -> int:
+    return len(path.read_text(encoding="utf-8").splitlines())
+
+
+def test_no_module_is_over_its_line_budget():
+    long = {str(p.relative_to(SRC)): _lines(p) for p in SRC.rglob("*.py") if _lines(p) > MAX_MODULE_LINES}
+    assert not long, f"modules over {MAX_MODULE_LINES} lines: {long}"
+
+
+def test_no_function_is_over_its_line_budget():
+    long = []
+    for name, tree in modules().items():
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                length = node.end_lineno - node.lineno + 1
+                if length > MAX_FUNCTION_LINES:
+                    long.append(f"{name}.{node.name}: {length}")
+    assert not long, f"functions over {MAX_FUNCTION_LINES} lines: {long}"
+
+
+def test_the_folders_are_the_layers():
+    # every module sits in a layer's folder (or is one of the base modules at the top)
+    top_level = {p.stem for p in SRC.glob("*.py")} - {"__init__"}
+    folders = {p.name for p in SRC.iterdir() if p.is_dir() and (p / "__init__.py").exists()}
+    assert top_level <= LAYERS[0], f"modules outside a layer folder: {sorted(top_level - LAYERS[0])}"
+    assert folders == set(LAYER_OF) - LAYERS[0], sorted(folders)
 
 
 def definitions() -> list[tuple[str, str]]:
@@ -122,12 +166,12 @@ def definitions() -> list[tuple[str, str]]:
                                               "in_range", "cone_half_angle", "relative_error", "pair", "vector"},
      {"fieldassembly.validators"}),
     ("angle wrap", lambda f: "wrap" in f and "wrapper" not in f or f.lstrip("_") in {"angle_in_period", "wrap0"},
-     {"fieldassembly.geometry"}),
+     {"fieldassembly.geometry.pose"}),
     ("settle time", lambda f: "settle_time" in f or f.lstrip("_") in {"settle_first_order", "first_order_settle",
                                                                     "slow_rate", "decay_rate"},
-     {"fieldassembly.closed_form"}),
+     {"fieldassembly.physics.closed_form"}),
     ("ring extractor", lambda f: f.lstrip("_") in {"rings", "rings_of", "oriented_rings"},
-     {"fieldassembly.polygons"}),
+     {"fieldassembly.geometry.polygons"}),
 ])
 def test_written_once(what, matches, home):
     found = [(m, f) for m, f in definitions() if matches(f)]

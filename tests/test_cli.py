@@ -8,10 +8,10 @@ from pathlib import Path
 import pytest
 import yaml
 
-from fieldassembly.cli import main
-from fieldassembly.outputs import MANIFEST
-from fieldassembly.scenario import DEFAULT_EXAMPLE, example_text, list_examples, load_scenario
-from fieldassembly.jobs import OUTPUT_FILES
+from fieldassembly.app.cli import main
+from fieldassembly.app.jobs.run import OUTPUT_FILES
+from fieldassembly.io.outputs import MANIFEST
+from fieldassembly.io.scenario import DEFAULT_EXAMPLE, example_text, list_examples, load_scenario
 
 BASE = yaml.safe_load(example_text("rectangle_in_slot"))
 
@@ -174,7 +174,7 @@ def test_missing_file(tmp_path, capsys):
 
 
 def test_failed_run_keeps_no_partial_directory(tmp_path, monkeypatch, capsys):
-    import fieldassembly.viz.assembly as viz
+    import fieldassembly.app.viz.assembly as viz
 
     def boom(*args, **kwargs):
         raise RuntimeError("disk full")
@@ -220,7 +220,7 @@ def test_orient_bad_input(capsys, args, words):
 
 
 def embedded_data(page: Path) -> dict:
-    """The JSON a viewer page carries (fieldassembly.viz.viewer.render_viewer_html)."""
+    """The JSON a viewer page carries (fieldassembly.app.viz.viewer.render_viewer_html)."""
     text = page.read_text(encoding="utf-8")
     tag = '<script type="application/json" id="viewer-data">'
     start = text.index(tag) + len(tag)
@@ -324,7 +324,7 @@ def _gain_error_scenario(tmp_path: Path, guarantee: bool) -> Path:
 def test_montecarlo_writes_viewer_pages_of_failed_trials(tmp_path, capsys):
     from collections import Counter
 
-    from fieldassembly.jobs import MAX_FAILURE_PAGES
+    from fieldassembly.app.jobs.montecarlo import MAX_FAILURE_PAGES
 
     mc = tmp_path / "mc"
     assert main(["montecarlo", str(_gain_error_scenario(tmp_path, False)), "--trials", "5", "--out", str(mc)]) == 0

@@ -9,8 +9,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from fieldassembly import InvalidFieldError
-from fieldassembly import closed_form as cf
-from fieldassembly.fields import Constant, FadeOut, UserProfile
+from fieldassembly.physics import closed_form as cf
+from fieldassembly.physics.fields.profiles import Constant, FadeOut, UserProfile
 
 
 def ode_centering(x0, v0, rho, k, beta, t):

@@ -11,22 +11,23 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings as hyp_settings
+from hypothesis import given
+from hypothesis import settings as hyp_settings
 from scipy.optimize import brentq, linprog
 from shapely.geometry import Polygon
 from shapely.ops import unary_union
 
 from fieldassembly import InvalidFieldError, Part, Pose, SimulationError
-from fieldassembly.contact import (
-    ContactSettings,
-    classify_contact,
-    convex_pieces,
-    simulate_contact,
-)
-from fieldassembly.dynamics import state_from_pose
-from fieldassembly.fields import Constant, FadeOut, HalfPlane, Push
-from fieldassembly.geometry import rotation_matrix
-from fieldassembly.shapes import SHAPES, make_shape
+from fieldassembly.geometry.pose import rotation_matrix
+from fieldassembly.geometry.shapes import SHAPES, make_shape
+from fieldassembly.physics.contact.engine import simulate_contact
+from fieldassembly.physics.contact.pieces import convex_pieces
+from fieldassembly.physics.contact.records import classify_contact
+from fieldassembly.physics.contact.settings import ContactSettings
+from fieldassembly.physics.dynamics import state_from_pose
+from fieldassembly.physics.fields.affine import Push
+from fieldassembly.physics.fields.profiles import Constant, FadeOut
+from fieldassembly.physics.fields.regions import HalfPlane
 from tests.conftest import random_star
 
 NO_FIELD = Push(0.0)
@@ -741,7 +742,7 @@ def test_a_signal_inside_a_pymunk_callback_stops_the_run(monkeypatch, where):
     import os
     import signal
 
-    import fieldassembly.contact as contact
+    import fieldassembly.physics.contact.engine as contact
 
     sent = []
     original = contact._Engine._record

@@ -6,14 +6,17 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 from shapely.geometry import Polygon
 
 from fieldassembly import InvalidFieldError, Part, Pose, simulate, simulate_many
-from fieldassembly import closed_form as cf
-from fieldassembly.fields import Constant, Curl, FadeOut, HalfPlane, Push, Radial
+from fieldassembly.physics import closed_form as cf
+from fieldassembly.physics.fields.affine import Curl, Push, Radial
+from fieldassembly.physics.fields.profiles import Constant, FadeOut
+from fieldassembly.physics.fields.regions import HalfPlane
 from tests.conftest import random_star
 
 

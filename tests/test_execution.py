@@ -19,11 +19,9 @@ import pytest
 from scipy.optimize import brentq
 
 from fieldassembly import Part, Pose
-from fieldassembly.errors import PlanningError
-from fieldassembly.execution import execute
-from fieldassembly.fields import Constant, Push
-from fieldassembly.judge import FAILURE_CAUSES, assembly_errors, judge
-from fieldassembly.planning import (
+from fieldassembly.assembly.execution import execute
+from fieldassembly.assembly.judge import FAILURE_CAUSES, assembly_errors, judge
+from fieldassembly.assembly.planning import (
     AssemblyPlan,
     FieldKind,
     HalfPlaneField,
@@ -31,7 +29,10 @@ from fieldassembly.planning import (
     StagePlan,
     plan_assembly,
 )
-from fieldassembly.problem import AssemblyProblem, AssemblySpec, Side, Tolerance, Workspace
+from fieldassembly.assembly.problem import AssemblyProblem, AssemblySpec, Side, Tolerance, Workspace
+from fieldassembly.errors import PlanningError
+from fieldassembly.physics.fields.affine import Push
+from fieldassembly.physics.fields.profiles import Constant
 
 SQUARE = Part([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]], name="square")  # centroid at its frame's origin
 K = 0.5  # damping; the squares have rho = 1, so a = k / rho = 0.5
@@ -282,8 +283,8 @@ def test_result_dict_lists_every_stage():
 
 
 def test_the_judge_fails_deep_penetration_and_names_stuck_contacts():
-    from fieldassembly.contact import ContactSettings
-    from fieldassembly.judge import CONTACT, OPPOSING_CONTACT
+    from fieldassembly.assembly.judge import CONTACT, OPPOSING_CONTACT
+    from fieldassembly.physics.contact.settings import ContactSettings
 
     p = square_problem(Pose(-6.0, 0.0, 0.0), contact=ContactSettings())
     slop = min(1e-4 * SQUARE.radius, 0.1 * p.tolerance.position)  # judge.contact_slop, by hand

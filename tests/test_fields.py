@@ -7,27 +7,16 @@ import math
 import numpy as np
 import pytest
 import shapely
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy import integrate
 from shapely.geometry import Polygon
 
 from fieldassembly import InvalidFieldError, Part, Pose
-from fieldassembly.fields import (
-    Affine,
-    Box,
-    Constant,
-    ConvexRegion,
-    Curl,
-    Elliptic,
-    FadeOut,
-    FunctionField,
-    HalfPlane,
-    Push,
-    Radial,
-    RadialGravity,
-    UserProfile,
-    squeeze,
-)
+from fieldassembly.physics.fields.affine import Affine, Curl, Elliptic, Push, Radial, RadialGravity
+from fieldassembly.physics.fields.nonaffine import FunctionField, squeeze
+from fieldassembly.physics.fields.profiles import Constant, FadeOut, UserProfile
+from fieldassembly.physics.fields.regions import Box, ConvexRegion, HalfPlane
 from tests.conftest import random_star
 
 poses = st.builds(Pose, st.floats(-6, 6), st.floats(-6, 6), st.floats(-math.pi, math.pi))

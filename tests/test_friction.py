@@ -9,10 +9,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fieldassembly import InvalidFieldError, Part, Pose, SimulationError
-from fieldassembly.shapes import reference_shapes
-from fieldassembly.fields import Curl, FadeOut, FunctionField, Push, Radial, UserProfile, Wrench
-from fieldassembly.friction import (
+from fieldassembly import InvalidFieldError, Part, Pose
+from fieldassembly.geometry.shapes import reference_shapes
+from fieldassembly.physics.fields.affine import Curl, Push, Radial
+from fieldassembly.physics.fields.base import Wrench
+from fieldassembly.physics.fields.nonaffine import FunctionField
+from fieldassembly.physics.fields.profiles import FadeOut, UserProfile
+from fieldassembly.physics.friction import (
     CoulombFriction,
     FrictionSettings,
     friction_wrench,
@@ -21,8 +24,7 @@ from fieldassembly.friction import (
     radial_stop_position,
     simulate_with_friction,
 )
-from fieldassembly.friction_study import errors_under_friction, three_stage_sequence
-
+from fieldassembly.studies.friction_study import errors_under_friction, three_stage_sequence
 from tests.conftest import random_star
 
 SHAPES = reference_shapes()
@@ -109,7 +111,7 @@ def test_holding_ratio_lies_between_the_outer_box_and_the_inner_diamond():
     # contains the diamond spanned by (±S, 0) and (0, ±min_q ∫|p - q|) (convexity), which bounds it
     from scipy import optimize
 
-    from fieldassembly.polygons import radial_integrals
+    from fieldassembly.geometry.polygons import radial_integrals
 
     part = SHAPES["L"]
     rings_c = [r - part.centroid for r in part.rings_local]

@@ -7,15 +7,13 @@ import math
 import numpy as np
 import pytest
 import shapely
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from shapely.geometry import Polygon, box
 
 from fieldassembly import InvalidGeometryError, Part, Pose
-from fieldassembly.geometry import (
-    clip_rings_convex,
-    clip_rings_halfplane,
-    rings_moments,
-)
+from fieldassembly.geometry.clipping import clip_rings_convex, clip_rings_halfplane
+from fieldassembly.geometry.moments import rings_moments
 from tests.conftest import random_star
 
 

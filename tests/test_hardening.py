@@ -21,11 +21,11 @@ from pathlib import Path
 
 import pytest
 
-from fieldassembly.cli import main
-from fieldassembly.montecarlo.store import TRIAL_COLUMNS
-from fieldassembly.outputs import MANIFEST
-from tests.conftest import contact_free_example
-from tests.test_hostile_input import _wait_for, scratch, snapshot  # noqa: F401 - the fixture is used by name
+from fieldassembly.app.cli import main
+from fieldassembly.io.outputs import MANIFEST
+from fieldassembly.studies.montecarlo.store import TRIAL_COLUMNS
+from tests.conftest import contact_free_example, snapshot
+from tests.test_hostile_input import _wait_for
 
 
 def _one_error_line(capsys) -> str:
@@ -139,7 +139,7 @@ STOP_WITHIN_S = 2.0
 
 def _contact_scenario(folder: Path) -> Path:
     """The asymmetric pair with push-gain errors large enough that every trial is finished in contact."""
-    from fieldassembly.scenario import example_text
+    from fieldassembly.io.scenario import example_text
 
     path = folder / "contact_heavy.yaml"
     path.write_text(example_text("asymmetric_pair")
@@ -163,7 +163,7 @@ def _exits(proc) -> bool:
 @pytest.mark.slow
 def test_signals_at_random_instants_stop_contact_trials_and_keep_an_exact_prefix(tmp_path):
     scenario = _contact_scenario(tmp_path)
-    cli = [sys.executable, "-m", "fieldassembly.cli", "montecarlo", str(scenario),
+    cli = [sys.executable, "-m", "fieldassembly.app.cli", "montecarlo", str(scenario),
            "--no-viewer"]
     full = subprocess.run(cli + ["--out", "full"], cwd=tmp_path, capture_output=True, text=True, timeout=600)
     assert full.returncode == 0, full.stderr

@@ -8,7 +8,6 @@ whole content (paths, link targets, bytes) is snapshotted before and after.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import signal
@@ -22,12 +21,12 @@ import numpy as np
 import pytest
 import yaml
 
-from fieldassembly.cli import main
+from fieldassembly.app.cli import main
 from fieldassembly.errors import InvalidFieldError, ScenarioError, SimulationError
-from fieldassembly.loading import MAX_NODES, parse_yaml
-from fieldassembly.outputs import MANIFEST, PARTIAL_MARKER
-from fieldassembly.scenario import example_text
-from tests.conftest import contact_free_example
+from fieldassembly.io.loading import MAX_NODES, parse_yaml
+from fieldassembly.io.outputs import MANIFEST, PARTIAL_MARKER
+from fieldassembly.io.scenario import example_text
+from tests.conftest import contact_free_example, snapshot
 
 BASE = yaml.safe_load(example_text("rectangle_in_slot"))
 HANG_GUARD_S = 60
@@ -41,46 +40,6 @@ def changed(path: list, value) -> dict:
         node = node.setdefault(key, {})
     node[path[-1]] = value
     return data
-
-
-def snapshot(root: Path) -> dict:
-    """Every entry under root: kind, link target or content hash (links are not followed)."""
-    out = {}
-    for dirpath, dirnames, filenames in os.walk(root, followlinks=False):
-        for name in dirnames + filenames:
-            p = Path(dirpath) / name
-            rel = p.relative_to(root).as_posix()
-            if p.is_symlink():
-                out[rel] = ("link", os.readlink(p))
-            elif p.is_dir():
-                out[rel] = ("dir",)
-            elif p.is_fifo():
-                out[rel] = ("fifo",)
-            else:
-                out[rel] = ("file", hashlib.sha256(p.read_bytes()).hexdigest())
-    return out
-
-
-@pytest.fixture
-def scratch(tmp_path, monkeypatch):
-    """A scratch folder with a user's files in it: the current folder, with the home folder inside."""
-    root = tmp_path / "work"
-    root.mkdir()
-    (root / "thesis.tex").write_text("\\documentclass{article} my thesis\n")
-    (root / "notes.txt").write_text("my notes\n")
-    (root / "data").mkdir()
-    (root / "data" / "measurements.csv").write_text("t,x\n0,1\n")
-    (root / "link_to_data").symlink_to(root / "data")
-    (root / "results").mkdir()
-    (root / "results" / "summary.json").write_text('{"mine": true}\n')
-    (root / "results" / "histograms.png").write_bytes(b"\x89PNG user figure")
-    (root / "out").mkdir()
-    (root / "out" / "keep.txt").write_text("a user's file in ./out\n")
-    (root / "home").mkdir()
-    (root / "home" / ".bashrc").write_text("# a user's settings\n")
-    monkeypatch.chdir(root)
-    monkeypatch.setenv("HOME", str(root / "home"))
-    return root
 
 
 def write(root: Path, name: str, content) -> str:
@@ -285,7 +244,7 @@ def test_the_long_string_is_not_in_the_message(scratch, capsys):
 # ---- acceptance 3: the alias bomb in its own process, with its peak memory ------------------------
 
 CHILD = ("import sys\n"
-         "from fieldassembly.cli import main\n"
+         "from fieldassembly.app.cli import main\n"
          "code = main(sys.argv[1:])\n"
          "peak = [l for l in open('/proc/self/status') if l.startswith('VmHWM:')][0].split()[1]\n"
          "print('peak_rss_kb', peak, file=sys.stderr)\n"
@@ -355,7 +314,7 @@ def test_merge_keys_are_accepted_and_duplicates_refused(scratch):
     text = ("part: &part\n  density: 1.0\n  pose: [0, 0, 0]\n" + example_text("rectangle_in_slot"))
     text = text.replace("    density: 1.0\n    pose: [-6.5, 2.0, 0.9]", "    <<: *part\n    pose: [-6.5, 2.0, 0.9]")
     with pytest.raises(ScenarioError, match="part: unknown key"):
-        from fieldassembly.scenario import parse_scenario
+        from fieldassembly.io.scenario import parse_scenario
 
         parse_scenario(parse_yaml(text))
     with pytest.raises(ScenarioError, match="a: duplicate key"):
@@ -499,7 +458,7 @@ def test_sigint_stops_two_workers_and_resume_completes_the_table(tmp_path):
     args = ["montecarlo", scenario, "--trials", "8000", "--chunk-size", "250",
             "--seed", "5", "--workers", "2"]
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen([sys.executable, "-m", "fieldassembly.cli", *args, "--out", "cut"], cwd=tmp_path,
+    proc = subprocess.Popen([sys.executable, "-m", "fieldassembly.app.cli", *args, "--out", "cut"], cwd=tmp_path,
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     db = tmp_path / "cut" / "results.sqlite"
     assert _wait_for(lambda: _chunks(db) >= 4 or proc.poll() is not None, 300)
@@ -520,16 +479,16 @@ def test_sigint_stops_two_workers_and_resume_completes_the_table(tmp_path):
     ps = subprocess.run(["ps", "-eo", "ppid"], capture_output=True, text=True).stdout.split()
     assert str(proc.pid) not in ps
     # a changed chunk size is refused, resume without it completes to the uninterrupted table
-    cut = subprocess.run([sys.executable, "-m", "fieldassembly.cli", "montecarlo", scenario,
+    cut = subprocess.run([sys.executable, "-m", "fieldassembly.app.cli", "montecarlo", scenario,
                           "--out", "cut", "--resume", "--chunk-size", "500"], cwd=tmp_path, capture_output=True,
                          text=True, timeout=HANG_GUARD_S)
     assert cut.returncode == 2 and "spec.chunk_size differ" in cut.stderr
-    done = subprocess.run([sys.executable, "-m", "fieldassembly.cli", "montecarlo", scenario,
+    done = subprocess.run([sys.executable, "-m", "fieldassembly.app.cli", "montecarlo", scenario,
                            "--out", "cut", "--resume", "--workers", "2"], cwd=tmp_path, capture_output=True,
                           text=True, timeout=600)
     assert done.returncode == 0, done.stderr
     assert "8000 of 8000 trials" in done.stdout or "of 8000 trials succeeded" in done.stdout
-    full = subprocess.run([sys.executable, "-m", "fieldassembly.cli", *args, "--out", "full"], cwd=tmp_path,
+    full = subprocess.run([sys.executable, "-m", "fieldassembly.app.cli", *args, "--out", "full"], cwd=tmp_path,
                           capture_output=True, text=True, timeout=600)
     assert full.returncode == 0, full.stderr
     assert _rows(db) == _rows(tmp_path / "full" / "results.sqlite")
@@ -539,7 +498,7 @@ def test_sigint_stops_two_workers_and_resume_completes_the_table(tmp_path):
 def test_an_interrupted_run_leaves_nothing(tmp_path, sig):
     (tmp_path / "keep.txt").write_text("mine\n")
     before = snapshot(tmp_path)
-    proc = subprocess.Popen([sys.executable, "-m", "fieldassembly.cli", "run", "--out", "out"], cwd=tmp_path,
+    proc = subprocess.Popen([sys.executable, "-m", "fieldassembly.app.cli", "run", "--out", "out"], cwd=tmp_path,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     assert _wait_for(lambda: any(p.name.startswith(".out.partial-") for p in tmp_path.iterdir())
                      or proc.poll() is not None, HANG_GUARD_S)
@@ -582,9 +541,9 @@ def scaled(data: dict, s: float) -> dict:
 @pytest.mark.parametrize("factor", [1e7, 1e-6, 1e6])
 @pytest.mark.parametrize("example", ["rectangle_in_slot", "l_in_notch"])
 def test_a_scaled_scenario_plans_and_runs_like_the_original(example, factor):
-    from fieldassembly.execution import execute
-    from fieldassembly.planning import plan_assembly
-    from fieldassembly.scenario import load_example, parse_scenario
+    from fieldassembly.assembly.execution import execute
+    from fieldassembly.assembly.planning import plan_assembly
+    from fieldassembly.io.scenario import load_example, parse_scenario
 
     base = load_example(example)
     big = parse_scenario(scaled(base.echo(), factor))
@@ -606,7 +565,7 @@ def test_a_scaled_scenario_plans_and_runs_like_the_original(example, factor):
 
 
 def test_a_tiny_part_is_a_part():
-    from fieldassembly.geometry import Part
+    from fieldassembly.geometry.part import Part
 
     part = Part(np.array([[0, 0], [3, 0], [3, 1], [0, 1]]) * 1e-12)
     assert part.area == pytest.approx(3e-24, rel=1e-12)
@@ -617,7 +576,7 @@ def test_a_tiny_part_is_a_part():
 
 def test_integrator_failures_are_simulation_errors():
     from fieldassembly import IntegratorSettings, Part, simulate
-    from fieldassembly.fields import Radial
+    from fieldassembly.physics.fields.affine import Radial
 
     sq = Part([[0, 0], [1, 0], [1, 1], [0, 1]])
     with pytest.raises(SimulationError, match="integration failed at t = "):
@@ -631,7 +590,8 @@ def test_integrator_failures_are_simulation_errors():
 
 # ---- property: every numeric input validate accepts plans and runs, with an end -------------------
 
-from hypothesis import HealthCheck, event, given, settings, strategies as st  # noqa: E402
+from hypothesis import HealthCheck, event, given, settings  # noqa: E402
+from hypothesis import strategies as st
 
 
 def log_uniform(low: float, high: float):
@@ -648,11 +608,12 @@ def log_uniform(low: float, high: float):
        rtol=log_uniform(1e-13, 1e-2), atol=log_uniform(1e-15, 1e-2), scale=log_uniform(1e-6, 1e6))
 def test_every_accepted_numeric_input_plans_and_runs(damping, density1, density2, stiffness, rotation_tau, push_tau,
                                                      settle, position, orientation, rtol, atol, scale):
-    from fieldassembly.dynamics import IntegratorSettings
+    from fieldassembly.assembly.execution import execute
+    from fieldassembly.assembly.judge import FAILURE_CAUSES
+    from fieldassembly.assembly.planning import plan_assembly
     from fieldassembly.errors import FieldAssemblyError
-    from fieldassembly.execution import execute
-    from fieldassembly.planning import plan_assembly
-    from fieldassembly.scenario import parse_scenario
+    from fieldassembly.io.scenario import parse_scenario
+    from fieldassembly.physics.dynamics import IntegratorSettings
 
     data = scaled(BASE, scale)
     data.pop("uncertainty")
@@ -682,7 +643,8 @@ def test_every_accepted_numeric_input_plans_and_runs(damping, density1, density2
             event("executed: integrator budget")
             return
         event(f"executed: {result.failure or 'success'}")
-        assert result.failure in (None, "half-plane violation", "overlap", "position error", "orientation error")
+        # an assembly that fails is an allowed outcome too, judged by the one judge with one of its causes
+        assert result.failure is None or result.failure in FAILURE_CAUSES
     finally:
         signal.alarm(0)
         signal.signal(signal.SIGALRM, previous)

@@ -14,17 +14,18 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from fieldassembly.execution import execute
-from fieldassembly.judge import contact_slop
-from fieldassembly.montecarlo.batch import run_batch
-from fieldassembly.jobs import prepare_montecarlo, prepare_sweep, run_montecarlo, run_sweep, scenario_uncertainty
-from fieldassembly.montecarlo.runner import parse_grid, run_settings, wilson_interval
-from fieldassembly.montecarlo.sampling import ErrorModel, MonteCarloSpec, draw_trials, trial_plan, trial_problem
-from fieldassembly.montecarlo.store import TRIAL_COLUMNS, ResultStore
-from fieldassembly.planning import plan_assembly
+from fieldassembly.app.jobs.montecarlo import prepare_montecarlo, prepare_sweep, run_montecarlo, run_sweep
+from fieldassembly.assembly.execution import execute
+from fieldassembly.assembly.judge import contact_slop
+from fieldassembly.assembly.planning import plan_assembly
 from fieldassembly.errors import MonteCarloError, OutputError, StoreError
-from fieldassembly.scenario import load_example
+from fieldassembly.io.scenario import load_example
+from fieldassembly.studies.montecarlo.batch import run_batch
+from fieldassembly.studies.montecarlo.runner import parse_grid, run_settings, wilson_interval
+from fieldassembly.studies.montecarlo.sampling import ErrorModel, MonteCarloSpec, draw_trials, trial_plan, trial_problem
+from fieldassembly.studies.montecarlo.store import TRIAL_COLUMNS, ResultStore
 from tests.conftest import contact_free_example
+
 
 def _mc(scenario, spec, out, resume=False, overwrite=False, **options):
     """A Monte Carlo run through the library: check, then compute."""
@@ -90,8 +91,8 @@ def test_batch_engine_hands_contact_trials_to_the_contact_engine_and_agrees(exam
 
 def test_batch_engine_takes_straddling_trials_to_the_exact_engine():
     # the active-phase example with the push tau left at 1: the part straddles while pushed
+    from fieldassembly.assembly.planning import PlannerSettings
     from tests.test_planning import close_to_line_problem
-    from fieldassembly.planning import PlannerSettings
 
     problem = close_to_line_problem()
     plan = plan_assembly(problem, PlannerSettings(adjust=False))
@@ -116,7 +117,7 @@ def test_trial_draws_depend_only_on_seed_and_index():
 
 
 def test_uniform_initial_positions_cover_the_allowed_region():
-    from fieldassembly.problem import allowed_centroids
+    from fieldassembly.assembly.problem import allowed_centroids
 
     problem = load_example("rectangle_in_slot").to_problem()
     plan = plan_assembly(problem)
@@ -182,7 +183,7 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
     scenario_args = [str(contact_free_example(tmp_path, "asymmetric_pair")), "--seed", "4", "--chunk-size", "50"]
     full = tmp_path / "full"
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    cmd = [sys.executable, "-m", "fieldassembly.cli", "montecarlo", *scenario_args]
+    cmd = [sys.executable, "-m", "fieldassembly.app.cli", "montecarlo", *scenario_args]
     subprocess.run([*cmd, "--trials", "1500", "--out", str(full)], check=True, env=env, capture_output=True)
     killed = tmp_path / "killed"
     proc = subprocess.Popen([*cmd, "--trials", "1500", "--out", str(killed)], env=env,
@@ -280,9 +281,10 @@ def test_guaranteed_starts_all_succeed(tmp_path):
 
 
 def test_counterexample_file_reproduces_a_trial(tmp_path):
-    from fieldassembly.jobs import counterexample_yaml
-    from fieldassembly.scenario import parse_scenario
     import yaml
+
+    from fieldassembly.app.jobs.montecarlo import counterexample_yaml
+    from fieldassembly.io.scenario import parse_scenario
 
     sc = load_example("rectangle_in_slot")
     _mc(sc, MonteCarloSpec(trials=5, seed=1, chunk_size=5), tmp_path / "c", figures=False)
@@ -327,8 +329,8 @@ def test_actuator_array_trials_equal_an_independently_built_array_plan():
     every cell (``method="clip"``, the cross-check of the default edge integrals). The curl is not
     uniform, so the arrays change the outcome: by more than the assembly's tolerance at this pitch.
     """
-    from fieldassembly.actuators import ActuatorArray
-    from fieldassembly.planning import HalfPlaneField
+    from fieldassembly.assembly.planning import HalfPlaneField
+    from fieldassembly.physics.actuators import ActuatorArray
 
     base = load_example("rectangle_pair").to_problem().with_changes(contact=None)
     problem, plan = _from_stage(base, plan_assembly(base), 1)

@@ -11,12 +11,12 @@ import pytest
 from scipy import optimize
 
 from fieldassembly import InvalidFieldError
-from fieldassembly.dynamics import IntegratorSettings, simulate
-from fieldassembly.fields import squeeze
-from fieldassembly.orientation import orientation_strategies, plan_squeezes, squeeze_function
-from fieldassembly.polygons import hull_symmetry, rotational_symmetry
-from fieldassembly.shapes import reference_shapes
-from fieldassembly.statics import PotentialModel, equilibria, potential_terms
+from fieldassembly.geometry.polygons import hull_symmetry, rotational_symmetry
+from fieldassembly.geometry.shapes import reference_shapes
+from fieldassembly.physics.dynamics import IntegratorSettings, simulate
+from fieldassembly.physics.fields.nonaffine import squeeze
+from fieldassembly.studies.orientation import orientation_strategies, plan_squeezes, squeeze_function
+from fieldassembly.studies.statics import PotentialModel, equilibria, potential_terms
 
 SHAPES = reference_shapes()
 FAST = IntegratorSettings(rtol=1e-9, atol=1e-11)

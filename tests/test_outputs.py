@@ -2,7 +2,7 @@
 
 ``tests/test_hostile_input.py`` drives the same rules through the command line (a run into a
 user's folder, ``--overwrite``, a stale partial left by a killed run); these tests call
-:mod:`fieldassembly.outputs` directly, one rule each.
+:mod:`fieldassembly.io.outputs` directly, one rule each.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from fieldassembly.errors import OutputError
-from fieldassembly.outputs import (
+from fieldassembly.io.outputs import (
     MANIFEST,
     PARTIAL_MARKER,
     OutputClaim,

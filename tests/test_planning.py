@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 from fieldassembly import Part, Pose, simulate
-from fieldassembly import closed_form as cf
-from fieldassembly.execution import execute
-from fieldassembly.geometry import wrap_angle
-from fieldassembly.planning import PlannerSettings, plan_assembly
-from fieldassembly.problem import AssemblyProblem, AssemblySpec, Tolerance, Workspace, allowed_centroids
-from fieldassembly.scenario import list_examples, load_example
-from fieldassembly.shapes import make_shape
+from fieldassembly.assembly.execution import execute
+from fieldassembly.assembly.planning import PlannerSettings, plan_assembly
+from fieldassembly.assembly.problem import AssemblyProblem, AssemblySpec, Tolerance, Workspace, allowed_centroids
+from fieldassembly.geometry.pose import wrap_angle
+from fieldassembly.geometry.shapes import make_shape
+from fieldassembly.io.scenario import list_examples, load_example
+from fieldassembly.physics import closed_form as cf
 
 
 @pytest.mark.parametrize("name", sorted(list_examples()))

@@ -14,9 +14,9 @@ from shapely import contains_xy
 from shapely.geometry import Polygon
 
 from fieldassembly import InvalidGeometryError, Part
-from fieldassembly.fields import FunctionField, UnitRadial
-from fieldassembly.polygons import hull_symmetry, pivot_point, radial_integrals, rotational_symmetry
-from fieldassembly.shapes import reference_shapes
+from fieldassembly.geometry.polygons import hull_symmetry, pivot_point, radial_integrals, rotational_symmetry
+from fieldassembly.geometry.shapes import reference_shapes
+from fieldassembly.physics.fields.nonaffine import FunctionField, UnitRadial
 
 SHAPES = reference_shapes()
 

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 import yaml
 
+from fieldassembly.assembly.planning import plan_assembly
 from fieldassembly.errors import FieldAssemblyError, ScenarioError
-from fieldassembly.planning import plan_assembly
-from fieldassembly.scenario import (
+from fieldassembly.io.scenario import (
     DEFAULT_EXAMPLE,
     example_text,
     list_examples,

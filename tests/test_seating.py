@@ -1,6 +1,6 @@
 """Seating P1 against P2 with contact (issue 11): the seating push, its dock, and what they achieve.
 
-Reference values: the hand derivation in :mod:`fieldassembly.planning.seating` (push distance
+Reference values: the hand derivation in :mod:`fieldassembly.assembly.planning.seating` (push distance
 ``d / (1 + 2 b)``, dock stiffness ``k² / (4 rho (1 + b))``, centre ``delta`` past the seat), eq. (6) for
 the radial field's resultant, an independent ODE solution (scipy's ``solve_ivp``) for the dock's
 approach, and the plan's own tolerance for what the execution must reach.
@@ -16,15 +16,15 @@ import pytest
 import shapely
 from scipy.integrate import solve_ivp
 
-from fieldassembly.contact import ContactSettings
-from fieldassembly.execution import execute
-from fieldassembly.fields import Radial
-from fieldassembly.geometry import Pose
-from fieldassembly.planning import FieldKind, HalfPlaneField, plan_assembly
-from fieldassembly.planning.plan import dock_field
-from fieldassembly.planning.seating import corridor_clearance, is_seat, overdamped_approach
-from fieldassembly.problem import Role, Workspace
-from fieldassembly.scenario import load_example
+from fieldassembly.assembly.execution import execute
+from fieldassembly.assembly.planning import FieldKind, HalfPlaneField, plan_assembly
+from fieldassembly.assembly.planning.plan import dock_field
+from fieldassembly.assembly.planning.seating import corridor_clearance, is_seat, overdamped_approach
+from fieldassembly.assembly.problem import Role, Workspace
+from fieldassembly.geometry.pose import Pose
+from fieldassembly.io.scenario import load_example
+from fieldassembly.physics.contact.settings import ContactSettings
+from fieldassembly.physics.fields.affine import Radial
 
 FLUSH = ("asymmetric_pair", "dovetail", "figure1", "l_in_notch", "peg_in_hole", "rectangle_pair", "t_slot")
 

@@ -6,7 +6,7 @@ import pytest
 from shapely.geometry import Polygon
 
 from fieldassembly import InvalidGeometryError
-from fieldassembly.shapes import make_shape, shape_names
+from fieldassembly.geometry.shapes import make_shape, shape_names
 
 
 @pytest.mark.parametrize("name", shape_names())

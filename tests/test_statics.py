@@ -13,24 +13,14 @@ from shapely import affinity
 from shapely.geometry import Polygon, box
 
 from fieldassembly import InvalidFieldError, InvalidGeometryError, Part
-from fieldassembly.dynamics import IntegratorSettings, simulate
-from fieldassembly.fields import (
-    Affine,
-    Curl,
-    Elliptic,
-    FadeOut,
-    FunctionField,
-    HalfPlane,
-    Push,
-    Radial,
-    RadialGravity,
-    UnitRadial,
-    squeeze,
-)
-from fieldassembly.polygons import pivot_point
-from fieldassembly.shapes import reference_shapes
-from fieldassembly.statics import equilibria, orientation_landscape
-
+from fieldassembly.geometry.polygons import pivot_point
+from fieldassembly.geometry.shapes import reference_shapes
+from fieldassembly.physics.dynamics import IntegratorSettings, simulate
+from fieldassembly.physics.fields.affine import Affine, Curl, Elliptic, Push, Radial, RadialGravity
+from fieldassembly.physics.fields.nonaffine import FunctionField, UnitRadial, squeeze
+from fieldassembly.physics.fields.profiles import FadeOut
+from fieldassembly.physics.fields.regions import HalfPlane
+from fieldassembly.studies.statics import equilibria, orientation_landscape
 from tests.conftest import random_star
 
 SHAPES = reference_shapes()
@@ -189,7 +179,8 @@ def test_squeeze_stable_equilibrium_holds_in_a_long_simulation():
 
 def test_squeeze_potential_and_torque_are_consistent():
     # -dU/dtheta = tau at fixed centroid and -dU/dc = F, by central differences of the exact energy
-    from fieldassembly.statics import PotentialModel as _Model, potential_terms as _potential_terms
+    from fieldassembly.studies.statics import PotentialModel as _Model
+    from fieldassembly.studies.statics import potential_terms as _potential_terms
 
     part = SHAPES["T_slot"]
     model = _Model(part, _potential_terms(squeeze(0.3, magnitude=1.7) + Radial(0.4)))
@@ -211,7 +202,8 @@ def test_squeeze_potential_and_torque_are_consistent():
 @given(random_star, st.floats(-math.pi, math.pi), st.floats(-0.3, 0.3), st.floats(-0.3, 0.3))
 def test_energy_gradient_is_the_exact_wrench_for_random_parts(star, theta, cx, cy):
     # invariant: -dU/d(c, theta) = (F, T) for a sum of every kind of potential term
-    from fieldassembly.statics import PotentialModel as _Model, potential_terms as _potential_terms
+    from fieldassembly.studies.statics import PotentialModel as _Model
+    from fieldassembly.studies.statics import potential_terms as _potential_terms
 
     part = Part(star)
     fld = squeeze(0.4) + Elliptic(0.7, 1.9, center=(0.1, 0.0)) + UnitRadial(0.5, center=(0.2, -0.1))
@@ -287,7 +279,7 @@ def test_orientation_landscape_and_figure():
     assert np.allclose(-slope[5:-5], land.torque[5:-5], atol=2e-2 * np.abs(land.torque).max())
     curl = orientation_landscape(part, Curl(1.0), samples=13)
     assert curl.energy is None and np.allclose(curl.torque, part.inertia / part.density)
-    from fieldassembly.viz.orientation import plot_orientation_landscapes
+    from fieldassembly.app.viz.orientation import plot_orientation_landscapes
 
     fig = plot_orientation_landscapes(part, samples=37)
     assert len(fig.axes) == 8

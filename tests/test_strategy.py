@@ -13,10 +13,8 @@ from enum import StrEnum
 import numpy as np
 import pytest
 
-from fieldassembly.execution import execute
-from fieldassembly.montecarlo.batch import run_batch
-from fieldassembly.montecarlo.sampling import ErrorModel, MonteCarloSpec, draw_trials
-from fieldassembly.planning import (
+from fieldassembly.assembly.execution import execute
+from fieldassembly.assembly.planning import (
     PAPER_STRATEGY,
     CenteringPlanner,
     FieldKind,
@@ -30,8 +28,10 @@ from fieldassembly.planning import (
     WorkspaceCheck,
     plan_assembly,
 )
-from fieldassembly.problem import ROLES
-from fieldassembly.scenario import load_example
+from fieldassembly.assembly.problem import ROLES
+from fieldassembly.io.scenario import load_example
+from fieldassembly.studies.montecarlo.batch import run_batch
+from fieldassembly.studies.montecarlo.sampling import ErrorModel, MonteCarloSpec, draw_trials
 
 
 class DwellKind(StrEnum):
@@ -94,7 +94,7 @@ def test_the_batch_engine_runs_the_new_stage_like_the_per_trial_engine(problem):
     spec = MonteCarloSpec(trials=3, seed=4, sensing_error=ErrorModel(1e-4), push_error=ErrorModel(1e-4))
     trials = draw_trials(problem, plan, spec, 0, 3)
     batch = run_batch(problem, plan, trials)
-    from fieldassembly.montecarlo.sampling import trial_plan, trial_problem
+    from fieldassembly.studies.montecarlo.sampling import trial_plan, trial_problem
 
     for row in range(3):
         ref = execute(trial_problem(problem, trials, row), trial_plan(plan, problem, trials, row))

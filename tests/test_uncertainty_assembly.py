@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 from shapely.geometry import Point
 
-from fieldassembly.cli import main
-from fieldassembly.montecarlo.batch import run_batch
-from fieldassembly.montecarlo.sampling import ErrorModel, MonteCarloSpec, draw_trials
-from fieldassembly.geometry import wrap_angle
-from fieldassembly.jobs import scenario_uncertainty
-from fieldassembly.planning import plan_assembly
-from fieldassembly.scenario import load_example
-from fieldassembly.uncertainty import PointRobotWorld, sample_cone_directions
-from fieldassembly.uncertainty.assembly import (
+from fieldassembly.app.cli import main
+from fieldassembly.app.jobs.common import scenario_uncertainty
+from fieldassembly.assembly.planning import plan_assembly
+from fieldassembly.geometry.pose import wrap_angle
+from fieldassembly.io.scenario import load_example
+from fieldassembly.studies.montecarlo.batch import run_batch
+from fieldassembly.studies.montecarlo.sampling import ErrorModel, MonteCarloSpec, draw_trials
+from fieldassembly.studies.uncertainty import PointRobotWorld, sample_cone_directions
+from fieldassembly.studies.uncertainty.assembly import (
     SourceErrors,
     analyze_uncertainty,
     probe_starts,
@@ -112,7 +112,7 @@ def test_dovetail_starts_well_outside_the_preimage_fail_for_some_direction():
 
 def test_starts_outside_a_failed_guarantee_do_fail_in_physics():
     # the same plan with a disk far larger than the slot's clearance: the runs hit the slot walls
-    from fieldassembly.uncertainty import UncertaintyModel
+    from fieldassembly.studies.uncertainty import UncertaintyModel
 
     problem, plan, _ = example_report("rectangle_in_slot")
     problem = problem.with_changes(contact=None)   # the runs that hit a wall overlap it (contact: slow jams)

@@ -10,7 +10,7 @@ from shapely import affinity
 from shapely.geometry import Point, Polygon, box
 
 from fieldassembly import Part, Pose, UncertaintyError
-from fieldassembly.uncertainty import (
+from fieldassembly.studies.uncertainty import (
     Backprojection,
     PointRobotWorld,
     UncertaintyModel,

@@ -14,7 +14,8 @@ from scipy.spatial import ConvexHull
 from shapely.geometry import Polygon, box
 
 from fieldassembly import Part, Pose, UncertaintyError
-from fieldassembly.uncertainty import (
+from fieldassembly.geometry.polygons import convex_decomposition, minkowski_sum, minkowski_sum_convex
+from fieldassembly.studies.uncertainty import (
     UncertaintyModel,
     build_cspace,
     c_obstacle,
@@ -26,7 +27,6 @@ from fieldassembly.uncertainty import (
     robot_polygon,
     size_difference_rate,
 )
-from fieldassembly.polygons import convex_decomposition, minkowski_sum, minkowski_sum_convex
 from tests.conftest import random_star, star_polygon
 
 FAST = settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])

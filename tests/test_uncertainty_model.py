@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 from fieldassembly import Part, UncertaintyError, simulate
-from fieldassembly.closed_form import centering
-from fieldassembly.fields import Curl, FadeOut, Radial
-from fieldassembly.uncertainty import (
+from fieldassembly.physics.closed_form import centering
+from fieldassembly.physics.fields.affine import Curl, Radial
+from fieldassembly.physics.fields.profiles import FadeOut
+from fieldassembly.studies.uncertainty import (
     Contribution,
     UncertaintyModel,
     UncertaintySources,
@@ -159,7 +160,7 @@ def test_curl_drift_matches_the_full_simulation(radial):
         field = field + Radial(beta=radial)
     run = simulate(SQUARE, field, (offset, 0.0, 0.0), damping=PAPER_K, duration=duration)
     drift = curl_drift(offset, PAPER_BETA, PAPER_K, SQUARE.density, duration, radial_stiffness=radial)
-    # reference: the rigid-body integrator of fieldassembly.dynamics with the exact affine resultants
+    # reference: the rigid-body integrator of fieldassembly.physics.dynamics with the exact affine resultants
     assert drift.nominal_offset == pytest.approx(float(np.hypot(*run.centroids[-1])), rel=1e-7)
     assert drift.offset == pytest.approx(drift.nominal_offset, rel=1e-12)
 

@@ -15,14 +15,7 @@ from html.parser import HTMLParser
 import numpy as np
 import pytest
 
-from fieldassembly.actuators import ActuatorArray
-from fieldassembly.execution import execute
-from fieldassembly.problem import ROLES
-from fieldassembly.fields import Curl, FadeOut, FieldSum, HalfPlane, Push, Radial, UserProfile
-from fieldassembly.geometry import Pose
-from fieldassembly.planning import HalfPlaneField, plan_assembly
-from fieldassembly.scenario import load_example
-from fieldassembly.viz.viewer import (
+from fieldassembly.app.viz.viewer import (
     SCHEMA,
     ViewerDataError,
     build_viewer_data,
@@ -30,6 +23,16 @@ from fieldassembly.viz.viewer import (
     render_viewer_html,
     write_viewer,
 )
+from fieldassembly.assembly.execution import execute
+from fieldassembly.assembly.planning import HalfPlaneField, plan_assembly
+from fieldassembly.assembly.problem import ROLES
+from fieldassembly.geometry.pose import Pose
+from fieldassembly.io.scenario import load_example
+from fieldassembly.physics.actuators import ActuatorArray
+from fieldassembly.physics.fields.affine import Curl, Push, Radial
+from fieldassembly.physics.fields.base import FieldSum
+from fieldassembly.physics.fields.profiles import FadeOut, UserProfile
+from fieldassembly.physics.fields.regions import HalfPlane
 
 
 @pytest.fixture(scope="module")

@@ -24,12 +24,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fieldassembly.execution import execute
-from fieldassembly.problem import ROLES
-from fieldassembly.geometry import Pose
-from fieldassembly.planning import HalfPlaneField, plan_assembly
-from fieldassembly.scenario import load_example
-from fieldassembly.viz.viewer import build_viewer_data, write_viewer
+from fieldassembly.app.viz.viewer import build_viewer_data, write_viewer
+from fieldassembly.assembly.execution import execute
+from fieldassembly.assembly.planning import HalfPlaneField, plan_assembly
+from fieldassembly.assembly.problem import ROLES
+from fieldassembly.geometry.pose import Pose
+from fieldassembly.io.scenario import load_example
 from tests.test_viewer import reference_pose, stage_starts
 
 pytestmark = pytest.mark.browser
@@ -412,7 +412,7 @@ def test_a_screenshot_is_not_blank(browser, runs, tmp_path):
 @pytest.fixture(scope="module")
 def written_runs(tmp_path_factory):
     """report.json and viewer.html as ``fieldassembly run`` writes them (through the job it calls)."""
-    from fieldassembly.jobs import run_assembly
+    from fieldassembly.app.jobs.run import run_assembly
 
     out = {}
     for name in ("rectangle_in_slot", "peg_in_hole"):

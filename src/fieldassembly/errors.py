@@ -94,5 +94,5 @@ class OutputError(FieldAssemblyError, ValueError):
 
 
 class ViewerDataError(OutputError):
-    """A viewer page (:mod:`fieldassembly.viz.viewer`) that cannot be built: a field that is not affine,
+    """A viewer page (:mod:`fieldassembly.app.viz.viewer`) that cannot be built: a field that is not affine,
     a malformed event, or a run report that is unreadable or does not match its re-execution."""

@@ -1,0 +1,390 @@
+"""Running a plan on both parts with the exact engine, and checking what happened.
+
+Conventions: ``docs/conventions.md``. Each stage is simulated with :func:`fieldassembly.simulate_many`
+on its own clock (t = 0 at the stage start), starting from the previous stage's end state, pose and
+velocity. Each half plane's field acts only on its half plane; a part over the dividing line gets
+the exact partial resultants.
+
+Monitored: half-plane violations — a part over the dividing line when the stage does not allow it
+(:attr:`~fieldassembly.assembly.planning.StagePlan.crossing_after`) — located exactly by the integrator's
+events; overlaps between the parts (first time and area); each stage's end state; and the final pose
+errors of the assembly, judged by :func:`fieldassembly.assembly.judge.judge`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from fieldassembly.assembly.judge import (
+    CONTACT,
+    NO_CONTACT,
+    OPPOSING_CONTACT,
+    AssemblyErrors,
+    assembly_errors,
+    contact_slop,
+    judge,
+)
+from fieldassembly.assembly.planning import AssemblyPlan, StagePlan
+from fieldassembly.assembly.problem import ROLES, AssemblyProblem, Role
+from fieldassembly.errors import PlanningError
+from fieldassembly.physics.contact.records import ContactPoint
+from fieldassembly.physics.contact.settings import ContactSettings
+from fieldassembly.physics.dynamics import (
+    STATE_SIZE,
+    IntegratorSettings,
+    MultiTrajectory,
+    pose_from_state,
+    simulate_many,
+)
+from fieldassembly.physics.hybrid import handover_margin as parts_handover_margin
+from fieldassembly.physics.hybrid import simulate_hybrid
+
+__all__ = [
+    "HalfPlaneViolation",
+    "FirstOverlap",
+    "ContactSummary",
+    "StageResult",
+    "ExecutionResult",
+    "execute",
+    "simulate_stage",
+    "contact_settings_for",
+    "final_contact_code",
+    "line_depth_event",
+]
+
+
+@dataclass(frozen=True)
+class HalfPlaneViolation:
+    """A part over the dividing line when it must not be: when it started and how deep it went."""
+
+    stage: str
+    part: str
+    first_time: float
+    depth: float
+
+    def to_dict(self) -> dict:
+        return {"stage": self.stage, "part": str(self.part), "first_time": self.first_time, "depth": self.depth}
+
+
+@dataclass(frozen=True)
+class FirstOverlap:
+    """The first overlap of the parts in a run: its stage, the time within the stage, the largest area."""
+
+    stage: str
+    time: float
+    max_area: float
+
+    def to_dict(self) -> dict:
+        return {"stage": self.stage, "time": self.time, "max_area": self.max_area}
+
+
+@dataclass(frozen=True, eq=False)
+class ContactSummary:
+    """The contacts of an execution with a contact model.
+
+    Attributes
+    ----------
+    first_stage : str or None
+        The stage of the first contact (None when the parts never touched).
+    first_time : float or None
+        Its time within that stage.
+    max_penetration : float
+        Deepest contact of the run (length).
+    slop : float
+        The contact engine's collision slop (length).
+    pair : str
+        The final state of the pair: ``free``, ``seated``, ``wedged`` or ``jammed``.
+    final : tuple of ContactPoint
+        The contacts at the end.
+    impacts : tuple of ContactPoint
+        The contact points that carried the largest impulses, with their times on their stage's clock.
+    impact_stages : tuple of str
+        The stage of each impact.
+    engine_steps : int
+        Steps the contact engine took.
+    """
+
+    first_stage: str | None
+    first_time: float | None
+    max_penetration: float
+    slop: float
+    pair: str
+    final: tuple[ContactPoint, ...]
+    impacts: tuple[ContactPoint, ...]
+    impact_stages: tuple[str, ...]
+    engine_steps: int
+
+    def to_dict(self) -> dict:
+        def point(p: ContactPoint) -> dict:
+            return {"time": p.time, "point": p.point_world.tolist(), "normal": p.normal_world.tolist(),
+                    "impulse": p.impulse, "depth": p.depth}
+
+        return {"touched": self.first_stage is not None, "first_stage": self.first_stage,
+                "first_time": self.first_time, "max_penetration": self.max_penetration, "slop": self.slop,
+                "pair": self.pair, "engine_steps": self.engine_steps, "final": [point(p) for p in self.final],
+                "impacts": [dict(point(p), stage=s) for p, s in zip(self.impacts, self.impact_stages)]}
+
+
+@dataclass(frozen=True, eq=False)
+class StageResult:
+    """One simulated stage: its trajectory and the end poses and velocities."""
+
+    name: str
+    duration: float
+    trajectory: MultiTrajectory
+    end_poses: dict
+    end_velocities: dict
+    violations: tuple[HalfPlaneViolation, ...]
+
+
+@dataclass(frozen=True, eq=False)
+class ExecutionResult:
+    """The outcome of running a plan.
+
+    Attributes
+    ----------
+    stages : tuple of StageResult
+    errors : AssemblyErrors
+    success : bool
+    failure : str or None
+        A :class:`~fieldassembly.assembly.judge.FailureCause` value.
+    overlap : FirstOverlap or None
+    violations : tuple of HalfPlaneViolation
+    warnings : tuple of str
+    contact : ContactSummary or None
+        With a contact model: the contacts, the deepest penetration and the pair's final state.
+    """
+
+    stages: tuple[StageResult, ...]
+    errors: AssemblyErrors
+    success: bool
+    failure: str | None
+    overlap: FirstOverlap | None
+    violations: tuple[HalfPlaneViolation, ...]
+    warnings: tuple[str, ...]
+    contact: ContactSummary | None = None
+
+    @property
+    def final_poses(self) -> dict:
+        return self.stages[-1].end_poses
+
+    def to_dict(self) -> dict:
+        return {
+            "success": self.success,
+            "failure": self.failure,
+            "errors": self.errors.to_dict(),
+            "overlap": None if self.overlap is None else self.overlap.to_dict(),
+            "half_plane_violations": [v.to_dict() for v in self.violations],
+            "contact": None if self.contact is None else self.contact.to_dict(),
+            "warnings": list(self.warnings),
+            "stages": [
+                {"name": s.name, "duration": s.duration,
+                 "end_poses": {str(k): v.as_array().tolist() for k, v in s.end_poses.items()},
+                 "end_velocities": {str(k): list(map(float, v)) for k, v in s.end_velocities.items()},
+                 "steps": int(len(s.trajectory.times))}
+                for s in self.stages
+            ],
+        }
+
+
+def line_depth_event(problem: AssemblyProblem, role: Role):
+    """An integrator event: how far the part's shell reaches over the dividing line, minus a slack.
+
+    ``g(t, y) = max over shell vertices of sign x - 1e-9 R`` for the part's state in the stacked
+    vector ``y`` (sign +1 for a part that starts on the left), positive once some vertex is over
+    the line. The slack is relative to the part's radius R, so the test is scale-free.
+    """
+    part = problem.part(role)
+    sign = problem.side_of(role).sign
+    verts = part.vertices_local - part.centroid
+    slack = 1e-9 * part.radius
+    lo = STATE_SIZE * role.index
+
+    def depth(t: float, y: np.ndarray) -> float:
+        s = y[lo:lo + STATE_SIZE]
+        c, sn = np.cos(s[2]), np.sin(s[2])
+        x = s[0] + c * verts[:, 0] - sn * verts[:, 1]
+        return float((sign * x).max()) - slack
+
+    depth.direction = 1.0
+    return depth
+
+
+def _depths(problem: AssemblyProblem, role: Role, traj: MultiTrajectory) -> np.ndarray:
+    """The line depth (without the slack) at every recorded step."""
+    part = problem.part(role)
+    states = traj.trajectories[role.index].states
+    verts = part.vertices_local - part.centroid
+    c, s = np.cos(states[:, 2]), np.sin(states[:, 2])
+    x = states[:, :1] + c[:, None] * verts[None, :, 0] - s[:, None] * verts[None, :, 1]
+    return (problem.side_of(role).sign * x).max(axis=1)
+
+
+def _violations(stage: StagePlan, traj: MultiTrajectory, problem: AssemblyProblem) -> list[HalfPlaneViolation]:
+    """Half-plane violations of a stage, from the line-depth events and the recorded depths."""
+    out = []
+    for k, role in enumerate(ROLES):
+        allow = stage.crossing_after if role is Role.INSERTING else None
+        slack = 1e-9 * problem.part(role).radius
+        depths = _depths(problem, role, traj)
+        times = traj.times
+        bad = depths > slack
+        starts = [float(t) for t in traj.t_events[k]]
+        if bad[0]:
+            starts.insert(0, float(times[0]))
+        if allow is not None:
+            bad &= times < allow
+            starts = [t for t in starts if t < allow]
+        if bad.any():
+            # a crossing inside a contact-engine segment has no event: its first recorded step stands in
+            starts.append(float(times[np.argmax(bad)]))
+        if starts:
+            deepest = float(depths[bad].max()) if bad.any() else slack
+            out.append(HalfPlaneViolation(stage.name, str(role), min(starts), deepest))
+    return out
+
+
+def contact_settings_for(problem: AssemblyProblem) -> ContactSettings | None:
+    """The problem's contact model with its slop no larger than a tenth of the position tolerance."""
+    if problem.contact is None:
+        return None
+    fraction = contact_slop(problem) / min(problem.inserting.radius, problem.inserted.radius)
+    if fraction == problem.contact.slop_fraction:
+        return problem.contact
+    return replace(problem.contact, slop_fraction=fraction)
+
+
+def simulate_stage(problem: AssemblyProblem, stage: StagePlan, damping: float, poses: dict, velocities: dict,
+                   settings: IntegratorSettings, events=(), t_start: float = 0.0) -> MultiTrajectory:
+    """One stage on its own clock, from ``t_start`` to its end: the exact engine, or the hybrid one with the
+    problem's contact model."""
+    parts = [problem.part(r) for r in ROLES]
+    common = dict(velocities=[velocities[r] for r in ROLES], settings=settings, events=events, t_start=t_start)
+    contact = contact_settings_for(problem)
+    duration = stage.duration - t_start
+    if contact is None:
+        return simulate_many(parts, stage.world_field(), [poses[r] for r in ROLES], damping, duration, **common)
+    return simulate_hybrid(parts, stage.world_field(), [poses[r] for r in ROLES], damping, duration,
+                           contact=contact, margin=handover_margin(problem), settle_drift=1e-2 * problem.tolerance.position,
+                           settle_angle=1e-2 * problem.tolerance.orientation, **common)
+
+
+def handover_margin(problem: AssemblyProblem) -> float:
+    """Where the hybrid engine hands the parts to the contact engine: the distance between them (length)."""
+    return parts_handover_margin(problem.inserting, problem.inserted)
+
+
+def _contact_summary(problem: AssemblyProblem, results: list[StageResult], pair: str) -> ContactSummary:
+    first_stage = first_time = None
+    impacts, stages, depth, steps, final = [], [], 0.0, 0, ()
+    for result in results:
+        report = result.trajectory.contact
+        if report is None:
+            continue
+        steps += sum(r.steps for r in report.runs)
+        depth = max(depth, report.max_penetration)
+        if first_stage is None and report.first_contact_time is not None:
+            first_stage, first_time = result.name, report.first_contact_time
+        for p in report.largest_impacts():
+            impacts.append(p)
+            stages.append(result.name)
+    last = results[-1].trajectory.contact
+    if last is not None and last.final is not None:
+        final = last.final.contacts
+    order = np.argsort([-p.impulse for p in impacts])[:8]
+    return ContactSummary(first_stage, first_time, depth, contact_slop(problem), pair, tuple(final),
+                          tuple(impacts[i] for i in order), tuple(stages[i] for i in order), steps)
+
+
+def final_contact_code(trajectory: MultiTrajectory) -> int:
+    """:data:`~fieldassembly.assembly.judge.NO_CONTACT`, ``CONTACT`` or ``OPPOSING_CONTACT`` at the end of a run."""
+    report = trajectory.contact
+    if report is None or report.final is None or report.final.kind == "free":
+        return NO_CONTACT
+    return OPPOSING_CONTACT if report.final.opposing else CONTACT
+
+
+def execute(problem: AssemblyProblem, plan: AssemblyPlan, settings: IntegratorSettings | None = None,
+            initial_poses: dict | None = None, progress=None, start_stage: int = 0,
+            initial_velocities: dict | None = None, start_time: float = 0.0) -> ExecutionResult:
+    """Run a plan from the problem's true initial poses.
+
+    Parameters
+    ----------
+    problem : AssemblyProblem
+        Its true initial poses are the starting state (unless ``initial_poses`` is given); with a
+        contact model (``problem.contact``) contact between the parts is simulated
+        (:func:`fieldassembly.physics.hybrid.simulate_hybrid`).
+    plan : AssemblyPlan
+    settings : IntegratorSettings, optional
+        Defaults carry ``overlap_tolerance`` from the problem's tolerance.
+    initial_poses : dict, optional
+        ``{Role: pose}`` to start from instead.
+    progress : callable, optional
+        Called as ``progress(stage_index, stage_name)`` before each stage.
+    start_stage : int
+        Run the stages from this index on only, from ``initial_poses`` and ``initial_velocities`` (the
+        batch engine hands a trial over this way when its parts near each other in the final push).
+    initial_velocities : dict, optional
+        ``{Role: (vx, vy, omega)}`` of the centroids at the start (default: at rest).
+    start_time : float
+        Where on ``start_stage``'s clock to start, in ``[0, duration)``.
+
+    Returns
+    -------
+    ExecutionResult
+    """
+    if isinstance(problem, AssemblyPlan) or not isinstance(plan, AssemblyPlan):
+        raise PlanningError("execute: expected (problem, plan, settings) in that order "
+                            f"(docs/conventions.md), got ({type(problem).__name__}, {type(plan).__name__})")
+    settings = settings or IntegratorSettings(overlap_tolerance=problem.tolerance.overlap)
+    poses = {Role(r): p for r, p in (initial_poses or {r: problem.pose(r) for r in ROLES}).items()}
+    velocities = {r: np.zeros(3) for r in ROLES}
+    if initial_velocities is not None:
+        velocities.update({Role(r): np.asarray(v, dtype=float).reshape(3).copy() for r, v in initial_velocities.items()})
+    if not 0 <= int(start_stage) < len(plan.stages):
+        raise PlanningError(f"execute.start_stage: expected a stage index in [0, {len(plan.stages)}), got {start_stage!r}")
+    if not 0.0 <= float(start_time) < plan.stages[int(start_stage)].duration:
+        raise PlanningError(f"execute.start_time: expected a time in [0, {plan.stages[int(start_stage)].duration:.6g}) "
+                            f"on the clock of stage {start_stage}, got {start_time!r}")
+    parts = [problem.part(r) for r in ROLES]
+    events = [line_depth_event(problem, r) for r in ROLES]
+    results = []
+    overlap = None
+    violations: list[HalfPlaneViolation] = []
+    warnings: list[str] = []
+    if not plan.feasible:
+        warnings.append(f"the plan is not feasible: {plan.reason}")
+    for index, stage in enumerate(plan.stages):
+        if index < start_stage:
+            continue
+        if progress is not None:
+            progress(index, stage.name)
+        traj = simulate_stage(problem, stage, plan.damping, poses, velocities, settings, events,
+                              float(start_time) if index == start_stage else 0.0)
+        found = _violations(stage, traj, problem)
+        violations.extend(found)
+        if traj.overlapped and overlap is None:
+            first = traj.first_overlap
+            overlap = FirstOverlap(stage.name, first.first_time, first.max_area)
+        end_states = [t.final_state for t in traj.trajectories]
+        poses = {r: pose_from_state(p, s) for r, p, s in zip(ROLES, parts, end_states)}
+        velocities = {r: s[3:].copy() for r, s in zip(ROLES, end_states)}
+        results.append(StageResult(stage.name, stage.duration, traj, dict(poses),
+                                   {r: v.copy() for r, v in velocities.items()}, tuple(found)))
+    errors = assembly_errors(problem, poses)
+    penetration = max((r.trajectory.contact.max_penetration for r in results if r.trajectory.contact is not None),
+                      default=0.0)
+    verdict = judge(problem, bool(violations), overlap is not None, errors.position, errors.orientation,
+                    penetration, final_contact_code(results[-1].trajectory) if results else NO_CONTACT)
+    success = bool(verdict.success)
+    contact = None if problem.contact is None else _contact_summary(problem, results, verdict.pair_state)
+    if violations and success:
+        warnings.append("a part crossed the dividing line but the assembly still succeeded")
+    for v in violations:
+        warnings.append(f"{v.part} part over the dividing line in stage '{v.stage}' from t = {v.first_time:.4g} "
+                        f"(depth {v.depth:.3g})")
+    return ExecutionResult(tuple(results), errors, success, verdict.failure, overlap, tuple(violations),
+                           tuple(warnings), contact)

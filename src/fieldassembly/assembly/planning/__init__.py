@@ -1,0 +1,64 @@
+"""The assembly planner: plan types, stage planners and strategies (paper sections 1.3 and 3).
+
+Conventions: ``docs/conventions.md``. :func:`plan_assembly` runs a :class:`Strategy` (by default
+the paper's: centering, rotation, push) and returns an :class:`AssemblyPlan` that carries, for a
+plan that cannot succeed, its reason.
+"""
+
+from fieldassembly.assembly.planning.plan import (
+    AssemblyPlan,
+    FieldKind,
+    HalfPlaneField,
+    PlanCheck,
+    PlannerSettings,
+    StageKind,
+    StagePlan,
+)
+from fieldassembly.assembly.planning.stages import (
+    GEOMETRY_RTOL,
+    CenteringPlanner,
+    PartStage,
+    PlanningState,
+    PushPlanner,
+    RotationPlanner,
+    StagePlanner,
+    WorkspaceCheck,
+    design_centering,
+    design_push,
+    design_rotation,
+)
+from fieldassembly.assembly.planning.strategy import (
+    PAPER_STRATEGY,
+    STAGE_BUDGET,
+    Strategy,
+    check_simulation_budget,
+    plan_assembly,
+    stage_time_scales,
+)
+
+__all__ = [
+    "AssemblyPlan",
+    "StagePlan",
+    "HalfPlaneField",
+    "PlanCheck",
+    "PlannerSettings",
+    "StageKind",
+    "FieldKind",
+    "PlanningState",
+    "StagePlanner",
+    "WorkspaceCheck",
+    "CenteringPlanner",
+    "RotationPlanner",
+    "PushPlanner",
+    "PartStage",
+    "design_centering",
+    "design_rotation",
+    "design_push",
+    "Strategy",
+    "PAPER_STRATEGY",
+    "plan_assembly",
+    "STAGE_BUDGET",
+    "stage_time_scales",
+    "check_simulation_budget",
+    "GEOMETRY_RTOL",
+]

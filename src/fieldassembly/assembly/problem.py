@@ -1,0 +1,262 @@
+"""One assembly task: the two parts, the work surface, the damping, the assembly pose, the tolerance.
+
+Conventions: ``docs/conventions.md``. The work surface is ``x in [-W/2, W/2], y in [-H/2, H/2]``,
+split by the dividing line ``x = 0`` into a left and a right half plane whose origins are
+``(±W/4, 0)``. The planner, the execution, the studies and the file format all share these types;
+none of them lives in the planner.
+
+Roles and sides are enums (:class:`Role`, :class:`Side`) whose values are the words used in
+reports and scenario files (``"inserting"``, ``"left"``), so they serialize as those words.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from enum import StrEnum
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
+
+from fieldassembly.errors import PlanningError
+from fieldassembly.geometry.part import Part
+from fieldassembly.geometry.polygons import extents
+from fieldassembly.geometry.pose import Pose
+from fieldassembly.physics.contact.settings import ContactSettings
+from fieldassembly.physics.fields.regions import HalfPlane
+from fieldassembly.validators import number, positive
+
+__all__ = [
+    "Role",
+    "Side",
+    "ROLES",
+    "SIDES",
+    "Workspace",
+    "Tolerance",
+    "AssemblySpec",
+    "AssemblyProblem",
+    "allowed_centroids",
+    "worst_offset",
+    "RATE_RANGE",
+]
+
+
+class Role(StrEnum):
+    """The two parts: the inserting part P1 and the inserted part P2."""
+
+    INSERTING = "inserting"
+    INSERTED = "inserted"
+
+    @property
+    def index(self) -> int:
+        """0 for P1, 1 for P2 (the order of parts in trajectories and state vectors)."""
+        return 0 if self is Role.INSERTING else 1
+
+    @property
+    def key(self) -> str:
+        """``"1"`` or ``"2"``: the suffix of the paper's magnitudes (beta_1, beta_r2, ...)."""
+        return "1" if self is Role.INSERTING else "2"
+
+
+class Side(StrEnum):
+    """The two half planes, on either side of the dividing line x = 0."""
+
+    LEFT = "left"
+    RIGHT = "right"
+
+    @property
+    def other(self) -> "Side":
+        return Side.RIGHT if self is Side.LEFT else Side.LEFT
+
+    @property
+    def sign(self) -> float:
+        """+1 on the left, -1 on the right: ``sign * x > 0`` means over the dividing line."""
+        return 1.0 if self is Side.LEFT else -1.0
+
+
+ROLES = (Role.INSERTING, Role.INSERTED)
+SIDES = (Side.LEFT, Side.RIGHT)
+
+RATE_RANGE = (1e-100, 1e100)
+"""Damping rates k/rho the closed forms can evaluate without overflow (any unit system fits inside)."""
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """The work surface ``x in [-width/2, width/2], y in [-height/2, height/2]``."""
+
+    width: float
+    height: float
+
+    def __post_init__(self) -> None:
+        for name in ("width", "height"):
+            object.__setattr__(self, name, positive(getattr(self, name), f"workspace.{name}", PlanningError))
+
+    @property
+    def size(self) -> float:
+        """The larger side: the length scale of scale-free geometric tolerances."""
+        return max(self.width, self.height)
+
+    def origin(self, side: Side | str) -> np.ndarray:
+        """The origin of a half plane: ``(-W/4, 0)`` on the left, ``(W/4, 0)`` on the right."""
+        return np.array([-self.width / 4 if Side(side) is Side.LEFT else self.width / 4, 0.0])
+
+    def region(self, side: Side | str) -> HalfPlane:
+        """The half plane as a field region: ``x <= 0`` (left) or ``x >= 0`` (right)."""
+        return HalfPlane((1.0, 0.0), 0.0) if Side(side) is Side.LEFT else HalfPlane((-1.0, 0.0), 0.0)
+
+    def half_bounds(self, side: Side | str) -> tuple[float, float, float, float]:
+        """``(xmin, xmax, ymin, ymax)`` of a half plane within the workspace."""
+        w, h = self.width / 2, self.height / 2
+        return (-w, 0.0, -h, h) if Side(side) is Side.LEFT else (0.0, w, -h, h)
+
+    def turning_room(self, side: Side | str) -> float:
+        """Radius of the largest disk about a half plane's origin that fits in that half plane."""
+        xmin, xmax, ymin, ymax = self.half_bounds(side)
+        o = self.origin(side)
+        return float(min(o[0] - xmin, xmax - o[0], o[1] - ymin, ymax - o[1]))
+
+    def polygon(self) -> Polygon:
+        return shapely.box(-self.width / 2, -self.height / 2, self.width / 2, self.height / 2)
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    """Success tolerances on the final relative pose.
+
+    Attributes
+    ----------
+    position : float
+        Allowed final error of P1's centroid relative to P2 (length).
+    orientation : float
+        Allowed final relative angle error (radians).
+    overlap : float
+        Overlap area, as a fraction of the smaller part's area, that counts as an overlap.
+    """
+
+    position: float = 1e-3
+    orientation: float = 1e-3
+    overlap: float = 1e-6
+
+    def __post_init__(self) -> None:
+        for name in ("position", "orientation", "overlap"):
+            object.__setattr__(self, name, positive(getattr(self, name), f"tolerance.{name}", PlanningError))
+
+
+@dataclass(frozen=True)
+class AssemblySpec:
+    """Where the parts go: P2's orientation, and P1's frame in P2's frame when assembled."""
+
+    inserted_theta: float
+    relative_pose: Pose
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "relative_pose", Pose.coerce(self.relative_pose))
+        object.__setattr__(self, "inserted_theta", number(self.inserted_theta, "assembly.inserted_theta",
+                                                          PlanningError))
+
+    def inserting_target(self, inserted_pose: Pose) -> Pose:
+        """P1's assembled frame pose when P2's frame is at ``inserted_pose``."""
+        return Pose.coerce(inserted_pose).compose(self.relative_pose)
+
+
+@dataclass(frozen=True, eq=False)
+class AssemblyProblem:
+    """Everything about one assembly task.
+
+    The planner reads only what the paper's strategy may know: the parts, the damping, the
+    workspace, which half plane each part is in, and the *sensed* angles. ``inserting_pose`` and
+    ``inserted_pose`` are the true initial poses, used by the execution. ``contact`` is the contact
+    model between the parts (restitution, friction; :class:`~fieldassembly.physics.contact.ContactSettings`):
+    with it the execution simulates contact (:mod:`fieldassembly.physics.hybrid`) and the planner seats P1
+    against P2 where the assembly is a contact configuration; None leaves the parts passing through
+    each other, as in the paper's model.
+
+    Raises
+    ------
+    PlanningError
+        For a damping rate k/rho outside :data:`RATE_RANGE`, or both parts in one half plane.
+    """
+
+    inserting: Part
+    inserted: Part
+    damping: float
+    workspace: Workspace
+    inserting_pose: Pose
+    inserted_pose: Pose
+    assembly: AssemblySpec
+    tolerance: Tolerance = field(default_factory=Tolerance)
+    inserting_sensed_theta: float | None = None
+    inserted_sensed_theta: float | None = None
+    name: str = "assembly"
+    contact: ContactSettings | None = None
+
+    def __post_init__(self) -> None:
+        if self.contact is not None and not isinstance(self.contact, ContactSettings):
+            raise PlanningError(f"contact: expected ContactSettings or None, got {type(self.contact).__name__}")
+        k = positive(self.damping, "damping", PlanningError)
+        object.__setattr__(self, "damping", k)
+        for role in ROLES:
+            rate = k / self.part(role).density
+            if not RATE_RANGE[0] <= rate <= RATE_RANGE[1]:
+                raise PlanningError(
+                    f"damping: k/rho = {rate:.3g} for the {role} part (damping {k:.3g}, density "
+                    f"{self.part(role).density:.3g}); expected a rate in [{RATE_RANGE[0]:g}, {RATE_RANGE[1]:g}]")
+        object.__setattr__(self, "inserting_pose", Pose.coerce(self.inserting_pose))
+        object.__setattr__(self, "inserted_pose", Pose.coerce(self.inserted_pose))
+        if self.inserting_sensed_theta is None:
+            object.__setattr__(self, "inserting_sensed_theta", self.inserting_pose.theta)
+        if self.inserted_sensed_theta is None:
+            object.__setattr__(self, "inserted_sensed_theta", self.inserted_pose.theta)
+        sides = {self.side_of(Role.INSERTING), self.side_of(Role.INSERTED)}
+        if len(sides) != 2:
+            raise PlanningError(
+                f"parts: both parts start in the {sides.pop()} half plane; the strategy needs one part in each "
+                "(paper, assumption 1)"
+            )
+
+    def part(self, role: Role | str) -> Part:
+        return self.inserting if Role(role) is Role.INSERTING else self.inserted
+
+    def pose(self, role: Role | str) -> Pose:
+        return self.inserting_pose if Role(role) is Role.INSERTING else self.inserted_pose
+
+    def sensed_theta(self, role: Role | str) -> float:
+        return float(self.inserting_sensed_theta if Role(role) is Role.INSERTING else self.inserted_sensed_theta)
+
+    def side_of(self, role: Role | str) -> Side:
+        """The half plane a part starts in, from the sign of its centroid's x."""
+        c = self.part(role).centroid_world(self.pose(role))
+        return Side.LEFT if c[0] < 0 else Side.RIGHT
+
+    @property
+    def inserting_side(self) -> Side:
+        return self.side_of(Role.INSERTING)
+
+    @property
+    def length_scale(self) -> float:
+        """The larger part radius: the length scale of the parts' own tolerances."""
+        return max(self.inserting.radius, self.inserted.radius)
+
+    def target_poses(self) -> dict[Role, Pose]:
+        """Assembled poses: P2 centred in its half plane at ``inserted_theta``, P1 at the relative pose."""
+        side2 = self.side_of(Role.INSERTED)
+        p2 = self.inserted.pose_from_centroid(self.workspace.origin(side2), self.assembly.inserted_theta)
+        return {Role.INSERTING: self.assembly.inserting_target(p2), Role.INSERTED: p2}
+
+    def with_changes(self, **changes) -> "AssemblyProblem":
+        return replace(self, **changes)
+
+
+def allowed_centroids(part: Part, theta: float, bounds: tuple[float, float, float, float]) -> tuple[float, ...]:
+    """The box of centroid positions that keep the part (at angle theta) inside ``bounds``."""
+    dxmin, dxmax, dymin, dymax = extents(part, theta)
+    xmin, xmax, ymin, ymax = bounds
+    return xmin - dxmin, xmax - dxmax, ymin - dymin, ymax - dymax
+
+
+def worst_offset(part: Part, theta: float, bounds, origin) -> float:
+    """Largest distance from ``origin`` of a centroid position allowed by :func:`allowed_centroids`."""
+    xmin, xmax, ymin, ymax = allowed_centroids(part, theta, bounds)
+    return max(math.hypot(cx - origin[0], cy - origin[1]) for cx in (xmin, xmax) for cy in (ymin, ymax))

@@ -1,0 +1,75 @@
+"""Settings of the contact engine (no pymunk here: the problem and the planner read them).
+
+Conventions: ``docs/conventions.md``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from fieldassembly.errors import InvalidFieldError
+from fieldassembly.validators import in_range, integer, nonnegative, positive
+
+__all__ = ["ContactSettings"]
+
+
+# ----------------------------------------------------------------------------------------------
+# Settings
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ContactSettings:
+    """Settings of the contact engine, validated at construction.
+
+    Parameters
+    ----------
+    restitution : float
+        Coefficient of restitution e of the contact between the parts (and with obstacles), in [0, 1].
+        0 (default) is a plastic impact.
+    friction : float
+        Coulomb friction coefficient mu between the parts (and with obstacles), >= 0; default 0.2.
+    slop_fraction : float
+        ``collision_slop = slop_fraction × L``, with L the radius (largest centroid-to-vertex distance)
+        of the smallest dynamic part. In (0, 0.01]; default 1e-4 (CONTACT.md: pymunk's default slop of
+        0.1 exceeds most clearances). A resting contact overlaps by about the slop.
+    step : float or None
+        Fixed step in time units, > 0; ``None`` (default) chooses it automatically
+        (:func:`simulate_contact`).
+    step_scale : float
+        Multiplies the automatic step, in (0, 1]; halve it to check convergence. Default 1.
+    max_steps : int
+        Hard budget of engine steps, >= 1; reaching it before the run ends raises
+        :class:`~fieldassembly.errors.SimulationError`. Default 1 000 000.
+
+    Raises
+    ------
+    InvalidFieldError
+        For a value outside its range, naming the field.
+
+    Examples
+    --------
+    >>> ContactSettings(friction=0.5).restitution
+    0.0
+    """
+
+    restitution: float = 0.0
+    friction: float = 0.2
+    slop_fraction: float = 1e-4
+    step: float | None = None
+    step_scale: float = 1.0
+    max_steps: int = 1_000_000
+
+    def __post_init__(self) -> None:
+        e = in_range(self.restitution, "ContactSettings.restitution", 0.0, 1.0, InvalidFieldError)
+        mu = nonnegative(self.friction, "ContactSettings.friction", InvalidFieldError)
+        slop = in_range(self.slop_fraction, "ContactSettings.slop_fraction", 0.0, 0.01, InvalidFieldError,
+                        low_open=True)
+        step = None if self.step is None else positive(self.step, "ContactSettings.step", InvalidFieldError)
+        scale = in_range(self.step_scale, "ContactSettings.step_scale", 0.0, 1.0, InvalidFieldError, low_open=True)
+        integer(self.max_steps, "ContactSettings.max_steps", 1, error=InvalidFieldError)
+        object.__setattr__(self, "restitution", e)
+        object.__setattr__(self, "friction", mu)
+        object.__setattr__(self, "slop_fraction", slop)
+        object.__setattr__(self, "step", step)
+        object.__setattr__(self, "step_scale", scale)
+        object.__setattr__(self, "max_steps", int(self.max_steps))

@@ -1,0 +1,204 @@
+"""Programmable force fields: spatial laws, time profiles, regions, and exact resultants.
+
+Frames, units and symbols are in ``docs/conventions.md``. A field is a force per unit area
+``f(p, t) = g(t) · s(p)`` on the points ``p`` of a region; it acts on a part through its
+*resultant*: the force ``F = ∫ f`` over the part (world frame) and the torque ``T = ∫ (p - c) × f``
+about the part's centroid ``c``.
+
+Every spatial law here except :class:`FunctionField` is affine, ``s(p) = A p + b``. On a region of
+area ``S_R``, centroid ``c_R`` and second moments ``J_R`` about ``c_R`` its resultant is exact
+(NOTES.md, "Resultants of affine fields")::
+
+    F = S_R (A c_R + b)
+    T = (c_R - c) × F + A_yx J_Rxx - A_xy J_Ryy + (A_yy - A_xx) J_Rxy
+
+A field confined to a convex region acts on the clipped piece of the part, so a part straddling
+the region's boundary gets the exact partial force and torque.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, replace
+from typing import Sequence
+
+import numpy as np
+
+from fieldassembly.errors import InvalidFieldError
+from fieldassembly.geometry.moments import Moments
+from fieldassembly.geometry.part import Part
+from fieldassembly.geometry.pose import Pose
+from fieldassembly.physics.fields.profiles import Profile
+from fieldassembly.physics.fields.regions import Region, _intersect
+
+__all__ = ["Wrench", "Field", "FieldSum", "affine_wrench"]
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> float:
+    return float(a[0] * b[1] - a[1] * b[0])
+
+
+@dataclass(frozen=True)
+class Wrench:
+    """A planar resultant: ``force_world`` (Fx, Fy) and ``torque`` about the part's centroid."""
+
+    force_world: np.ndarray
+    torque: float
+
+    @classmethod
+    def zero(cls) -> "Wrench":
+        return cls(np.zeros(2), 0.0)
+
+    def __add__(self, other: "Wrench") -> "Wrench":
+        return Wrench(self.force_world + other.force_world, self.torque + other.torque)
+
+    def scaled(self, factor: float) -> "Wrench":
+        return Wrench(self.force_world * factor, self.torque * factor)
+
+    def as_array(self) -> np.ndarray:
+        return np.array([self.force_world[0], self.force_world[1], self.torque])
+
+
+# ----------------------------------------------------------------------------------------------
+# Fields
+# ----------------------------------------------------------------------------------------------
+
+
+class Field(ABC):
+    """A force per unit area acting on parts. Subclasses give the spatial law and its resultant."""
+
+    @abstractmethod
+    def wrench(self, part: Part, pose: Pose | Sequence[float], time: float) -> Wrench:
+        """Resultant force (world frame) and torque about the centroid on ``part`` at ``pose``."""
+
+    @abstractmethod
+    def force_density(self, points_world, time: float) -> np.ndarray:
+        """The force per unit area at world points (…, 2), zero outside the field's region."""
+
+    @abstractmethod
+    def within(self, region: Region) -> "Field":
+        """The same field confined to ``region`` (intersected with any region it already has)."""
+
+    @abstractmethod
+    def breakpoints(self) -> tuple[float, ...]:
+        """Times where the field's time profile has a kink or jump."""
+
+    @abstractmethod
+    def boundaries(self) -> list[tuple[np.ndarray, float]]:
+        """Region boundary lines ``(normal, offset)``; crossing one restarts the integrator."""
+
+    def __add__(self, other: "Field") -> "FieldSum":
+        if not isinstance(other, Field):
+            return NotImplemented
+        left = self.fields if isinstance(self, FieldSum) else (self,)
+        right = other.fields if isinstance(other, FieldSum) else (other,)
+        return FieldSum(tuple(left) + tuple(right))
+
+    def __radd__(self, other):
+        if other == 0:
+            return self
+        return NotImplemented
+
+
+def affine_wrench(matrix: np.ndarray, offset: np.ndarray, region: Moments, centroid: np.ndarray) -> Wrench:
+    """Exact resultant of ``f(p) = A p + b`` over a region with the given moments.
+
+    Parameters
+    ----------
+    matrix, offset : (2, 2), (2,) arrays
+        A and b of the affine law, world frame.
+    region : Moments
+        Area S_R, centroid c_R and second moments J_R (about c_R) of the acted-on region.
+    centroid : (2,) array
+        The part's centroid c, about which the torque is taken.
+
+    Notes
+    -----
+    NOTES.md, "Resultants of affine fields": ``F = S_R (A c_R + b)`` and
+    ``T = (c_R - c) × F + A_yx J_Rxx - A_xy J_Ryy + (A_yy - A_xx) J_Rxy``.
+    """
+    if region.area == 0.0:
+        return Wrench.zero()
+    a = matrix
+    force = region.area * (a @ region.centroid + offset)
+    j = region.second_moments
+    torque = (
+        _cross(region.centroid - centroid, force)
+        + a[1, 0] * j[0, 0]
+        - a[0, 1] * j[1, 1]
+        + (a[1, 1] - a[0, 0]) * j[0, 1]
+    )
+    return Wrench(force, float(torque))
+
+
+class _Confinable:
+    """Shared region/profile plumbing for fields defined by a spatial law and a profile."""
+
+    region: Region | None
+    profile: Profile
+
+    def within(self, region: Region):
+        if not isinstance(region, Region):
+            raise InvalidFieldError(f"within: expected a Region, got {region!r}")
+        return replace(self, region=_intersect(self.region, region))
+
+    def breakpoints(self) -> tuple[float, ...]:
+        return tuple(self.profile.breakpoints)
+
+    def boundaries(self) -> list[tuple[np.ndarray, float]]:
+        return [] if self.region is None else self.region.halfplanes()
+
+    def _mask(self, points: np.ndarray) -> np.ndarray:
+        if self.region is None:
+            return np.ones(points.shape[:-1], dtype=bool)
+        return self.region.contains(points)
+
+
+def _profile(profile) -> Profile:
+    if not isinstance(profile, Profile):
+        raise InvalidFieldError(f"profile: expected a Profile (Constant, FadeOut, UserProfile), got {profile!r}")
+    return profile
+
+
+def _region(region) -> Region | None:
+    if region is not None and not isinstance(region, Region):
+        raise InvalidFieldError(f"region: expected a Region or None, got {region!r}")
+    return region
+
+
+@dataclass(frozen=True)
+class FieldSum(Field):
+    """The sum of several fields; its resultant is the sum of theirs."""
+
+    fields: tuple[Field, ...]
+
+    def __post_init__(self) -> None:
+        for i, f in enumerate(self.fields):
+            if not isinstance(f, Field):
+                raise InvalidFieldError(f"FieldSum.fields[{i}]: expected a Field, got {f!r}")
+
+    def wrench(self, part: Part, pose, time: float) -> Wrench:
+        pose = Pose.coerce(pose)
+        total = Wrench.zero()
+        for f in self.fields:
+            total = total + f.wrench(part, pose, time)
+        return total
+
+    def force_density(self, points_world, time: float) -> np.ndarray:
+        pts = np.asarray(points_world, dtype=float)
+        return sum((f.force_density(pts, time) for f in self.fields), np.zeros(pts.shape))
+
+    def within(self, region: Region) -> "FieldSum":
+        return FieldSum(tuple(f.within(region) for f in self.fields))
+
+    def breakpoints(self) -> tuple[float, ...]:
+        return tuple(sorted({t for f in self.fields for t in f.breakpoints()}))
+
+    def boundaries(self) -> list[tuple[np.ndarray, float]]:
+        out: list[tuple[np.ndarray, float]] = []
+        for f in self.fields:
+            for normal, offset in f.boundaries():
+                if not any(np.allclose(normal, n2) and math.isclose(offset, o2) for n2, o2 in out):
+                    out.append((normal, offset))
+        return out

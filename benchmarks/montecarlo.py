@@ -55,7 +55,7 @@ from fieldassembly.studies.montecarlo.sampling import (
     ErrorModel,
     MonteCarloSpec,
     draw_trials,
-    stage_arrays,
+    trial_stages,
     trial_plan,
     trial_problem,
 )
@@ -454,7 +454,7 @@ def main(argv=None) -> None:
           "evaluation, exact affine resultant over the clipped piece")
     ref_trials = draw_trials(problem, plan, spec, 0, n_ref)
     batch_ref = run_batch(problem, plan, ref_trials)
-    arrays = stage_arrays(plan, problem, ref_trials)
+    arrays = trial_stages(plan, problem, ref_trials)
     ref_poses = {r: np.zeros((n_ref, 3)) for r in ROLES}
     nfev = []
     t0 = time.perf_counter()

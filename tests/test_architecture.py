@@ -16,7 +16,7 @@ SRC = Path(__file__).resolve().parent.parent / "src" / "fieldassembly"
 
 # docs/conventions.md, "Layers": the top-level name under fieldassembly -> its layer
 LAYERS = {
-    0: {"errors", "validators", "version", "interrupts"},
+    0: {"errors", "validators", "version", "interrupts", "lazy"},
     1: {"geometry"},
     2: {"physics"},
     3: {"assembly"},

@@ -12,7 +12,8 @@ and once the field is off a part coasting from ``(x1, v1)`` is at ``x1 + (v1 / a
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
+from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -24,12 +25,13 @@ from fieldassembly.assembly.judge import FAILURE_CAUSES, assembly_errors, judge
 from fieldassembly.assembly.planning import (
     AssemblyPlan,
     FieldKind,
-    HalfPlaneField,
+    NoField,
+    PartMotion,
     PlannerSettings,
     StagePlan,
     plan_assembly,
 )
-from fieldassembly.assembly.problem import AssemblyProblem, AssemblySpec, Side, Tolerance, Workspace
+from fieldassembly.assembly.problem import AssemblyProblem, AssemblySpec, Role, Side, Tolerance, Workspace
 from fieldassembly.errors import PlanningError
 from fieldassembly.physics.fields.affine import Push
 from fieldassembly.physics.fields.profiles import Constant
@@ -59,14 +61,28 @@ def square_problem(inserting: Pose, inserted: Pose = Pose(8.0, 0.0, 0.0), **kw) 
     return AssemblyProblem(SQUARE, SQUARE, K, WS, inserting, inserted, AssemblySpec(0.0, Pose(-1.0, 0.0, 0.0)), **kw)
 
 
-def stage(name: str, duration: float, gamma: float | None = None, crossing_after: float | None = None) -> StagePlan:
-    """A stage with a constant push of ``gamma`` along +x in the left half plane (None: no field anywhere)."""
-    left = (HalfPlaneField.build(FieldKind.NONE, {}, WS.region(Side.LEFT)) if gamma is None else
-            HalfPlaneField(FieldKind.PUSH, Push(gamma, 0.0, profile=Constant()).within(WS.region(Side.LEFT)),
-                           {"gamma": gamma, "angle": 0.0}))
-    right = HalfPlaneField.build(FieldKind.NONE, {}, WS.region(Side.RIGHT))
-    return StagePlan(name, "test", {Side.LEFT: left, Side.RIGHT: right}, {}, "constant", duration, {},
-                     crossing_after)
+@dataclass(frozen=True, eq=False)
+class ConstantPush(FieldKind):
+    """A constant push ``gamma`` along +x (no fade-out): the test's own field kind, for the exact engine."""
+
+    gamma: float
+    label: ClassVar[str] = "constant push (test)"
+
+    def field(self):
+        return Push(self.gamma, 0.0, profile=Constant())
+
+    @property
+    def parameters(self) -> dict:
+        return {"gamma": self.gamma, "angle": 0.0}
+
+
+def stage(name: str, duration: float, gamma: float | None = None, crossing_after: float | None = None,
+          sides=(Side.LEFT, Side.RIGHT)) -> StagePlan:
+    """A stage with a constant push of ``gamma`` along +x in the left half plane (None: no field anywhere);
+    P1 and P2 in the half planes ``sides``, P1 allowed over the line after ``crossing_after``."""
+    left = NoField() if gamma is None else ConstantPush(gamma)
+    parts = {Role.INSERTING: PartMotion(sides[0], crossing_after), Role.INSERTED: PartMotion(sides[1])}
+    return StagePlan(name, "test", {Side.LEFT: left, Side.RIGHT: NoField()}, {}, "constant", duration, {}, parts)
 
 
 def hand_plan(problem: AssemblyProblem, *stages: StagePlan, inserting_side: Side = Side.LEFT) -> AssemblyPlan:
@@ -155,7 +171,8 @@ def test_the_inserted_part_may_never_cross():
     # crossing_after allows P1 only: P2 pushed over the line from the left is a violation anyway
     problem = AssemblyProblem(SQUARE, SQUARE, K, WS, Pose(6.0, 3.0, 0.0), Pose(-3.0, -2.0, 0.0),
                               AssemblySpec(0.0, Pose(1.0, 0.0, 0.0)))
-    plan = hand_plan(problem, stage("push", 10.0, gamma=0.5, crossing_after=0.0), inserting_side=Side.RIGHT)
+    plan = hand_plan(problem, stage("push", 10.0, gamma=0.5, crossing_after=0.0, sides=(Side.RIGHT, Side.LEFT)),
+                     inserting_side=Side.RIGHT)
     result = execute(problem, plan)
     assert [(v.part, v.stage) for v in result.violations] == [("inserted", "push")]
     assert result.violations[0].first_time == pytest.approx(crossing_time(0.5, 2.5), abs=1e-9)
@@ -253,7 +270,8 @@ def test_a_violation_that_still_assembles_is_a_warning():
     plan = plan_assembly(problem)
     assert plan.feasible and plan.symmetric
     final = plan.final_push
-    stages = tuple(s if s is not final else replace(s, crossing_after=None) for s in plan.stages)
+    no_allowance = {**final.parts, Role.INSERTING: replace(final.parts[Role.INSERTING], crossing_after=None)}
+    stages = tuple(s if s is not final else replace(s, parts=no_allowance) for s in plan.stages)
     result = execute(problem, replace(plan, stages=stages))
     assert result.success and result.failure is None
     assert [v.part for v in result.violations] == ["inserting"]

@@ -329,8 +329,7 @@ def test_actuator_array_trials_equal_an_independently_built_array_plan():
     every cell (``method="clip"``, the cross-check of the default edge integrals). The curl is not
     uniform, so the arrays change the outcome: by more than the assembly's tolerance at this pitch.
     """
-    from fieldassembly.assembly.planning import HalfPlaneField
-    from fieldassembly.physics.actuators import ActuatorArray
+    from fieldassembly.assembly.planning.kinds import ActuatedKind
 
     base = load_example("rectangle_pair").to_problem().with_changes(contact=None)
     problem, plan = _from_stage(base, plan_assembly(base), 1)
@@ -344,9 +343,8 @@ def test_actuator_array_trials_equal_an_independently_built_array_plan():
     extent = {"left": (-nx * pitch, 0.0, -ny * pitch, ny * pitch), "right": (0.0, nx * pitch, -ny * pitch, ny * pitch)}
     nominal = trial_plan(plan, problem, trials, 0)
     clipped = replace(nominal, stages=tuple(
-        replace(stage, fields={side: f if f.field is None else HalfPlaneField(
-            f.kind, ActuatorArray(f.field, pitch, extent[str(side)], method="clip"), f.parameters)
-            for side, f in stage.fields.items()})
+        stage.with_fields({side: ActuatedKind(f, pitch, extent[str(side)], method="clip")
+                           for side, f in stage.fields.items()})
         for stage in nominal.stages))
     ref = execute(trial_problem(problem, trials, 0), clipped)
     for role in ("inserting", "inserted"):

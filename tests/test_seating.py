@@ -17,8 +17,8 @@ import shapely
 from scipy.integrate import solve_ivp
 
 from fieldassembly.assembly.execution import execute
-from fieldassembly.assembly.planning import FieldKind, HalfPlaneField, plan_assembly
-from fieldassembly.assembly.planning.plan import dock_field
+from fieldassembly.assembly.planning import DockKind, PushKind, plan_assembly
+from fieldassembly.assembly.planning.kinds import dock_field
 from fieldassembly.assembly.planning.seating import corridor_clearance, is_seat, overdamped_approach
 from fieldassembly.assembly.problem import Role, Workspace
 from fieldassembly.geometry.pose import Pose
@@ -41,10 +41,9 @@ def _with_push_gain(problem, plan, gain: float):
     """The plan with every push magnitude times ``gain`` (a push-gain error)."""
     stages = []
     for stage in plan.stages:
-        fields = {side: HalfPlaneField.build(f.kind, dict(f.parameters, gamma=f.parameters["gamma"] * gain),
-                                             problem.workspace.region(side)) if f.kind.has_push else f
+        fields = {side: dataclasses.replace(f, gamma=f.gamma * gain) if isinstance(f, PushKind) else f
                   for side, f in stage.fields.items()}
-        stages.append(dataclasses.replace(stage, fields=fields))
+        stages.append(stage.with_fields(fields))
     return dataclasses.replace(plan, stages=tuple(stages))
 
 
@@ -59,7 +58,8 @@ def test_every_flush_example_is_a_seat_and_gets_a_dock(name):
     push = stage.fields[side1]
     assert is_seat(p1, p2, (math.cos(push.parameters["angle"]), math.sin(push.parameters["angle"])),
                    problem.length_scale)
-    assert push.kind is FieldKind.PUSH_DOCK and stage.fields[side1.other].kind is FieldKind.DOCK
+    assert isinstance(push, PushKind) and push.dock is not None and isinstance(stage.fields[side1.other], DockKind)
+    assert push.name == "push + dock" and stage.fields[side1.other].name == "dock"
     b = plan.settings.seating_budget
     # the push is planned for d / (1 + 2 b) of the seat distance d (module docstring)
     start = plan.stages[plan.final_push_index - 1].predicted_end[Role.INSERTING]
@@ -88,8 +88,8 @@ def test_every_flush_example_is_a_seat_and_gets_a_dock(name):
 def test_without_a_contact_model_the_final_push_is_the_papers():
     problem, plan = _plan("asymmetric_pair", contact=None)
     push = plan.final_push.fields[plan.inserting_side]
-    assert push.kind is FieldKind.PUSH
-    assert plan.stage("vertical push").fields[plan.inserting_side].kind is FieldKind.PUSH
+    assert push.name == "push" and push.dock is None
+    assert plan.stage("vertical push").fields[plan.inserting_side].name == "push"
     start = plan.stages[plan.final_push_index - 1].predicted_end[Role.INSERTING]
     d = abs(problem.inserting.centroid_world(plan.targets[Role.INSERTING])[0]
             - problem.inserting.centroid_world(start)[0])
@@ -99,7 +99,7 @@ def test_without_a_contact_model_the_final_push_is_the_papers():
 def test_free_space_target_keeps_the_plain_push():
     problem, plan = _plan("rectangle_in_slot")
     assert problem.contact is not None
-    assert plan.final_push.fields[plan.inserting_side].kind is FieldKind.PUSH
+    assert plan.final_push.fields[plan.inserting_side].name == "push"
 
 
 def test_dock_on_a_part_inside_the_corridor_is_the_plain_radial_field():
@@ -154,10 +154,8 @@ def test_a_push_planned_past_the_seat_shoves_an_off_axis_pair_apart():
     stage = plan.stages[index]
     side = plan.inserting_side
     f = stage.fields[side]
-    past = HalfPlaneField.build(FieldKind.PUSH, dict(f.parameters, gamma=f.parameters["gamma"] / 0.9),
-                                problem.workspace.region(side))
-    shoved = dataclasses.replace(plan, stages=plan.stages[:index] + (dataclasses.replace(
-        stage, fields={**stage.fields, side: past}),))
+    past = PushKind(f.gamma / 0.9, f.angle, f.distance, f.tau)
+    shoved = dataclasses.replace(plan, stages=plan.stages[:index] + (stage.with_fields({side: past}),))
     result = execute(problem, shoved)
     assert not result.success
     assert result.errors.inserted_orientation > 0.01          # P2 turned by the off-axis impact

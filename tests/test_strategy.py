@@ -17,12 +17,10 @@ from fieldassembly.assembly.execution import execute
 from fieldassembly.assembly.planning import (
     PAPER_STRATEGY,
     CenteringPlanner,
-    FieldKind,
-    HalfPlaneField,
     PlanningState,
     PushPlanner,
+    RadialKind,
     RotationPlanner,
-    StagePlan,
     StagePlanner,
     Strategy,
     WorkspaceCheck,
@@ -45,11 +43,8 @@ class DwellPlanner(StagePlanner):
         self.duration = duration
 
     def plan(self, state: PlanningState) -> None:
-        fields = {state.side(r): HalfPlaneField.build(FieldKind.RADIAL_HOLD,
-                                                      {"beta_r": state.stiffness[r],
-                                                       "center": state.origin(r).tolist()}, state.region(r))
-                  for r in ROLES}
-        state.add_stage(StagePlan("dwell", DwellKind.DWELL, fields, {}, "constant", self.duration, state.poses()))
+        fields = {state.side(r): RadialKind(state.stiffness[r], state.origin(r), hold=True) for r in ROLES}
+        state.add_stage(state.stage("dwell", DwellKind.DWELL, fields, {}, "constant", self.duration, state.poses()))
 
 
 DWELL = Strategy("paper with a dwell", (WorkspaceCheck(), CenteringPlanner(), RotationPlanner(), DwellPlanner(5.0),

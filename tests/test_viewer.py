@@ -24,11 +24,11 @@ from fieldassembly.app.viz.viewer import (
     write_viewer,
 )
 from fieldassembly.assembly.execution import execute
-from fieldassembly.assembly.planning import HalfPlaneField, plan_assembly
+from fieldassembly.assembly.planning import RadialKind, plan_assembly
+from fieldassembly.assembly.planning.kinds import ActuatedKind
 from fieldassembly.assembly.problem import ROLES
 from fieldassembly.geometry.pose import Pose
 from fieldassembly.io.scenario import load_example
-from fieldassembly.physics.actuators import ActuatorArray
 from fieldassembly.physics.fields.affine import Curl, Push, Radial
 from fieldassembly.physics.fields.base import FieldSum
 from fieldassembly.physics.fields.profiles import FadeOut, UserProfile
@@ -224,10 +224,11 @@ def test_field_terms_reproduce_the_simulators_fields(run):
         for side in ("left", "right"):
             hp = stage.fields[side]
             terms = stage_data["fields"][side]["terms"]
-            assert stage_data["fields"][side]["kind"] == hp.kind
+            assert stage_data["fields"][side]["kind"] == hp.name
+            field = hp.build(stage.line.region(side))
             for t in (0.0, 0.4, 1.2, 3.0):
                 for p in points:
-                    expected = np.zeros(2) if hp.field is None else hp.field.force_density(p, t)
+                    expected = np.zeros(2) if field is None else field.force_density(p, t)
                     assert evaluate_terms(terms, p, t) == pytest.approx(expected, abs=1e-10)
 
 
@@ -269,10 +270,9 @@ def test_describe_field_flattens_sums_and_keeps_regions():
 
 def test_fields_the_page_cannot_evaluate_are_refused_with_where_they_are(run):
     problem, plan, result, _ = run
-    array = ActuatorArray(Radial(1.0, (-5.0, 0.0)), pitch=0.5, extent=(-10, 0, -5, 5))
     stage = plan.stages[0]
-    fields = dict(stage.fields, left=HalfPlaneField("radial", array, {}))
-    bad = dataclasses.replace(plan, stages=(dataclasses.replace(stage, fields=fields),) + plan.stages[1:])
+    array = ActuatedKind(RadialKind(1.0, (-5.0, 0.0)), pitch=0.5, extent=(-10, 0, -5, 5))
+    bad = dataclasses.replace(plan, stages=(stage.with_fields({"left": array}),) + plan.stages[1:])
     with pytest.raises(ViewerDataError) as info:
         build_viewer_data(problem, bad, result)
     assert "ActuatorArray" in str(info.value) and "stage 'centering', left half plane" in str(info.value)
@@ -365,7 +365,7 @@ def test_a_dock_switched_on_mid_stage_is_drawn_from_its_start(contact_run):
     points = inside + list(np.column_stack([rng.uniform(-w, w, 30), rng.uniform(-h, h, 30)]))
     for s in ("left", "right"):
         terms = data["stages"][index]["fields"][s]["terms"]
-        fld = stage.fields[s].field
+        fld = stage.fields[s].build(stage.line.region(s))
         # the data keeps 12 significant digits, so the switch-on is tested a little off the start itself
         for t in (0.5 * dock_start, dock_start - 1e-6, dock_start + 1e-9, dock_start + 1.0, stage.duration):
             for p in points:

@@ -26,7 +26,7 @@ import pytest
 
 from fieldassembly.app.viz.viewer import build_viewer_data, write_viewer
 from fieldassembly.assembly.execution import execute
-from fieldassembly.assembly.planning import HalfPlaneField, plan_assembly
+from fieldassembly.assembly.planning import PushKind, plan_assembly
 from fieldassembly.assembly.problem import ROLES
 from fieldassembly.geometry.pose import Pose
 from fieldassembly.io.scenario import load_example
@@ -82,10 +82,9 @@ def perturbed_push(plan, problem, factor: float):
     stage = plan.stages[i]
     side = plan.inserting_side
     hp = stage.fields[side]
-    push = HalfPlaneField.build("push", hp.parameters | {"gamma": hp.parameters["gamma"] * factor},
-                                problem.workspace.region(side))
+    push = PushKind(hp.gamma * factor, hp.angle, hp.distance, hp.tau)
     stages = list(plan.stages)
-    stages[i] = dataclasses.replace(stage, fields=dict(stage.fields, **{side: push}))
+    stages[i] = stage.with_fields({side: push})
     return dataclasses.replace(plan, stages=tuple(stages))
 
 

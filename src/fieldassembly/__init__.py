@@ -20,6 +20,7 @@ import importlib.abc
 import importlib.util
 import sys
 
+from fieldassembly.lazy import lazy_exports
 from fieldassembly.version import __version__
 
 _PUBLIC = {
@@ -37,9 +38,6 @@ _PUBLIC = {
     "fieldassembly.assembly.judge": ("AssemblyErrors", "FailureCause", "judge"),
     "fieldassembly.io.scenario": ("Scenario", "load_example", "load_scenario"),
 }
-_MODULE_OF = {name: module for module, names in _PUBLIC.items() for name in names}
-
-__all__ = sorted(_MODULE_OF) + ["__version__"]
 
 MOVED_MODULES = {
     "fieldassembly.polygons": "fieldassembly.geometry.polygons",
@@ -110,17 +108,12 @@ if not any(isinstance(f, _MovedFinder) for f in sys.meta_path):
     sys.meta_path.append(_MovedFinder())
 
 
-def __getattr__(name: str):
-    module = _MODULE_OF.get(name)
-    if module is not None:
-        value = getattr(importlib.import_module(module), name)
-        globals()[name] = value
-        return value
+def _moved_attribute(name: str):
     moved = _moved(f"{__name__}.{name}")
-    if moved is not None:
-        return importlib.import_module(moved)
-    raise AttributeError(f"module 'fieldassembly' has no attribute {name!r}")
+    if moved is None:
+        raise AttributeError(f"module 'fieldassembly' has no attribute {name!r}")
+    return importlib.import_module(moved)
 
 
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__, _names = lazy_exports("fieldassembly", _PUBLIC, globals(), _moved_attribute)
+__all__ = _names + ["__version__"]

@@ -26,7 +26,8 @@ from fieldassembly.assembly.judge import (
     contact_slop,
     judge,
 )
-from fieldassembly.assembly.planning import AssemblyPlan, StagePlan
+from fieldassembly.assembly.planning import AssemblyPlan, StageKind, StagePlan
+from fieldassembly.assembly.planning.policy import FeedbackSettings, PolicyRun
 from fieldassembly.assembly.problem import ROLES, AssemblyProblem, Role
 from fieldassembly.errors import PlanningError
 from fieldassembly.physics.contact.records import ContactPoint
@@ -128,6 +129,48 @@ class ContactSummary:
 
 
 @dataclass(frozen=True, eq=False)
+class FeedbackSummary:
+    """What the closed loop did in one run.
+
+    Attributes
+    ----------
+    sensings : tuple of dict
+        Each sensing: ``after`` (the stage), ``correction`` (0: the plan's stage; k > 0: its k-th correction;
+        k < 0: a correction before it), and for each part its ``true`` and ``sensed`` centroid and angle.
+    corrections : tuple of dict
+        Each corrective stage run: ``name``, ``duration`` and its ``magnitudes``.
+    correction_time : float
+        The time the corrections took.
+    total_time : float
+        The run's total time, stages and corrections.
+    """
+
+    sensings: tuple
+    corrections: tuple
+    correction_time: float
+    total_time: float
+    correction_count: int = 0
+
+    @classmethod
+    def of(cls, policy: PolicyRun, results: list) -> "FeedbackSummary":
+        sensings = tuple({"after": e["after"], "correction": e["correction"],
+                          "true": {str(r): np.asarray(v)[0].tolist() for r, v in e["true"].items()},
+                          "sensed": {str(r): np.asarray(v)[0].tolist() for r, v in e["sensed"].items()}}
+                         for e in policy.log if e["rows"][0])
+        corrections = tuple({"name": r.name, "duration": r.duration, "magnitudes": r.magnitudes}
+                            for r in results if r.correction)
+        # the policy counts every correction of the trial (a trial handed over by the batch engine ran some
+        # before this execution started)
+        return cls(sensings, corrections, float(policy.correction_time[0]), float(sum(r.duration for r in results)),
+                   int(policy.corrections[0]))
+
+    def to_dict(self) -> dict:
+        return {"sensings": list(self.sensings), "corrections": list(self.corrections),
+                "correction_count": self.correction_count, "correction_time": self.correction_time,
+                "total_time": self.total_time}
+
+
+@dataclass(frozen=True, eq=False)
 class StageResult:
     """One simulated stage: its trajectory and the end poses and velocities."""
 
@@ -137,6 +180,8 @@ class StageResult:
     end_poses: dict
     end_velocities: dict
     violations: tuple[HalfPlaneViolation, ...]
+    correction: bool = False
+    magnitudes: dict | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -165,6 +210,7 @@ class ExecutionResult:
     violations: tuple[HalfPlaneViolation, ...]
     warnings: tuple[str, ...]
     contact: ContactSummary | None = None
+    feedback: FeedbackSummary | None = None
 
     @property
     def final_poses(self) -> dict:
@@ -178,6 +224,7 @@ class ExecutionResult:
             "overlap": None if self.overlap is None else self.overlap.to_dict(),
             "half_plane_violations": [v.to_dict() for v in self.violations],
             "contact": None if self.contact is None else self.contact.to_dict(),
+            "feedback": None if self.feedback is None else self.feedback.to_dict(),
             "warnings": list(self.warnings),
             "stages": [
                 {"name": s.name, "duration": s.duration,
@@ -189,15 +236,15 @@ class ExecutionResult:
         }
 
 
-def line_depth_event(problem: AssemblyProblem, role: Role):
-    """An integrator event: how far the part's shell reaches over the dividing line, minus a slack.
+def line_depth_event(problem: AssemblyProblem, role: Role, stage: StagePlan):
+    """An integrator event: how far the part's shell reaches over the stage's dividing line, minus a slack.
 
-    ``g(t, y) = max over shell vertices of sign x - 1e-9 R`` for the part's state in the stacked
-    vector ``y`` (sign +1 for a part that starts on the left), positive once some vertex is over
-    the line. The slack is relative to the part's radius R, so the test is scale-free.
+    ``g(t, y) = max over shell vertices of sign (n · p - offset) - 1e-9 R`` for the part's state in the
+    stacked vector ``y`` (sign +1 for a part in the stage's left half plane), positive once some vertex is
+    over the line. The slack is relative to the part's radius R, so the test is scale-free.
     """
     part = problem.part(role)
-    sign = problem.side_of(role).sign
+    line, side = stage.line, stage.side_of(role)
     verts = part.vertices_local - part.centroid
     slack = 1e-9 * part.radius
     lo = STATE_SIZE * role.index
@@ -205,30 +252,31 @@ def line_depth_event(problem: AssemblyProblem, role: Role):
     def depth(t: float, y: np.ndarray) -> float:
         s = y[lo:lo + STATE_SIZE]
         c, sn = np.cos(s[2]), np.sin(s[2])
-        x = s[0] + c * verts[:, 0] - sn * verts[:, 1]
-        return float((sign * x).max()) - slack
+        points = np.stack([s[0] + c * verts[:, 0] - sn * verts[:, 1], s[1] + sn * verts[:, 0] + c * verts[:, 1]], -1)
+        return float(line.depth(points, side)) - slack
 
     depth.direction = 1.0
     return depth
 
 
-def _depths(problem: AssemblyProblem, role: Role, traj: MultiTrajectory) -> np.ndarray:
+def _depths(problem: AssemblyProblem, role: Role, stage: StagePlan, traj: MultiTrajectory) -> np.ndarray:
     """The line depth (without the slack) at every recorded step."""
     part = problem.part(role)
     states = traj.trajectories[role.index].states
     verts = part.vertices_local - part.centroid
     c, s = np.cos(states[:, 2]), np.sin(states[:, 2])
     x = states[:, :1] + c[:, None] * verts[None, :, 0] - s[:, None] * verts[None, :, 1]
-    return (problem.side_of(role).sign * x).max(axis=1)
+    y = states[:, 1:2] + s[:, None] * verts[None, :, 0] + c[:, None] * verts[None, :, 1]
+    return stage.line.depth(np.stack([x, y], -1), stage.side_of(role))
 
 
 def _violations(stage: StagePlan, traj: MultiTrajectory, problem: AssemblyProblem) -> list[HalfPlaneViolation]:
     """Half-plane violations of a stage, from the line-depth events and the recorded depths."""
     out = []
     for k, role in enumerate(ROLES):
-        allow = stage.crossing_after if role is Role.INSERTING else None
+        allow = stage.parts[role].crossing_after
         slack = 1e-9 * problem.part(role).radius
-        depths = _depths(problem, role, traj)
+        depths = _depths(problem, role, stage, traj)
         times = traj.times
         bad = depths > slack
         starts = [float(t) for t in traj.t_events[k]]
@@ -308,7 +356,8 @@ def final_contact_code(trajectory: MultiTrajectory) -> int:
 
 def execute(problem: AssemblyProblem, plan: AssemblyPlan, settings: IntegratorSettings | None = None,
             initial_poses: dict | None = None, progress=None, start_stage: int = 0,
-            initial_velocities: dict | None = None, start_time: float = 0.0) -> ExecutionResult:
+            initial_velocities: dict | None = None, start_time: float = 0.0,
+            feedback: FeedbackSettings | None = None, policy: PolicyRun | None = None) -> ExecutionResult:
     """Run a plan from the problem's true initial poses.
 
     Parameters
@@ -330,7 +379,13 @@ def execute(problem: AssemblyProblem, plan: AssemblyPlan, settings: IntegratorSe
     initial_velocities : dict, optional
         ``{Role: (vx, vy, omega)}`` of the centroids at the start (default: at rest).
     start_time : float
-        Where on ``start_stage``'s clock to start, in ``[0, duration)``.
+        Where on the first stage's clock to start, in ``[0, duration)``.
+    feedback : FeedbackSettings, optional
+        Run the plan closed loop (:mod:`fieldassembly.assembly.planning.policy`): sense after the stages it
+        names, each sensing's error drawn from ``default_rng([feedback.seed, 0, SENSING_STREAM])``, and correct.
+    policy : PolicyRun, optional
+        Go on with a policy already under way (one trial; the batch engine hands a closed-loop trial over
+        this way): its pending stage is run from ``start_time``.
 
     Returns
     -------
@@ -344,47 +399,98 @@ def execute(problem: AssemblyProblem, plan: AssemblyPlan, settings: IntegratorSe
     velocities = {r: np.zeros(3) for r in ROLES}
     if initial_velocities is not None:
         velocities.update({Role(r): np.asarray(v, dtype=float).reshape(3).copy() for r, v in initial_velocities.items()})
-    if not 0 <= int(start_stage) < len(plan.stages):
-        raise PlanningError(f"execute.start_stage: expected a stage index in [0, {len(plan.stages)}), got {start_stage!r}")
-    if not 0.0 <= float(start_time) < plan.stages[int(start_stage)].duration:
-        raise PlanningError(f"execute.start_time: expected a time in [0, {plan.stages[int(start_stage)].duration:.6g}) "
-                            f"on the clock of stage {start_stage}, got {start_time!r}")
-    parts = [problem.part(r) for r in ROLES]
-    events = [line_depth_event(problem, r) for r in ROLES]
-    results = []
-    overlap = None
-    violations: list[HalfPlaneViolation] = []
-    warnings: list[str] = []
-    if not plan.feasible:
-        warnings.append(f"the plan is not feasible: {plan.reason}")
-    for index, stage in enumerate(plan.stages):
-        if index < start_stage:
-            continue
-        if progress is not None:
-            progress(index, stage.name)
-        traj = simulate_stage(problem, stage, plan.damping, poses, velocities, settings, events,
-                              float(start_time) if index == start_stage else 0.0)
+    if policy is None and feedback is not None:
+        policy = PolicyRun(problem, plan, list(plan.stages), feedback,
+                           feedback.draw_errors(plan, feedback.seed, [0]),
+                           {r: np.array([problem.sensed_theta(r)]) for r in ROLES})
+    if policy is not None:
+        source = _policy_stages(problem, policy)
+    else:
+        if not 0 <= int(start_stage) < len(plan.stages):
+            raise PlanningError(f"execute.start_stage: expected a stage index in [0, {len(plan.stages)}), got "
+                                f"{start_stage!r}")
+        source = _plan_stages(plan, int(start_stage))
+    stage = next(source, None)
+    if stage is not None and not 0.0 <= float(start_time) < max(float(stage.duration), 1e-300):
+        raise PlanningError(f"execute.start_time: expected a time in [0, {float(stage.duration):.6g}) on the clock "
+                            f"of stage '{stage.name}', got {start_time!r}")
+    runner = _StageRunner(problem, plan.damping, settings, poses, velocities, progress)
+    t_start = float(start_time)
+    while stage is not None:
+        end = runner.run(stage, t_start)
+        t_start = 0.0
+        try:
+            stage = source.send(end)
+        except StopIteration:
+            break
+    return runner.result(plan, policy)
+
+
+def _plan_stages(plan: AssemblyPlan, start: int):
+    """The plan's stages from ``start`` on (an iterator that ignores what is sent back)."""
+    for stage in plan.stages[start:]:
+        yield stage
+
+
+def _policy_stages(problem: AssemblyProblem, policy: PolicyRun):
+    """The policy's stages for its one trial; the runner's end poses go back to the policy after each."""
+    while (issued := policy.next_stage()) is not None:
+        end = yield issued.stage.take(0)
+        true = {r: np.array([[*problem.part(r).centroid_world(end[r]), end[r].theta]]) for r in ROLES}
+        policy.observe(issued, true)
+
+
+class _StageRunner:
+    """Runs stages one after the other on the exact (or hybrid) engine and records what happened."""
+
+    def __init__(self, problem, damping, settings, poses, velocities, progress):
+        self.problem, self.damping, self.settings, self.progress = problem, damping, settings, progress
+        self.poses, self.velocities = poses, velocities
+        self.results: list[StageResult] = []
+        self.violations: list[HalfPlaneViolation] = []
+        self.overlap = None
+
+    def run(self, stage: StagePlan, t_start: float) -> dict:
+        problem = self.problem
+        if self.progress is not None:
+            self.progress(len(self.results), stage.name)
+        if float(stage.duration) <= t_start:
+            # a correction this trial does not need (the others of its batch do): nothing moves
+            return self.poses
+        events = [line_depth_event(problem, r, stage) for r in ROLES]
+        traj = simulate_stage(problem, stage, self.damping, self.poses, self.velocities, self.settings, events,
+                              t_start)
         found = _violations(stage, traj, problem)
-        violations.extend(found)
-        if traj.overlapped and overlap is None:
+        self.violations.extend(found)
+        if traj.overlapped and self.overlap is None:
             first = traj.first_overlap
-            overlap = FirstOverlap(stage.name, first.first_time, first.max_area)
+            self.overlap = FirstOverlap(stage.name, first.first_time, first.max_area)
         end_states = [t.final_state for t in traj.trajectories]
-        poses = {r: pose_from_state(p, s) for r, p, s in zip(ROLES, parts, end_states)}
-        velocities = {r: s[3:].copy() for r, s in zip(ROLES, end_states)}
-        results.append(StageResult(stage.name, stage.duration, traj, dict(poses),
-                                   {r: v.copy() for r, v in velocities.items()}, tuple(found)))
-    errors = assembly_errors(problem, poses)
-    penetration = max((r.trajectory.contact.max_penetration for r in results if r.trajectory.contact is not None),
-                      default=0.0)
-    verdict = judge(problem, bool(violations), overlap is not None, errors.position, errors.orientation,
-                    penetration, final_contact_code(results[-1].trajectory) if results else NO_CONTACT)
-    success = bool(verdict.success)
-    contact = None if problem.contact is None else _contact_summary(problem, results, verdict.pair_state)
-    if violations and success:
-        warnings.append("a part crossed the dividing line but the assembly still succeeded")
-    for v in violations:
-        warnings.append(f"{v.part} part over the dividing line in stage '{v.stage}' from t = {v.first_time:.4g} "
-                        f"(depth {v.depth:.3g})")
-    return ExecutionResult(tuple(results), errors, success, verdict.failure, overlap, tuple(violations),
-                           tuple(warnings), contact)
+        self.poses = {r: pose_from_state(problem.part(r), s) for r, s in zip(ROLES, end_states)}
+        self.velocities = {r: s[3:].copy() for r, s in zip(ROLES, end_states)}
+        self.results.append(StageResult(stage.name, float(stage.duration), traj, dict(self.poses),
+                                        {r: v.copy() for r, v in self.velocities.items()}, tuple(found),
+                                        stage.kind == StageKind.CORRECTION,
+                                        {k: float(np.asarray(v).reshape(-1)[0]) for k, v in stage.magnitudes.items()}))
+        return self.poses
+
+    def result(self, plan: AssemblyPlan, policy: PolicyRun | None) -> ExecutionResult:
+        problem, results, violations = self.problem, self.results, self.violations
+        warnings: list[str] = []
+        if not plan.feasible:
+            warnings.append(f"the plan is not feasible: {plan.reason}")
+        errors = assembly_errors(problem, self.poses)
+        penetration = max((r.trajectory.contact.max_penetration for r in results if r.trajectory.contact is not None),
+                          default=0.0)
+        verdict = judge(problem, bool(violations), self.overlap is not None, errors.position, errors.orientation,
+                        penetration, final_contact_code(results[-1].trajectory) if results else NO_CONTACT)
+        success = bool(verdict.success)
+        contact = None if problem.contact is None else _contact_summary(problem, results, verdict.pair_state)
+        if violations and success:
+            warnings.append("a part crossed the dividing line but the assembly still succeeded")
+        for v in violations:
+            warnings.append(f"{v.part} part over the dividing line in stage '{v.stage}' from t = {v.first_time:.4g} "
+                            f"(depth {v.depth:.3g})")
+        loop = None if policy is None else FeedbackSummary.of(policy, results)
+        return ExecutionResult(tuple(results), errors, success, verdict.failure, self.overlap, tuple(violations),
+                               tuple(warnings), contact, loop)

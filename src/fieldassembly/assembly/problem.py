@@ -32,6 +32,8 @@ __all__ = [
     "Side",
     "ROLES",
     "SIDES",
+    "DividingLine",
+    "PAPER_LINE",
     "Workspace",
     "Tolerance",
     "AssemblySpec",
@@ -83,6 +85,58 @@ RATE_RANGE = (1e-100, 1e100)
 
 
 @dataclass(frozen=True)
+class DividingLine:
+    """The line that splits the work surface into two half planes: ``n · p = offset``, ``n = (cos angle, sin angle)``.
+
+    The left half plane is ``n · p <= offset``, the right one ``n · p >= offset``; the default is the
+    paper's ``x = 0``. A line belongs to a plan's stage (:class:`~fieldassembly.assembly.planning.StagePlan`),
+    which says which half plane's field acts on which part.
+
+    Examples
+    --------
+    >>> line = DividingLine()
+    >>> float(line.depth(np.array([[0.5, 2.0], [-1.0, 0.0]]), Side.LEFT))   # how far a left part is over it
+    0.5
+    """
+
+    angle: float = 0.0
+    offset: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "angle", number(self.angle, "dividing_line.angle", PlanningError))
+        object.__setattr__(self, "offset", number(self.offset, "dividing_line.offset", PlanningError))
+
+    @property
+    def normal(self) -> np.ndarray:
+        """The unit normal ``n``, pointing from the left half plane into the right one."""
+        return np.array([math.cos(self.angle), math.sin(self.angle)])
+
+    def region(self, side: Side | str) -> HalfPlane:
+        """A half plane as a field region: ``n · p <= offset`` (left) or ``n · p >= offset`` (right)."""
+        n = self.normal
+        # 0.0 - x: the right half plane of x = 0 is (-1, 0), 0 exactly, not a negative zero
+        return HalfPlane(n, self.offset) if Side(side) is Side.LEFT else HalfPlane(0.0 - n, 0.0 - self.offset)
+
+    def signed_distance(self, points_world) -> np.ndarray:
+        """``n · p - offset`` of each point (``(..., 2)`` arrays): negative on the left, positive on the right."""
+        p = np.asarray(points_world, dtype=float)
+        n = self.normal
+        return p[..., 0] * n[0] + p[..., 1] * n[1] - self.offset
+
+    def depth(self, points_world, side: Side | str) -> np.ndarray:
+        """How far the points reach over the line from ``side`` (their largest ``sign · distance``; > 0: over)."""
+        return np.max(Side(side).sign * self.signed_distance(points_world), axis=-1)
+
+    def side_of(self, point_world) -> Side:
+        """The half plane a point lies in (on the line: the right one)."""
+        return Side.LEFT if float(self.signed_distance(point_world)) < 0 else Side.RIGHT
+
+
+PAPER_LINE = DividingLine()
+"""The paper's dividing line, ``x = 0``."""
+
+
+@dataclass(frozen=True)
 class Workspace:
     """The work surface ``x in [-width/2, width/2], y in [-height/2, height/2]``."""
 
@@ -103,8 +157,8 @@ class Workspace:
         return np.array([-self.width / 4 if Side(side) is Side.LEFT else self.width / 4, 0.0])
 
     def region(self, side: Side | str) -> HalfPlane:
-        """The half plane as a field region: ``x <= 0`` (left) or ``x >= 0`` (right)."""
-        return HalfPlane((1.0, 0.0), 0.0) if Side(side) is Side.LEFT else HalfPlane((-1.0, 0.0), 0.0)
+        """The half plane as a field region: ``x <= 0`` (left) or ``x >= 0`` (right) (:data:`PAPER_LINE`)."""
+        return PAPER_LINE.region(side)
 
     def half_bounds(self, side: Side | str) -> tuple[float, float, float, float]:
         """``(xmin, xmax, ymin, ymax)`` of a half plane within the workspace."""

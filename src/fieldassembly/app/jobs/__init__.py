@@ -15,7 +15,7 @@ imported from its module on first use, so a command loads only what it runs (``e
 
 from __future__ import annotations
 
-import importlib
+from fieldassembly.lazy import lazy_exports
 
 _MODULES = {
     "fieldassembly.app.jobs.common": ("load", "plan_scenario", "ValidationOutcome", "validate_scenario",
@@ -31,19 +31,4 @@ _MODULES = {
     "fieldassembly.io.outputs": ("OutputClaim", "claim_output_directory", "to_jsonable"),
     "fieldassembly.studies.montecarlo.runner": ("parse_grid",),
 }
-_MODULE_OF = {name: module for module, names in _MODULES.items() for name in names}
-
-__all__ = sorted(_MODULE_OF)
-
-
-def __getattr__(name: str):
-    module = _MODULE_OF.get(name)
-    if module is None:
-        raise AttributeError(f"module 'fieldassembly.app.jobs' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__, __all__ = lazy_exports("fieldassembly.app.jobs", _MODULES, globals())

@@ -6,7 +6,6 @@ backend change). Conventions: ``docs/conventions.md``.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +17,7 @@ from matplotlib.path import Path as MplPath
 
 from fieldassembly.assembly.execution import ExecutionResult
 from fieldassembly.assembly.planning import AssemblyPlan, StageKind
-from fieldassembly.assembly.problem import ROLES, SIDES, AssemblyProblem
+from fieldassembly.assembly.problem import ROLES, SIDES, AssemblyProblem, Role, Side
 from fieldassembly.geometry.part import Part
 from fieldassembly.geometry.pose import Pose
 from fieldassembly.physics.dynamics import pose_from_state
@@ -103,8 +102,8 @@ def plot_snapshots(problem: AssemblyProblem, plan: AssemblyPlan, result: Executi
     i_push = plan.final_push_index
     rot_plan = plan.stages[i_rot]
     push_plan = plan.stages[i_push]
-    t_curl = 0.5 * rot_plan.fields[plan.inserting_side].parameters.get("tau", 1.0) * math.pi / 2
-    t_push = 0.5 * push_plan.fields[plan.inserting_side].parameters["tau"] * math.pi / 2
+    t_curl = 0.5 * rot_plan.acting(Role.INSERTING).active_end
+    t_push = 0.5 * push_plan.acting(Role.INSERTING).active_end
     panels = [
         ("(a) initial", {r: problem.pose(r) for r in ROLES}, None, 0.0),
         ("(b) centered (radial)", result.stages[0].end_poses, None, 0.0),
@@ -136,7 +135,7 @@ def plot_fields(problem: AssemblyProblem, plan: AssemblyPlan, path: str | Path) 
     fig = _figure(4.2 * len(plan.stages), 3.4)
     axes = np.atleast_1d(fig.subplots(1, len(plan.stages)))
     for ax, stage in zip(axes, plan.stages):
-        kinds = f"left: {stage.fields['left'].kind} | right: {stage.fields['right'].kind}"
+        kinds = f"left: {stage.fields[Side.LEFT].name} | right: {stage.fields[Side.RIGHT].name}"
         _workspace_axes(ax, problem, f"{stage.name}\n{kinds}")
         _quiver(ax, stage.world_field(), problem, 0.0)
         poses = dict(stage.predicted_end)

@@ -473,19 +473,19 @@ def build_viewer_data(problem: AssemblyProblem, plan: AssemblyPlan, result: Exec
             "holes": [_nums(h) for h in part.holes_local],
             "centroid": _nums(part.centroid),
             "radius": _num(part.radius),
-            "side": problem.side_of(r),
+            "side": plan.stages[0].side_of(r) if plan.stages else problem.side_of(r),
             "initial_pose": _nums(problem.pose(r).as_array()),
         }
     stages = []
     for i, (sp, sr) in enumerate(zip(plan.stages, result.stages)):
         fields = {}
         for side in SIDES:
-            hp = sp.fields.get(side)
+            kind = sp.fields[side]
             where = f"stage '{sp.name}', {side} half plane"
             fields[side] = {
-                "kind": "none" if hp is None else hp.kind,
-                "parameters": {} if hp is None else to_jsonable(hp.parameters),
-                "terms": [] if hp is None else describe_field(hp.field, where),
+                "kind": kind.name,
+                "parameters": to_jsonable(kind.parameters),
+                "terms": describe_field(kind.overlay(sp.line.region(side)), where),
             }
         stages.append({
             "name": sp.name,
@@ -526,8 +526,8 @@ def build_viewer_data(problem: AssemblyProblem, plan: AssemblyPlan, result: Exec
             "total_duration": _num(total),
             "table": plan.table(),
             "rows": [{"stage": s.name,
-                      "left": s.fields["left"].kind if "left" in s.fields else "none",
-                      "right": s.fields["right"].kind if "right" in s.fields else "none",
+                      "left": s.fields["left"].name,
+                      "right": s.fields["right"].name,
                       "profile": s.profile,
                       "parameters": to_jsonable(s.magnitudes),
                       "duration": _num(s.duration)} for s in plan.stages],

@@ -5,21 +5,31 @@ the paper's: centering, rotation, push) and returns an :class:`AssemblyPlan` tha
 plan that cannot succeed, its reason.
 """
 
+from fieldassembly.assembly.planning.kinds import (
+    CurlKind,
+    Dock,
+    DockKind,
+    FieldGains,
+    FieldKind,
+    NoField,
+    PushKind,
+    RadialHold,
+    RadialKind,
+)
 from fieldassembly.assembly.planning.plan import (
     AssemblyPlan,
-    FieldKind,
-    HalfPlaneField,
+    PartMotion,
     PlanCheck,
     PlannerSettings,
     StageKind,
     StagePlan,
 )
+from fieldassembly.assembly.planning.push import PushPlanner
 from fieldassembly.assembly.planning.stages import (
     GEOMETRY_RTOL,
     CenteringPlanner,
     PartStage,
     PlanningState,
-    PushPlanner,
     RotationPlanner,
     StagePlanner,
     WorkspaceCheck,
@@ -39,7 +49,15 @@ from fieldassembly.assembly.planning.strategy import (
 __all__ = [
     "AssemblyPlan",
     "StagePlan",
-    "HalfPlaneField",
+    "PartMotion",
+    "NoField",
+    "RadialKind",
+    "CurlKind",
+    "PushKind",
+    "DockKind",
+    "Dock",
+    "RadialHold",
+    "FieldGains",
     "PlanCheck",
     "PlannerSettings",
     "StageKind",

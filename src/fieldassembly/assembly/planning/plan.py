@@ -1,33 +1,33 @@
-"""What a plan is: its stages, the fields of each half plane, the checks, and the planner settings.
+"""What a plan is: its stages, the field kind of each half plane, where each part is, the checks.
 
-Conventions: ``docs/conventions.md``. Every stage starts at t = 0 of its own clock. Behaviour that
-depends on a stage is carried by the stage itself (``crossing_after``: when P1 may cross the
-dividing line), never decided by comparing its name.
+Conventions: ``docs/conventions.md``. Every stage starts at t = 0 of its own clock. A stage owns its
+geometry: its dividing line, the field kind of each half plane (:mod:`~fieldassembly.assembly.planning.kinds`),
+and for each part (:class:`PartMotion`) the half plane whose field acts on it, the kind that moves it there
+in closed form, and when it may cross the dividing line. Execution, the batch engine and the judge read
+them from the stage, never from where a part started.
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from enum import StrEnum
 
-from fieldassembly.assembly.problem import Side
+import numpy as np
+
+from fieldassembly.assembly.planning.kinds import FieldKind, NoField
+from fieldassembly.assembly.problem import PAPER_LINE, ROLES, SIDES, DividingLine, Role, Side
 from fieldassembly.errors import PlanningError
-from fieldassembly.physics.fields.affine import Curl, Push, Radial
+from fieldassembly.physics.fields.affine import Push
 from fieldassembly.physics.fields.base import Field, FieldSum
-from fieldassembly.physics.fields.profiles import Constant, FadeOut
-from fieldassembly.physics.fields.regions import ConvexRegion, HalfPlane
 from fieldassembly.validators import in_range, positive
 
 __all__ = [
     "StageKind",
-    "FieldKind",
     "PlannerSettings",
-    "HalfPlaneField",
+    "PartMotion",
     "StagePlan",
     "PlanCheck",
     "AssemblyPlan",
-    "dock_field",
 ]
 
 
@@ -38,42 +38,7 @@ class StageKind(StrEnum):
     ROTATION = "rotation"
     VERTICAL_PUSH = "vertical push"
     HORIZONTAL_PUSH = "horizontal push"
-
-
-class FieldKind(StrEnum):
-    """What one half plane's field is during a stage."""
-
-    RADIAL = "radial"
-    RADIAL_HOLD = "radial hold"
-    CURL = "curl"
-    CURL_HOLD = "curl + radial hold"
-    PUSH = "push"
-    PUSH_HOLD = "push + radial hold"
-    PUSH_DOCK = "push + dock"
-    DOCK = "dock"
-    NONE = "none"
-
-    @property
-    def has_curl(self) -> bool:
-        return self in (FieldKind.CURL, FieldKind.CURL_HOLD)
-
-    @property
-    def has_radial(self) -> bool:
-        return self in (FieldKind.RADIAL, FieldKind.RADIAL_HOLD, FieldKind.CURL_HOLD, FieldKind.PUSH_HOLD)
-
-    @property
-    def dynamic(self) -> bool:
-        """Whether the field has a FadeOut profile (it switches itself off)."""
-        return self in (FieldKind.CURL, FieldKind.PUSH)
-
-    @property
-    def has_push(self) -> bool:
-        return self in (FieldKind.PUSH, FieldKind.PUSH_HOLD, FieldKind.PUSH_DOCK)
-
-    @property
-    def has_dock(self) -> bool:
-        """Whether the field includes a seating dock (:mod:`fieldassembly.assembly.planning.seating`)."""
-        return self in (FieldKind.PUSH_DOCK, FieldKind.DOCK)
+    CORRECTION = "correction"
 
 
 @dataclass(frozen=True)
@@ -120,78 +85,32 @@ class PlannerSettings:
 
 
 @dataclass(frozen=True)
-class HalfPlaneField:
-    """The field a stage applies in one half plane.
+class PartMotion:
+    """Where a part is in a stage: the half plane whose field acts on it, and when it may cross the line.
 
     Attributes
     ----------
-    kind : FieldKind
-    field : Field or None
-        The field, already confined to its half plane (None for :attr:`FieldKind.NONE`).
-    parameters : dict
-        Its magnitudes, for the plan table and the report.
+    side : Side
+        The half plane the part is in while the stage's fields act (its field is the one that moves it).
+    crossing_after : float or None
+        Stage time after which the part may be over the dividing line (P1 enters P2's half plane coasting
+        once its push is off); None when it must stay in its half plane for the whole stage.
+    model : FieldKind or None
+        The kind that moves the part in closed form, when it is not its half plane's kind: P2 lies outside
+        the seating dock's corridor, so in the final push it moves freely (:class:`NoField`).
     """
 
-    kind: FieldKind
-    field: Field | None
-    parameters: dict
+    side: Side
+    crossing_after: float | None = None
+    model: FieldKind | None = None
 
-    @classmethod
-    def build(cls, kind: FieldKind | str, parameters: dict, region: HalfPlane) -> "HalfPlaneField":
-        """Build the field of a half plane from its kind and parameters, confined to ``region``.
-
-        Parameters by kind: ``radial`` / ``radial hold``: beta_r, center; ``curl``: beta, tau,
-        center; ``curl + radial hold``: the curl's and beta_r; ``push``: gamma, angle, tau;
-        ``push + radial hold``: the push's and beta_r, center, hold_start (a radial field switched on at
-        ``hold_start``); ``dock``: beta_dock, dock_center, dock_start and corridor (:func:`dock_field`); ``push + dock``:
-        the push's and the dock's; ``none``: nothing. The Monte Carlo engine rebuilds perturbed plans
-        through this too.
-        """
+    def __post_init__(self) -> None:
         try:
-            kind = FieldKind(kind)
+            object.__setattr__(self, "side", Side(self.side))
         except ValueError:
-            raise PlanningError(f"half-plane field kind: expected one of {', '.join(k.value for k in FieldKind)}, "
-                                f"got {kind!r}") from None
-        p = parameters
-        if kind is FieldKind.NONE:
-            return cls(kind, None, {})
-        if kind in (FieldKind.RADIAL, FieldKind.RADIAL_HOLD):
-            fld = Radial(p["beta_r"], tuple(p["center"]))
-        elif kind.has_curl:
-            fld = Curl(p["beta"], tuple(p["center"]), profile=FadeOut(tau=p["tau"]))
-            if kind is FieldKind.CURL_HOLD:
-                fld = fld + Radial(p["beta_r"], tuple(p["center"]))
-        elif kind is FieldKind.DOCK:
-            fld = dock_field(p["beta_dock"], p["dock_center"], p["dock_start"], p["corridor"])
-        else:
-            fld = Push(p["gamma"], p["angle"], profile=FadeOut(tau=p["tau"]))
-            if kind is FieldKind.PUSH_HOLD:
-                fld = fld + Radial(p["beta_r"], tuple(p["center"]), profile=Constant(start=float(p["hold_start"])))
-            if kind is FieldKind.PUSH_DOCK:
-                fld = fld + dock_field(p["beta_dock"], p["dock_center"], p["dock_start"], p["corridor"])
-        return cls(kind, fld.within(region), dict(parameters))
-
-    @property
-    def active_until(self) -> float:
-        """When this field is off for good, on the stage clock (inf for a static field, 0 for none)."""
-        if self.kind is FieldKind.NONE:
-            return 0.0
-        if self.kind.dynamic:
-            return float(self.parameters["tau"]) * math.pi / 2
-        return math.inf
-
-
-def dock_field(beta: float, center, start: float, corridor) -> Field:
-    """The seating dock: the radial field ``-beta (p - center)`` (eq. 6) from ``start`` on, inside the corridor.
-
-    ``corridor`` is a list of convex polygons (world frame) with disjoint interiors; on a part wholly
-    inside their union the field is an ordinary radial field (:mod:`fieldassembly.assembly.planning.seating`).
-    """
-    pieces = [Radial(beta, tuple(center), profile=Constant(start=float(start))).within(ConvexRegion(ring))
-              for ring in corridor]
-    if not pieces:
-        raise PlanningError("dock: the corridor has no pieces")
-    return pieces[0] if len(pieces) == 1 else FieldSum(tuple(pieces))
+            raise PlanningError(f"part motion: expected a side 'left' or 'right', got {self.side!r}") from None
+        if self.model is not None and not isinstance(self.model, FieldKind):
+            raise PlanningError(f"part motion: expected a FieldKind as the model, got {type(self.model).__name__}")
 
 
 @dataclass(frozen=True)
@@ -205,7 +124,7 @@ class StagePlan:
     kind : str
         A :class:`StageKind` for the built-in stages.
     fields : dict
-        ``{Side: HalfPlaneField}`` for both half planes.
+        ``{Side: FieldKind}`` for both half planes (a missing one is :class:`NoField`).
     magnitudes : dict
         Of beta_r1, beta_r2, beta_1, beta_2, gamma_y, gamma_x — those this stage uses.
     profile : str
@@ -214,9 +133,19 @@ class StagePlan:
         Stage length (time units), from the closed-form settle time to the tolerance.
     predicted_end : dict
         ``{Role: Pose}`` at the end of the stage.
-    crossing_after : float or None
-        Stage time after which P1 may be over the dividing line (it enters P2's half plane
-        coasting, once its push is off); None when no part may cross in this stage.
+    parts : dict
+        ``{Role: PartMotion}``: where each part is in this stage.
+    line : DividingLine
+        The stage's dividing line (default: the paper's ``x = 0``).
+    planner : StagePlanner or None
+        The stage planner that made the stage; a Monte Carlo trial asks it to re-plan the stage from the
+        trial's own sensed state (``StagePlanner.replan``), and a closed-loop policy to correct it.
+
+    Raises
+    ------
+    PlanningError
+        For a field that is not a :class:`~fieldassembly.assembly.planning.kinds.FieldKind` (an unknown kind is
+        never a no-op), or a part without a half plane.
     """
 
     name: str
@@ -226,17 +155,94 @@ class StagePlan:
     profile: str
     duration: float
     predicted_end: dict
-    crossing_after: float | None = None
+    parts: dict = field(default_factory=dict)
+    line: DividingLine = PAPER_LINE
+    planner: object = field(default=None, compare=False, repr=False)
+
+    def __post_init__(self) -> None:
+        fields = {}
+        for side, kind in dict(self.fields).items():
+            try:
+                side = Side(side)
+            except ValueError:
+                raise PlanningError(f"stage '{self.name}': expected the half planes 'left' and 'right', got "
+                                    f"{side!r}") from None
+            if not isinstance(kind, FieldKind):
+                raise PlanningError(f"stage '{self.name}', {side} half plane: expected a FieldKind, got "
+                                    f"{kind!r} ({type(kind).__name__})")
+            fields[side] = kind
+        for side in SIDES:
+            fields.setdefault(side, NoField())
+        object.__setattr__(self, "fields", fields)
+        parts = {Role(r): m for r, m in dict(self.parts).items()}
+        for r, m in parts.items():
+            if not isinstance(m, PartMotion):
+                raise PlanningError(f"stage '{self.name}', {r} part: expected a PartMotion, got {type(m).__name__}")
+        missing = [str(r) for r in ROLES if r not in parts]
+        if missing:
+            raise PlanningError(f"stage '{self.name}': no half plane given for the {', '.join(missing)} part(s)")
+        object.__setattr__(self, "parts", parts)
+        if not isinstance(self.line, DividingLine):
+            raise PlanningError(f"stage '{self.name}': expected a DividingLine, got {type(self.line).__name__}")
+
+    @property
+    def crossing_after(self) -> float | None:
+        """When P1 may be over the dividing line in this stage (None: never)."""
+        return self.parts[Role.INSERTING].crossing_after
+
+    def side_of(self, role: Role | str) -> Side:
+        """The half plane whose field acts on a part in this stage."""
+        return self.parts[Role(role)].side
+
+    def acting(self, role: Role | str) -> FieldKind:
+        """The kind that moves a part in closed form: its model, or its half plane's kind."""
+        motion = self.parts[Role(role)]
+        return motion.model if motion.model is not None else self.fields[motion.side]
 
     def world_field(self) -> Field:
-        """The fields of both half planes as one world field."""
-        parts = [f.field for f in self.fields.values() if f.field is not None]
-        if not parts:
+        """The fields of both half planes, each confined to its half plane of the stage's line, as one field."""
+        built = [f for f in (kind.build(self.line.region(side)) for side, kind in self.fields.items())
+                 if f is not None]
+        if not built:
             return Push(0.0, 0.0)
-        return parts[0] if len(parts) == 1 else FieldSum(tuple(parts))
+        return built[0] if len(built) == 1 else FieldSum(tuple(built))
 
-    def field_of(self, side: Side | str) -> HalfPlaneField:
-        return self.fields[Side(side)]
+    def with_fields(self, fields: dict, **changes) -> "StagePlan":
+        """A copy with other field kinds (and any other attribute changed)."""
+        return replace(self, fields={**self.fields, **fields}, **changes)
+
+    def take(self, rows) -> "StagePlan":
+        """The stage of some trials of a batch: every per-trial value indexed (see ``FieldKind.take``)."""
+        duration = self.duration
+        if isinstance(duration, np.ndarray) and duration.ndim == 1:
+            duration = duration[rows]
+            duration = float(duration) if np.ndim(duration) == 0 else duration
+        parts = {r: m if m.model is None else replace(m, model=m.model.take(rows)) for r, m in self.parts.items()}
+        return replace(self, fields={s: k.take(rows) for s, k in self.fields.items()}, duration=duration,
+                       parts=parts)
+
+    def blend(self, other: "StagePlan", mask) -> "StagePlan":
+        """``other``'s per-trial values (field kinds, duration) where ``mask`` holds, this stage's elsewhere."""
+        mask = np.asarray(mask, dtype=bool)
+        fields = {side: kind.blend(other.fields[side], mask) for side, kind in self.fields.items()}
+        duration = np.where(mask, np.asarray(other.duration, dtype=float), np.asarray(self.duration, dtype=float))
+        return replace(self, fields=fields, duration=duration)
+
+    def to_dict(self) -> dict:
+        """A JSON-ready description (report.json's ``plan.stages``)."""
+        return {
+            "name": self.name,
+            "kind": str(self.kind),
+            "duration": self.duration,
+            "profile": self.profile,
+            "magnitudes": self.magnitudes,
+            "fields": {str(side): {"kind": f.name, **f.parameters} for side, f in self.fields.items()},
+            "parts": {str(r): {"side": str(m.side), "crossing_after": m.crossing_after,
+                               "model": None if m.model is None else m.model.name} for r, m in self.parts.items()},
+            "line": {"angle": self.line.angle, "offset": self.line.offset},
+            "predicted_end": {str(k): v.as_array().tolist() for k, v in self.predicted_end.items()},
+            "crossing_after": self.crossing_after,
+        }
 
 
 @dataclass(frozen=True)
@@ -283,6 +289,11 @@ class AssemblyPlan:
     strategy: str = "paper"
 
     @property
+    def line(self) -> DividingLine:
+        """The dividing line of the plan's first stage (the line the parts start on either side of)."""
+        return self.stages[0].line if self.stages else PAPER_LINE
+
+    @property
     def magnitudes(self) -> dict:
         """All field magnitudes of the plan: beta_r1, beta_r2, beta_1, beta_2, gamma_y, gamma_x."""
         out: dict = {}
@@ -321,12 +332,6 @@ class AssemblyPlan:
                 return s
         raise KeyError(f"no stage of kind {kind!r}; stages are {[s.name for s in self.stages]}")
 
-    def start_of(self, index: int) -> dict:
-        """Predicted poses ``{Role: Pose}`` at the start of stage ``index``."""
-        if index == 0:
-            raise PlanningError("plan: the poses before the first stage are the problem's, not the plan's")
-        return self.stages[index - 1].predicted_end
-
     def to_dict(self) -> dict:
         """A JSON-ready description (for report.json and ``--json``)."""
         return {
@@ -342,19 +347,7 @@ class AssemblyPlan:
             "targets": {str(k): v.as_array().tolist() for k, v in self.targets.items()},
             "checks": [{"name": c.name, "passed": c.passed, "adjusted": c.adjusted, "detail": c.detail}
                        for c in self.checks],
-            "stages": [
-                {
-                    "name": s.name,
-                    "kind": str(s.kind),
-                    "duration": s.duration,
-                    "profile": s.profile,
-                    "magnitudes": s.magnitudes,
-                    "fields": {str(side): {"kind": str(f.kind), **f.parameters} for side, f in s.fields.items()},
-                    "predicted_end": {str(k): v.as_array().tolist() for k, v in s.predicted_end.items()},
-                    "crossing_after": s.crossing_after,
-                }
-                for s in self.stages
-            ],
+            "stages": [s.to_dict() for s in self.stages],
         }
 
     def table(self) -> str:
@@ -364,7 +357,7 @@ class AssemblyPlan:
         for s in self.stages:
             params = ", ".join(f"{k}={v:.6g}" for k, v in s.magnitudes.items())
             dynamic = "yes" if "FadeOut" in s.profile else "no"
-            rows.append([s.name, str(s.fields[Side.LEFT].kind), str(s.fields[Side.RIGHT].kind), dynamic, params,
+            rows.append([s.name, s.fields[Side.LEFT].name, s.fields[Side.RIGHT].name, dynamic, params,
                          f"{s.duration:.3f}"])
         widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(len(header))]
         line = "  ".join("-" * w for w in widths)

@@ -55,6 +55,7 @@ __all__ = [
     "CORRIDOR_PAD",
     "corridor_clearance",
     "CLEARANCE_FRACTION",
+    "corridor_pieces",
 ]
 
 CORRIDOR_PAD = 0.1
@@ -246,13 +247,13 @@ def design_seating(p1: Part, start_polygon, p2_polygon, c_start, c_goal, directi
     t_seat = _first_time(lambda t: u_nom(t) - press_depth, 1.0 / slow_nom)
     arrival = abs(du_nom(t_seat))
 
-    corridor = _corridor(start_polygon, p2_polygon.buffer(clearance, join_style="mitre", mitre_limit=10.0),
+    corridor = corridor_pieces(start_polygon, p2_polygon.buffer(clearance, join_style="mitre", mitre_limit=10.0),
                          c_goal - c_start, n, lateral_pad, p1.radius)
     return SeatingDesign(float(d_p), d, float(standoff), float(beta), c_star, float(t_dock), float(press_depth),
                          float(beta * p1.area * press_depth), float(arrival), float(duration), corridor)
 
 
-def _corridor(start_polygon, p2_polygon, delta, n, pad: float, size: float) -> tuple[np.ndarray, ...]:
+def corridor_pieces(start_polygon, p2_polygon, delta, n, pad: float, size: float) -> tuple[np.ndarray, ...]:
     """Convex pieces of P1's padded swept area with ``p2_polygon`` (P2 grown) cut out, disjoint, world frame.
 
     Behind the line ``n · p = f`` through P2's nearest point there is no P2, so that part is one convex

@@ -18,7 +18,7 @@ The paper's stages (sections 1.3 and 3):
    by the shortest signed turn from its sensed angle to its assembly angle, ``beta = theta k / G``
    (eq. 15). The radial field stays on as a hold: it exerts no torque (eq. 10), so it leaves the
    turn unchanged, and it damps the drift a residual centering offset would cause (NOTES.md).
-3. **Push** (:class:`PushPlanner`). One horizontal push for a symmetric pair, or a vertical then a
+3. **Push** (:class:`~fieldassembly.assembly.planning.push.PushPlanner`). One horizontal push for a symmetric pair, or a vertical then a
    horizontal push for an asymmetric pair (eqs. 16–17), each ``gamma = d k / G``, active only in the
    inserting part's half plane. The inserted part is held by its radial field during the vertical
    push; its half plane is switched off during the horizontal push, which P1 enters coasting.
@@ -43,26 +43,32 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
-import shapely
 from scipy import optimize
 
+from fieldassembly.assembly.planning.kinds import CurlKind, RadialKind
+from fieldassembly.assembly.planning.policy import MIN_GAIN_MOTION_SIGMAS
 from fieldassembly.assembly.planning.plan import (
     AssemblyPlan,
-    FieldKind,
-    HalfPlaneField,
+    PartMotion,
     PlanCheck,
     PlannerSettings,
     StageKind,
     StagePlan,
 )
-from fieldassembly.assembly.planning.seating import CORRIDOR_PAD, corridor_clearance, design_seating, is_seat
-from fieldassembly.assembly.problem import ROLES, SIDES, AssemblyProblem, Role, Side, allowed_centroids, worst_offset
+from fieldassembly.assembly.problem import (
+    PAPER_LINE,
+    ROLES,
+    AssemblyProblem,
+    DividingLine,
+    Role,
+    allowed_centroids,
+    worst_offset,
+)
 from fieldassembly.geometry.part import Part
-from fieldassembly.geometry.polygons import extents, swept_translation
-from fieldassembly.geometry.pose import Pose, wrap_angle
+from fieldassembly.geometry.pose import Pose, wrap_angle, wrap_angles
 from fieldassembly.physics import closed_form as cf
 from fieldassembly.physics.fields.affine import Curl, Push, Radial
 from fieldassembly.physics.fields.base import Field
@@ -78,7 +84,6 @@ __all__ = [
     "WorkspaceCheck",
     "CenteringPlanner",
     "RotationPlanner",
-    "PushPlanner",
     "GEOMETRY_RTOL",
 ]
 
@@ -161,6 +166,11 @@ class PlanningState:
         What has been planned, checked, and found to make the plan fail.
     symmetric : bool or None
         Whether P1's assembly position lies on the x-axis through its start (set by the push planner).
+    sides : dict
+        ``{Role: Side}``: the half plane of the stage's dividing line each part is in (set at the start from
+        the problem's starting poses; a stage that moves a part across the line updates it).
+    line : DividingLine
+        The dividing line of the stages planned now.
     """
 
     problem: AssemblyProblem
@@ -172,17 +182,19 @@ class PlanningState:
     checks: list = field(default_factory=list)
     failures: list = field(default_factory=list)
     symmetric: bool | None = None
+    sides: dict = field(default_factory=dict)
+    line: DividingLine = PAPER_LINE
 
     @classmethod
     def start(cls, problem: AssemblyProblem, settings: PlannerSettings) -> "PlanningState":
         """The state before any stage: sensed angles, unknown positions, the starting stiffness."""
         return cls(problem, settings, {r: problem.sensed_theta(r) for r in ROLES}, {r: None for r in ROLES},
-                   {r: settings.radial_stiffness for r in ROLES})
+                   {r: settings.radial_stiffness for r in ROLES}, sides={r: problem.side_of(r) for r in ROLES})
 
     # -- facts every planner uses ------------------------------------------------------------
 
     def side(self, role: Role):
-        return self.problem.side_of(role)
+        return self.sides[Role(role)]
 
     def origin(self, role: Role) -> np.ndarray:
         return self.problem.workspace.origin(self.side(role))
@@ -219,7 +231,7 @@ class PlanningState:
         return self.inserting_target().theta
 
     def region(self, role: Role):
-        return self.problem.workspace.region(self.side(role))
+        return self.line.region(self.side(role))
 
     # -- recording ---------------------------------------------------------------------------
 
@@ -231,10 +243,21 @@ class PlanningState:
             self.failures.append(failure or f"{name}: {detail}")
 
     def add_stage(self, stage: StagePlan) -> None:
-        for half in SIDES:
-            stage.fields.setdefault(half, HalfPlaneField.build(FieldKind.NONE, {},
-                                                               self.problem.workspace.region(half)))
         self.stages.append(stage)
+
+    def part_motions(self, crossing: dict | None = None, models: dict | None = None) -> dict:
+        """``{Role: PartMotion}`` of a stage planned now: each part in its half plane, ``crossing`` (role ->
+        stage time) saying who may cross the dividing line and when, ``models`` (role -> kind) the closed-form
+        model of a part that its half plane's kind does not describe."""
+        crossing, models = crossing or {}, models or {}
+        return {r: PartMotion(self.side(r), crossing.get(r), models.get(r)) for r in ROLES}
+
+    def stage(self, name: str, kind: str, fields: dict, magnitudes: dict, profile: str, duration: float,
+              predicted_end: dict, crossing: dict | None = None, models: dict | None = None,
+              planner: "StagePlanner | None" = None) -> StagePlan:
+        """A stage on this state's dividing line, with its parts where the state believes them."""
+        return StagePlan(name, kind, fields, magnitudes, profile, duration, predicted_end,
+                         self.part_motions(crossing, models), self.line, planner)
 
     def result(self, strategy: str) -> AssemblyPlan:
         return AssemblyPlan(
@@ -257,6 +280,33 @@ class StagePlanner(ABC):
     @abstractmethod
     def plan(self, state: PlanningState) -> None:
         """Plan from ``state`` and update it to the stage's predicted end."""
+
+    def replan(self, stage: StagePlan, problem: AssemblyProblem, plan: AssemblyPlan, sensed: dict) -> StagePlan:
+        """The stage as a batch of trials would have it, each planned from its own sensed angles.
+
+        ``sensed`` maps each role to the (N,) sensed angles. The default: the stage does not depend on
+        them (its duration and magnitudes are the plan's). The result's per-trial values are arrays.
+        """
+        return stage
+
+    # -- the closed loop (fieldassembly.assembly.planning.policy) --------------------------------
+
+    def prepare(self, stage: StagePlan, run) -> StagePlan | None:
+        """A corrective stage to run before ``stage`` from the trials' sensed state (``run``, a ``PolicyRun``),
+        or None when no trial needs one. The default: none."""
+        return None
+
+    def reaim(self, stage: StagePlan, run) -> StagePlan:
+        """``stage`` re-planned from the trials' sensed state where it deviates beyond the thresholds; the
+        other trials keep the plan's values exactly. The default: the stage as planned."""
+        return stage
+
+    def measure(self, stage: StagePlan, before: dict | None, run) -> None:
+        """Update the policy's measured gains from the sensings before and after ``stage``. Default: nothing."""
+
+    def correct(self, stage: StagePlan, run) -> StagePlan | None:
+        """A corrective stage after ``stage`` from the trials' sensed state, or None when no trial needs one."""
+        return None
 
 
 # ----------------------------------------------------------------------------------------------
@@ -340,15 +390,14 @@ class CenteringPlanner(StagePlanner):
                                        settle_tol, k, state.stiffness[r], state.origin(r)) for r in ROLES}
         for r in ROLES:
             state.centroid[r] = state.origin(r)
-        state.add_stage(StagePlan(
+        state.add_stage(state.stage(
             "centering", StageKind.CENTERING,
-            {state.side(r): HalfPlaneField.build(FieldKind.RADIAL, {"beta_r": state.stiffness[r],
-                                                                    "center": state.origin(r).tolist()},
-                                                 state.region(r)) for r in ROLES},
+            {state.side(r): RadialKind(state.stiffness[r], state.origin(r)) for r in ROLES},
             {f"beta_r{r.key}": state.stiffness[r] for r in ROLES},
             "constant",
             max(d.duration for d in designs.values()),
             state.poses(),
+            planner=self,
         ))
 
 
@@ -366,192 +415,89 @@ class RotationPlanner(StagePlanner):
             turn = wrap_angle(target - state.angle[r])
             center = state.centroid[r]
             design = design_rotation(state.problem.part(r), turn, tol, k, profile, center)
-            params = {"beta": design.magnitude, "turn": turn, "tau": settings.rotation_tau,
-                      "center": np.asarray(center).tolist()}
-            if settings.hold_during_rotation:
-                fields[state.side(r)] = HalfPlaneField.build(FieldKind.CURL_HOLD,
-                                                             params | {"beta_r": state.stiffness[r]}, state.region(r))
-            else:
-                fields[state.side(r)] = HalfPlaneField.build(FieldKind.CURL, params, state.region(r))
+            hold = state.stiffness[r] if settings.hold_during_rotation else None
+            fields[state.side(r)] = CurlKind(design.magnitude, turn, settings.rotation_tau, center, hold)
             magnitudes[f"beta_{r.key}"] = design.magnitude
             durations.append(design.duration)
             state.angle[r] = target
-        state.add_stage(StagePlan("rotation", StageKind.ROTATION, fields,
+        state.add_stage(state.stage("rotation", StageKind.ROTATION, fields,
                                   {key: magnitudes[key] for key in sorted(magnitudes)},
-                                  f"FadeOut(tau={settings.rotation_tau:g})", max(durations), state.poses()))
+                                  f"FadeOut(tau={settings.rotation_tau:g})", max(durations), state.poses(),
+                                  planner=self))
 
+    def replan(self, stage: StagePlan, problem: AssemblyProblem, plan: AssemblyPlan, sensed: dict) -> StagePlan:
+        """Each trial's curls from its sensed angles: ``beta = turn / eta`` (eq. 15 inverted with the plan's
+        damping) for the shortest turn to the assembly angle, and the stage's settle time for the largest."""
+        tol = plan.settings.settle_fraction * problem.tolerance.orientation
+        settle = np.zeros(len(next(iter(sensed.values()))))
+        fields = {}
+        for role in ROLES:
+            side = stage.side_of(role)
+            kind = stage.fields[side]
+            profile = FadeOut(tau=kind.tau)
+            turn = wrap_angles(plan.targets[role].theta - sensed[role])
+            planned = turn / cf.damping_reciprocal(plan.damping, profile)
+            settle = np.maximum(settle, cf.first_order_settle_time(planned, problem.part(role).density, plan.damping,
+                                                                   profile, tol))
+            fields[side] = replace(kind, beta=planned, turn=turn)
+        return stage.with_fields(fields, duration=settle)
 
-class PushPlanner(StagePlanner):
-    """Stage 3: one or two pushes slide P1 to its assembly pose relative to P2 (eq. 17)."""
+    def reaim(self, stage: StagePlan, run) -> StagePlan:
+        """The curls of the trials whose sensed angle (after the centering) differs from the one the rotation was
+        planned from by more than the threshold, re-planned from the sensed angle (eq. 15 inverted)."""
+        sensed = {r: run.sensed[r][:, 2] for r in ROLES}
+        moved = np.zeros(run.n, dtype=bool)
+        for r in ROLES:
+            moved |= np.abs(wrap_angles(sensed[r] - run.believed_angle[r])) > run.thresholds.orientation
+        if not moved.any():
+            return stage
+        fresh = self.replan(stage, run.problem, run.plan, sensed)
+        fresh = fresh.with_fields({side: kind.perturbed(run.true_gains) for side, kind in fresh.fields.items()},
+                                  duration=np.maximum(fresh.duration + run.jitter(stage), 0.1 * fresh.duration))
+        return stage.blend(fresh, moved)
 
-    def plan(self, state: PlanningState) -> None:
-        problem, settings, k = state.problem, state.settings, state.damping
-        ws, tol = problem.workspace, problem.tolerance
-        p1 = problem.inserting
-        s1, s2 = state.side(Role.INSERTING), state.side(Role.INSERTED)
-        theta1 = state.angle[Role.INSERTING]
-        c_start = np.asarray(state.centroid[Role.INSERTING], dtype=float)
-        target = state.inserting_target()
-        c_goal = p1.centroid_world(target)
-        dy = float(c_goal[1] - c_start[1])
-        dx = float(c_goal[0] - c_start[0])
-        state.symmetric = abs(dy) <= 1e-12 * ws.height
-        push_tol = settings.settle_fraction * tol.position
-        rho1 = state.density(Role.INSERTING)
-        # the seat: where the assembly is a contact configuration, a dock finishes a shorter push
-        p2_pose = state.inserted_target() if state.centroid[Role.INSERTED] is None else state.pose(Role.INSERTED)
-        p2_target = problem.inserted.polygon_world(p2_pose)
-        direction = (math.copysign(1.0, dx), 0.0)
-        seated = problem.contact is not None and is_seat(p1.polygon_world(target), p2_target, direction,
-                                                         problem.length_scale)
-        budget = settings.seating_budget
-        if not state.symmetric:
-            self._vertical(state, c_start, dy, push_tol, budget if seated else None)
-            c_start = np.asarray(state.centroid[Role.INSERTING], dtype=float)
-        start_poly = p1.polygon_world(p1.pose_from_centroid(c_start, theta1))
-        seat_distance = abs(dx)
+    def measure(self, stage: StagePlan, before: dict | None, run) -> None:
+        """The curl gain of each half plane: the sensed turn over the commanded one (the largest turn so far)."""
+        sigma = run.settings.sensing.sigmas[1]
+        for r in ROLES:
+            kind = stage.acting(r)
+            if not isinstance(kind, CurlKind):
+                continue
+            commanded = np.asarray(kind.turn, dtype=float) * np.ones(run.n)
+            start = run.believed_angle[r] if before is None else before[r][:, 2]
+            turned = wrap_angles(run.sensed[r][:, 2] - start)
+            usable = (np.abs(commanded) >= MIN_GAIN_MOTION_SIGMAS * sigma) & \
+                (np.abs(commanded) > run.gain_weight["curl"][r]) & run.active
+            safe = np.where(usable, commanded, 1.0)
+            run.gain["curl"][r] = np.where(usable, turned / safe, run.gain["curl"][r])
+            run.gain_weight["curl"][r] = np.where(usable, np.abs(commanded), run.gain_weight["curl"][r])
 
-        # active-phase condition: P1 wholly in its half plane while the horizontal push is on
-        dxmin, dxmax, _, _ = extents(p1, theta1)
-        lead = -(c_start[0] + dxmax) if s1 is Side.LEFT else (c_start[0] + dxmin)
-        margin = tol.position
-        distance = seat_distance / (1.0 + 2.0 * budget) if seated else seat_distance
-        toward_line = (dx > 0) == (s1 is Side.LEFT)
-        tau = settings.push_tau
-
-        def active_distance(tau_: float) -> float:
-            return cf.active_phase_fraction(rho1, k, tau_) * distance
-
-        ok = active_distance(tau) <= lead - margin
-        adjusted = False
-        detail = (f"d1 = {active_distance(tau):.4g} of d = {distance:.4g} (d1/d = "
-                  f"{cf.active_phase_fraction(rho1, k, tau):.4f} at k/rho = {k / rho1:.4g}, "
-                  f"tau = {tau:.4g}); the leading edge is {lead:.4g} from the dividing line")
-        # the smallest time scale tried: a = k tau / rho of 1e-3, where d1/d is about 1e-3 (NOTES.md)
-        tau_floor = 1e-3 * rho1 / k
-        room = 0.9 * (lead - margin)
-        if not ok and settings.adjust and lead - margin > 0 and tau_floor < tau and active_distance(tau_floor) < room:
-            tau_new = optimize.brentq(lambda t_: active_distance(t_) - room, tau_floor, tau, xtol=1e-12 * tau)
-            detail = (f"push time scale lowered tau {tau:.4g} -> {tau_new:.4g}: d1 = {active_distance(tau_new):.4g} "
-                      f"<= {lead - margin:.4g} (was {active_distance(tau):.4g}; d1/d "
-                      f"{cf.active_phase_fraction(rho1, k, tau):.4f} -> "
-                      f"{cf.active_phase_fraction(rho1, k, tau_new):.4f})")
-            tau, ok, adjusted = tau_new, True, True
-        state.check("active push phase", ok, detail, adjusted,
-                    failure=f"active push phase: the inserting part would leave its half plane while the push "
-                            f"is on (d1 = {active_distance(tau):.4g} > {lead - margin:.4g})")
-
-        # approach path: the swept area must clear P2 until the final contact
-        blocked = swept_translation(start_poly, (dx, 0.0)).intersection(p2_target).area
-        threshold = tol.overlap * min(p1.area, problem.inserted.area)
-        clear = blocked <= threshold and toward_line
-        state.check("approach path", clear,
-                    f"swept area meets the inserted part in {blocked:.3g} (threshold {threshold:.3g})"
-                    + ("" if toward_line else "; the target is not across the dividing line"),
-                    failure="approach path: the horizontal push's swept area runs into the inserted part"
-                    if toward_line else "approach path: the assembly position is not on the far side of the "
-                                        "dividing line from the inserting part")
-        profile = FadeOut(tau=tau)
-        design = design_push(p1, (math.copysign(distance, dx), 0.0), push_tol, k, profile)
-        push = {"gamma": design.magnitude, "angle": 0.0 if dx >= 0 else math.pi, "distance": distance, "tau": tau}
-        magnitudes = {"gamma_x": design.magnitude}
-        if seated:
-            pad = max(CORRIDOR_PAD * p1.radius, 2.0 * budget * abs(dy))
-            clearance = corridor_clearance(p1, problem.inserted)
-            seat = design_seating(p1, start_poly, p2_target, c_start, c_goal, direction, budget, 0.5 * tol.position,
-                                  pad, clearance, k, tau)
-            dock = {"beta_dock": seat.dock_beta, "dock_center": seat.dock_center.tolist(),
-                    "dock_start": seat.dock_start, "corridor": [ring.tolist() for ring in seat.corridor],
-                    "pad": pad, "clearance": clearance}
-            corridor = shapely.union_all([shapely.Polygon(r) for r in seat.corridor])
-            near_p2 = p2_target.buffer(clearance, join_style="mitre", mitre_limit=10.0)
-            outside = start_poly.difference(corridor).area + \
-                p1.polygon_world(target).difference(corridor).difference(near_p2).area
-            state.check("seating push", outside <= threshold,
-                        f"the assembly is a contact configuration: the push is planned for {distance:.4g} of the "
-                        f"{seat_distance:.4g} to the seat (gains up to {1 + budget:.3g} stop {seat.standoff:.3g} "
-                        f"short); from t = {seat.dock_start:.4g} a dock (beta_d = {seat.dock_beta:.4g}, "
-                        f"critically damped at gain {1 + budget:.3g}) in P1's corridor presses it home with "
-                        f"{seat.press_force:.3g}, centred {seat.press_depth:.3g} past the seat; P1 arrives at "
-                        f"speed {seat.arrival_speed:.3g}, and P2 is pressed away by about {seat.press_depth:.3g}",
-                        failure=f"seating push: the dock's corridor leaves {outside:.3g} of the inserting part "
-                                f"outside at the start or at the seat, away from the inserted part "
-                                f"(threshold {threshold:.3g})")
-            fields = {s1: HalfPlaneField.build(FieldKind.PUSH_DOCK, {**push, **dock}, state.region(Role.INSERTING)),
-                      s2: HalfPlaneField.build(FieldKind.DOCK, dock, state.region(Role.INSERTED))}
-            magnitudes["beta_dock"] = seat.dock_beta
-            profile_text = f"FadeOut(tau={tau:.6g}); dock from t = {seat.dock_start:.6g}"
-            duration = seat.duration
-        else:
-            fields = {s1: HalfPlaneField.build(FieldKind.PUSH, push, state.region(Role.INSERTING)),
-                      s2: HalfPlaneField.build(FieldKind.NONE, {}, state.region(Role.INSERTED))}
-            profile_text = f"FadeOut(tau={tau:.6g})"
-            duration = design.duration
-        state.centroid[Role.INSERTING] = c_goal
-        state.add_stage(StagePlan(
-            "horizontal push", StageKind.HORIZONTAL_PUSH, fields, magnitudes, profile_text, duration,
-            {Role.INSERTING: target, Role.INSERTED: state.pose(Role.INSERTED)},
-            crossing_after=tau * math.pi / 2,
-        ))
-
-    @staticmethod
-    def _vertical(state: PlanningState, c_start: np.ndarray, dy: float, push_tol: float,
-                  budget: float | None = None) -> None:
-        """The vertical push of an asymmetric pair, with P2 held by its radial field.
-
-        With a gain budget (a seated assembly) a radial hold (eq. 6) centred on P1's raised position
-        switches on when the push's active phase ends: its equilibrium does not depend on the push's gain,
-        so P1 starts the final push on its line, whatever the push gain; critically damped at the gain
-        ``1 + budget`` (:mod:`fieldassembly.assembly.planning.seating`), the stage lasts until the worst gain in
-        the budget has settled to the push tolerance.
-        """
-        problem, settings, k = state.problem, state.settings, state.damping
-        p1 = problem.inserting
-        theta1 = state.angle[Role.INSERTING]
-        profile = FadeOut(tau=settings.push_tau)
-        design = design_push(p1, (0.0, dy), push_tol, k, profile)
-        push = {"gamma": design.magnitude, "angle": math.copysign(math.pi / 2, dy), "distance": abs(dy),
-                "tau": settings.push_tau}
-        kind, duration, magnitudes, profile_text = FieldKind.PUSH, design.duration, {"gamma_y": design.magnitude}, \
-            f"FadeOut(tau={settings.push_tau:g})"
-        if budget is not None:
-            rho = p1.density
-            beta = k * k / (4.0 * rho * (1.0 + budget))
-            t_hold = profile.duration
-            reach, speed = (float(v) for v in cf.fadeout_response(design.magnitude / rho, k / rho, profile.tau,
-                                                                   t_hold))
-            duration = t_hold + max(
-                cf.centering_settle_time(g * reach - abs(dy), push_tol, rho, k, beta * h, g * speed)
-                for g in (1.0 - budget, 1.0 + budget) for h in (1.0 - budget, 1.0 + budget))
-            kind = FieldKind.PUSH_HOLD
-            push.update({"beta_r": beta, "center": (c_start + np.array([0.0, dy])).tolist(), "hold_start": t_hold})
-            magnitudes["beta_align"] = beta
-            profile_text += f"; radial hold from t = {t_hold:.6g}"
-        xmin, xmax, ymin, ymax = allowed_centroids(p1, theta1, problem.workspace.half_bounds(state.side(Role.INSERTING)))
-        slack = 1e-12 * problem.workspace.height
-        if budget is not None:
-            # from the hold's start P1 is at most |g reach - |dy|| off the raised position, moving at g speed;
-            # the hold pulls it back, so it strays at most a further g speed rho / k (the free coast)
-            stray = max(abs(g * reach - abs(dy)) + g * speed * rho / k for g in (1.0 - budget, 1.0 + budget))
-            raised = c_start[1] + dy
-            state.check("alignment hold", ymin - slack <= raised - stray and raised + stray <= ymax + slack,
-                        f"a radial hold (beta_r = {beta:.4g}) centred on the raised position from t = {t_hold:.4g} "
-                        f"puts P1 on its line within {push_tol:.3g} for push and hold gains in "
-                        f"[{1 - budget:.3g}, {1 + budget:.3g}]; P1 strays at most {stray:.3g} from it, within "
-                        f"[{ymin:.6g}, {ymax:.6g}]",
-                        failure="with the gain-error budget the vertical push could carry the inserting part out of "
-                                "its half plane")
-        ok = ymin - slack <= c_start[1] + dy <= ymax + slack
-        state.check("workspace (vertical push stays in the half plane)", ok,
-                    f"raised centroid y {c_start[1] + dy:.6g} within [{ymin:.6g}, {ymax:.6g}]",
-                    failure="the vertical push would move the inserting part out of its half plane")
-        state.centroid[Role.INSERTING] = c_start + np.array([0.0, dy])
-        hold = HalfPlaneField.build(FieldKind.RADIAL_HOLD, {"beta_r": state.stiffness[Role.INSERTED],
-                                                            "center": state.origin(Role.INSERTED).tolist()},
-                                    state.region(Role.INSERTED))
-        state.add_stage(StagePlan(
-            "vertical push", StageKind.VERTICAL_PUSH,
-            {state.side(Role.INSERTING): HalfPlaneField.build(kind, push, state.region(Role.INSERTING)),
-             state.side(Role.INSERTED): hold},
-            magnitudes, profile_text, duration, state.poses(),
-        ))
+    def correct(self, stage: StagePlan, run) -> StagePlan | None:
+        """Corrective curls for the parts whose sensed angle error is above the threshold, each turn divided by
+        the measured curl gain, about the plan's centre with its radial hold (``stage`` is the plan's own,
+        nominal rotation). None when no trial needs one."""
+        profile = FadeOut(tau=run.plan.settings.rotation_tau)
+        tol = run.plan.settings.settle_fraction * run.problem.tolerance.orientation
+        k = run.problem.damping
+        fields, duration, any_need = {}, np.zeros(run.n), False
+        turned = None
+        # P2 first: P1's assembly angle is relative to where P2 ends up
+        for r in (Role.INSERTED, Role.INSERTING):
+            error = run.sensed_angle_error(r, turned)
+            need = np.abs(error) > run.thresholds.orientation
+            turned = need if r is Role.INSERTED else turned
+            any_need |= bool(need.any())
+            turn = np.where(need, error / run.gain["curl"][r], 0.0)
+            beta = turn / cf.damping_reciprocal(k, profile)
+            settle = cf.first_order_settle_time(np.where(need, beta, 1.0), run.problem.part(r).density, k, profile,
+                                                tol)
+            duration = np.maximum(duration, np.where(need, settle, 0.0))
+            side = stage.side_of(r)
+            planned = stage.fields[side]    # this planner's own curl: its centre and radial hold
+            fields[side] = CurlKind(beta, turn, profile.tau, planned.center, planned.hold_beta_r).perturbed(
+                run.true_gains)
+        if not any_need:
+            return None
+        return StagePlan(f"{stage.name} correction", StageKind.CORRECTION, fields,
+                         {f"beta_{r.key}": fields[stage.side_of(r)].beta for r in ROLES}, stage.profile, duration,
+                         {}, stage.parts, stage.line, self)

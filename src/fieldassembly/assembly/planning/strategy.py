@@ -13,10 +13,10 @@ import math
 from dataclasses import dataclass
 
 from fieldassembly.assembly.planning.plan import AssemblyPlan, PlannerSettings, StagePlan
+from fieldassembly.assembly.planning.push import PushPlanner
 from fieldassembly.assembly.planning.stages import (
     CenteringPlanner,
     PlanningState,
-    PushPlanner,
     RotationPlanner,
     StagePlanner,
     WorkspaceCheck,
@@ -47,15 +47,8 @@ def stage_time_scales(problem: AssemblyProblem, stage: StagePlan) -> dict[str, f
     for role in ROLES:
         rho = problem.part(role).density
         rates[f"k/rho ({role})"] = problem.damping / rho
-        hpf = stage.fields.get(problem.side_of(role))
-        if hpf is None:
-            continue
-        p = hpf.parameters
-        for key in ("beta_r", "beta"):
-            if key in p:
-                rates[f"sqrt({key}/rho) ({role})"] = math.sqrt(abs(float(p[key])) / rho)
-        if "tau" in p:
-            rates[f"1/tau ({role})"] = 1.0 / float(p["tau"])
+        kind = stage.fields[stage.side_of(role)]
+        rates.update({f"{name} ({role})": rate for name, rate in kind.rates(rho).items()})
     return rates
 
 

@@ -31,7 +31,6 @@ Everything is vectorized with numpy over the trials of a chunk.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,16 +45,24 @@ from fieldassembly.assembly.judge import (
     assembly_errors_batch,
     judge,
 )
-from fieldassembly.assembly.planning import AssemblyPlan
-from fieldassembly.assembly.problem import ROLES, AssemblyProblem, Role
-from fieldassembly.physics import closed_form as cf
+from fieldassembly.assembly.planning import AssemblyPlan, StagePlan
+from fieldassembly.assembly.planning.kinds import FieldKind, Motion, NoField
+from fieldassembly.assembly.problem import PAPER_LINE, ROLES, AssemblyProblem, DividingLine, Role, Side
 from fieldassembly.physics.hybrid import handover_margin
-from fieldassembly.studies.montecarlo.sampling import TrialSet, actuated_plan, stage_arrays, trial_plan, trial_problem
+from fieldassembly.assembly.planning.policy import FeedbackSettings, IssuedStage
+from fieldassembly.studies.montecarlo.sampling import (
+    TrialSet,
+    actuated_plan,
+    trial_plan,
+    trial_policy,
+    trial_problem,
+    trial_stages,
+)
 
-__all__ = ["BatchResult", "run_batch", "seen_from_target", "centroids_of", "RK_STEPS"]
+__all__ = ["BatchResult", "run_batch", "seen_from_target", "centroids_of", "SAMPLES"]
 
-RK_STEPS = 256
 SAMPLES = 256
+"""Samples of every stage along its closed forms (the curl's active phase adds its RK4 steps)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,6 +86,8 @@ class BatchResult:
     pair : (N,) int, the pair's final state, index into :data:`fieldassembly.assembly.judge.PAIR_STATES`
     penetration : (N,) deepest contact (length; 0 without contact)
     first_contact : (N,) time of the first contact on the final push's clock (nan: none)
+    corrections : (N,) int, the corrective stages a closed-loop trial ran (0 open loop)
+    correction_time : (N,) the time they took
     """
 
     index: np.ndarray
@@ -95,6 +104,8 @@ class BatchResult:
     pair: np.ndarray
     penetration: np.ndarray
     first_contact: np.ndarray
+    corrections: np.ndarray = None
+    correction_time: np.ndarray = None
 
     def __len__(self) -> int:
         return len(self.index)
@@ -116,123 +127,27 @@ class _PartState:
         self.om = np.zeros_like(theta)
 
 
-def _angle(th0: np.ndarray, om0: np.ndarray, kind: str, p: dict, a: np.ndarray, rho: float, t: np.ndarray):
-    """Angle and rate at times t (N, M) since the stage start, from (th0, om0)."""
-    d0, r0 = cf.decay_response(om0[:, None], a[:, None], t)
-    th = th0[:, None] + d0
-    om = r0
-    if kind.startswith("curl"):
-        disp, rate = cf.fadeout_response(_col(p["beta"]) / rho, a[:, None], p["tau"], t)
-        th = th + disp
-        om = om + rate
-    return th, om
+def _shell_extreme(part, c: np.ndarray, th: np.ndarray, side: Side, line: DividingLine) -> np.ndarray:
+    """Signed distance to the dividing line of the shell's vertex nearest the other half plane (largest for a
+    part on the left, smallest on the right); on the paper's line ``x = 0`` it is the extreme x."""
+    rel = part.vertices_local - part.centroid
+    cos, sin = np.cos(th)[..., None], np.sin(th)[..., None]
+    x = c[..., 0, None] + cos * rel[:, 0] - sin * rel[:, 1]
+    if line != PAPER_LINE:
+        y = c[..., 1, None] + sin * rel[:, 0] + cos * rel[:, 1]
+        x = line.signed_distance(np.stack([x, y], axis=-1))
+    return x.max(axis=-1) if side is Side.LEFT else x.min(axis=-1)
 
 
-def _col(value) -> np.ndarray:
-    value = np.asarray(value, dtype=float)
-    return value[:, None] if value.ndim == 1 else value
-
-
-def _translation_closed(state_c, state_v, kind: str, p: dict, a, rho: float, t):
-    """Centroid (N, M, 2) and velocity for the kinds with a closed form (not the curl)."""
-    a2 = a[:, None]
-    if kind in ("radial", "radial hold"):
-        o = np.asarray(p["center"], dtype=float)
-        w_sq = _col(p["beta_r"]) / rho
-        out_c, out_v = [], []
-        for axis in (0, 1):
-            x, v = cf.oscillator_response((state_c[:, axis] - o[axis])[:, None], state_v[:, axis][:, None], a2,
-                                          w_sq, t)
-            out_c.append(x + o[axis])
-            out_v.append(v)
-        return np.stack(out_c, -1), np.stack(out_v, -1)
-    if kind == "push + radial hold":
-        return _push_then_radial(state_c, state_v, p, a, rho, t, float(p["hold_start"]), p["beta_r"], p["center"])
-    if kind == "push + dock":
-        # P1 wholly inside the corridor feels the dock as a plain radial field (planning.seating)
-        return _push_then_radial(state_c, state_v, p, a, rho, t, float(p["dock_start"]), p["beta_dock"],
-                                 p["dock_center"])
-    disp0, vel0 = cf.decay_response(state_v[:, None, :], a2[..., None], t[..., None])
-    c = state_c[:, None, :] + disp0
-    v = vel0
-    if kind in ("push", "push + dock"):
-        n = np.array([math.cos(p["angle"]), math.sin(p["angle"])])
-        d, r = cf.fadeout_response(_col(p["gamma"]) / rho, a2, p["tau"], t)
-        c = c + d[..., None] * n
-        v = v + r[..., None] * n
-    return c, v
-
-
-def _push_then_radial(state_c, state_v, p: dict, a, rho: float, t, t_switch: float, beta, center):
-    """The push (its FadeOut over by ``t_switch``), then a radial field's oscillator from the state there."""
-    c_push, v_push = _translation_closed(state_c, state_v, "push", p, a, rho, np.minimum(t, t_switch))
-    c_sw, v_sw = _translation_closed(state_c, state_v, "push", p, a, rho, np.full((len(a), 1), t_switch))
-    radial = {"center": center, "beta_r": beta}
-    c_r, v_r = _translation_closed(c_sw[:, 0], v_sw[:, 0], "radial", radial, a, rho, np.maximum(t - t_switch, 0.0))
-    after = (t > t_switch)[..., None]
-    return np.where(after, c_r, c_push), np.where(after, v_r, v_push)
-
-
-def _curl_translation(state: _PartState, p: dict, kind: str, a: np.ndarray, rho: float, T: np.ndarray):
-    """Integrate the complex offset through the curl's active phase (RK4), then close it.
-
-    Returns sample times (N, K), centroids and velocities (N, K, 2); the last sample is the stage end.
-    """
-    o = np.asarray(p["center"], dtype=float)
-    beta = np.asarray(p["beta"], dtype=float) * np.ones_like(a)
-    w_sq = (np.asarray(p["beta_r"], dtype=float) * np.ones_like(a) / rho) if kind == "curl + radial hold" \
-        else np.zeros_like(a)
-    tau = float(p["tau"])
-    t_active = np.minimum(T, tau * math.pi / 2)
-    h = t_active / RK_STEPS
-    z = (state.c[:, 0] - o[0]) + 1j * (state.c[:, 1] - o[1])
-    u = state.v[:, 0] + 1j * state.v[:, 1]
-    coef = 1j * beta / rho
-
-    def accel(s, z_, u_):
-        g = 1.0 - np.sin(np.clip(s / tau, 0.0, math.pi / 2))
-        return -a * u_ - w_sq * z_ + coef * g * z_
-
-    keep = max(1, RK_STEPS // 64)
-    times, zs, us = [np.zeros_like(a)], [z.copy()], [u.copy()]
-    s = np.zeros_like(a)
-    for step in range(RK_STEPS):
-        k1z, k1u = u, accel(s, z, u)
-        k2z, k2u = u + 0.5 * h * k1u, accel(s + 0.5 * h, z + 0.5 * h * k1z, u + 0.5 * h * k1u)
-        k3z, k3u = u + 0.5 * h * k2u, accel(s + 0.5 * h, z + 0.5 * h * k2z, u + 0.5 * h * k2u)
-        k4z, k4u = u + h * k3u, accel(s + h, z + h * k3z, u + h * k3u)
-        z = z + h / 6.0 * (k1z + 2 * k2z + 2 * k3z + k4z)
-        u = u + h / 6.0 * (k1u + 2 * k2u + 2 * k3u + k4u)
-        s = s + h
-        if (step + 1) % keep == 0:
-            times.append(s.copy())
-            zs.append(z.copy())
-            us.append(u.copy())
-    rest = np.maximum(T - t_active, 0.0)
-    t_after = rest[:, None] * np.linspace(0.0, 1.0, SAMPLES)[None, 1:]
-    xr, vr = cf.oscillator_response(z.real[:, None], u.real[:, None], a[:, None], w_sq[:, None], t_after)
-    xi, vi = cf.oscillator_response(z.imag[:, None], u.imag[:, None], a[:, None], w_sq[:, None], t_after)
-    t_all = np.concatenate([np.stack(times, -1), t_active[:, None] + t_after], axis=1)
-    z_all = np.concatenate([np.stack(zs, -1), xr + 1j * xi], axis=1)
-    u_all = np.concatenate([np.stack(us, -1), vr + 1j * vi], axis=1)
-    c_samples = np.stack([z_all.real + o[0], z_all.imag + o[1]], axis=-1)
-    v_samples = np.stack([u_all.real, u_all.imag], axis=-1)
-    return t_all, c_samples, v_samples
-
-
-def _rows(p: dict, rows: np.ndarray) -> dict:
-    return {k: (v[rows] if isinstance(v, np.ndarray) and v.ndim == 1 else v) for k, v in p.items()}
-
-
-def _line_bound(part, side: str, t_s, c_s, th_s, om_s, v_s):
+def _line_bound(part, side: Side, line: DividingLine, motion: Motion):
     """Depth of the shell over the dividing line at samples, and an upper bound between samples.
 
-    Depth > 0 means some vertex is over the line. Between two samples the extreme x departs from
+    Depth > 0 means some vertex is over the line. Between two samples the extreme distance departs from
     the chord by at most dt²/8 times its largest acceleration (estimated from the sampled rates and
     doubled for safety), plus the turn of the vertices, R |dtheta|.
     """
-    sign = 1.0 if side == "left" else -1.0
-    depth = sign * _shell_x(part, c_s, th_s, side)
+    t_s, c_s, v_s, th_s, om_s = motion
+    depth = side.sign * _shell_extreme(part, c_s, th_s, side, line)
     radius = part.radius
     dt = np.diff(t_s, axis=1)
     acc = (np.hypot(*np.moveaxis(np.diff(v_s, axis=1), -1, 0)) + radius * np.abs(np.diff(om_s, axis=1))) / \
@@ -242,22 +157,12 @@ def _line_bound(part, side: str, t_s, c_s, th_s, om_s, v_s):
     return depth, upper
 
 
-def _field_active(kind: str, p: dict, t: np.ndarray) -> np.ndarray:
-    """Where a half plane's field acts in a way that depends on the half plane (a straddling part's
-    resultant is then partial). The seating dock does not count: it is the same field on both sides
-    of the dividing line (the corridor's radial field), so a part crossing the line inside it feels it whole."""
-    if kind in ("none", "dock"):
-        return np.zeros(t.shape, dtype=bool)
-    if kind in ("push", "curl", "push + dock"):
-        return t <= float(p["tau"]) * math.pi / 2
-    return np.ones(t.shape, dtype=bool)
-
-
-def _shell_x(part, c: np.ndarray, th: np.ndarray, side: str) -> np.ndarray:
-    """Extreme x of the shell toward the dividing line: max for the left part, min for the right one."""
-    rel = part.vertices_local - part.centroid
-    x = c[..., 0, None] + np.cos(th)[..., None] * rel[:, 0] - np.sin(th)[..., None] * rel[:, 1]
-    return x.max(axis=-1) if side == "left" else x.min(axis=-1)
+def _side_dependent(stage: StagePlan, t: np.ndarray) -> np.ndarray:
+    """Whether any field of the stage acts in a way that depends on the half plane at times t."""
+    out = np.zeros(t.shape, dtype=bool)
+    for kind in stage.fields.values():
+        out |= kind.side_dependent(t)
+    return out
 
 
 def _polygons(part, poses: np.ndarray):
@@ -351,16 +256,178 @@ def _frame_poses(part, c: np.ndarray, th: np.ndarray) -> np.ndarray:
     return np.stack([c[..., 0] - (cos * cx - sin * cy), c[..., 1] - (sin * cx + cos * cy), th], axis=-1)
 
 
-def _stage_active(spec, t: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
-    """Whether any field of the stage acts at times t (per trial rows)."""
-    out = np.zeros(t.shape, dtype=bool)
-    for kind, params in spec.fields.values():
-        out |= _field_active(kind, params if rows is None else _rows(params, rows), t)
-    return out
+def _exit_context(parts: dict, plan: AssemblyPlan) -> dict:
+    """What ``FieldKind.closed_form_exits`` reads: the targets, the parts' radii, P2's target centroid."""
+    return {"targets": plan.targets, "radius": parts["inserting"].radius, "other_radius": parts["inserted"].radius,
+            "other_target_centroid": parts["inserted"].centroid_world(plan.targets["inserted"])}
+
+
+def _distances(part1, part2, poses1: np.ndarray, poses2: np.ndarray) -> np.ndarray:
+    """Distances between part1 and part2 at K pairs of frame poses (K, 3), vectorized (shapely)."""
+    return shapely.distance(_polygons(part1, poses1), _polygons(part2, poses2))
+
+
+class _Sweep:
+    """One block of trials swept through the plan's stages along the closed forms (see :func:`run_batch`)."""
+
+    def __init__(self, problem: AssemblyProblem, plan: AssemblyPlan, trials: TrialSet, force_exact: bool,
+                 feedback: FeedbackSettings | None = None, seed: int = 0):
+        self.problem, self.plan, self.trials = problem, plan, trials
+        self.n = n = len(trials)
+        self.stages = trial_stages(plan, problem, trials)
+        self.parts = {r: problem.part(r) for r in ROLES}
+        self.rho = {r: self.parts[r].density for r in ROLES}
+        self.a = {r: trials.damping / self.rho[r] for r in ROLES}
+        self.states = {r: _PartState(trials.centroid[r], trials.theta[r]) for r in ROLES}
+        self.needs_exact = np.full(n, bool(force_exact))
+        self.violated = np.zeros(n, dtype=bool)
+        self.overlap_area = np.zeros(n)
+        self.push_start = np.zeros((n, 3))
+        self.tol_overlap = problem.tolerance.overlap * min(self.parts[r].area for r in ROLES)
+        self.contact = problem.contact is not None
+        self.handover = np.zeros(n, dtype=bool)
+        self.margin = handover_margin(*(self.parts[r] for r in ROLES))
+        self.final_push = plan.final_push_index
+        self.final_starts = {r: [np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n), np.zeros(n)] for r in ROLES}
+        self.hand_time = np.zeros(n)
+        self.hand_policy: dict[int, tuple] = {}
+        self.policy = None if feedback is None else trial_policy(plan, problem, trials, feedback, seed, self.stages)
+        self.initial_policy = None if self.policy is None else self.policy.take(np.arange(n))
+
+    def _issued(self):
+        """The stages to run: the plan's, or the policy's (each observed once it has run)."""
+        if self.policy is None:
+            for index, stage in enumerate(self.stages):
+                yield IssuedStage(stage, index)
+            return
+        while (issued := self.policy.next_stage()) is not None:
+            yield issued
+            true = {r: np.column_stack([self.states[r].c, self.states[r].th]) for r in ROLES}
+            self.policy.observe(issued, true)
+
+    def run(self) -> None:
+        for issued in self._issued():
+            stage = issued.stage
+            if issued.plan_index == self.final_push and issued.correction == 0:
+                st = self.states[Role.INSERTING]
+                self.push_start = _frame_poses(self.parts[Role.INSERTING], st.c, st.th)
+            samples, starts = self._advance(stage)
+            final = issued.final_phase
+            over = {r: self._check_line(stage, r, samples[r], starts[r], final, samples) for r in ROLES}
+            if final and self.contact:
+                self._locate_handover(issued, samples, over)
+            else:
+                for r in ROLES:
+                    self.violated |= np.any(over[r], axis=1)
+                if final:
+                    self._check_closed_form(stage, samples)
+
+    def _advance(self, stage: StagePlan):
+        """Every part's closed-form samples over the stage, and the state at its end."""
+        samples, starts = {}, {}
+        for role in ROLES:
+            st = self.states[role]
+            starts[role] = (st.c.copy(), st.v.copy(), st.th.copy(), st.om.copy())
+            kind = stage.acting(role)
+            motion = kind.samples(st.c, st.v, st.th, st.om, self.a[role], self.rho[role], stage.duration, SAMPLES)
+            if motion is None:
+                # no closed form (an actuator array, or a kind without one): the exact engine runs these trials
+                self.needs_exact[:] = True
+                motion = NoField().samples(st.c, st.v, st.th, st.om, self.a[role], self.rho[role], stage.duration,
+                                           SAMPLES)
+            samples[role] = motion
+            st.c, st.v, st.th, st.om = (motion.c[:, -1].copy(), motion.v[:, -1].copy(), motion.th[:, -1].copy(),
+                                        motion.om[:, -1].copy())
+        return samples, starts
+
+    def _check_line(self, stage: StagePlan, role: Role, motion: Motion, start, final: bool, samples) -> np.ndarray:
+        """Flag trials whose part nears the dividing line under a side-dependent field; return the samples over
+        the line where the stage does not allow it (for P1 without contact, measure the overlaps)."""
+        part, side, line = self.parts[role], stage.side_of(role), stage.line
+        depth, upper = _line_bound(part, side, line, motion)
+        near = np.concatenate([upper > 0, depth[:, -1:] > 0], axis=1)
+        flagged = np.flatnonzero(np.any(near & _side_dependent(stage, motion.t), axis=1))
+        kind = stage.acting(role)
+        if flagged.size:
+            flagged = self._refine(stage, role, kind, flagged, start)
+        self.needs_exact[flagged] = True
+        over = depth > 1e-9 * max(1.0, part.radius)
+        allow = stage.parts[role].crossing_after
+        if allow is not None:
+            over &= motion.t < allow
+        if role is Role.INSERTING and final and not self.contact:
+            self._measure_overlaps(motion, depth, samples[Role.INSERTED])
+        return over
+
+    def _refine(self, stage: StagePlan, role: Role, kind, flagged: np.ndarray, start) -> np.ndarray:
+        """Re-evaluate the closed forms of the flagged trials on finer grids; keep those still near the line."""
+        part, side, line = self.parts[role], stage.side_of(role), stage.line
+        c0, v0, th0, om0 = (x[flagged] for x in start)
+        kr, ar = kind.take(flagged), self.a[role][flagged]
+        T = stage.duration
+        for m in (SAMPLES * 16, SAMPLES * 128):
+            t_f = T[flagged, None] * np.linspace(0.0, 1.0, m)[None, :]
+            moved = kr.translation(c0, v0, ar, self.rho[role], t_f)
+            if moved is None:
+                return flagged
+            th_f, om_f = kr.angle_response(th0, om0, ar, self.rho[role], t_f)
+            d_f, u_f = _line_bound(part, side, line, Motion(t_f, moved[0], moved[1], th_f, om_f))
+            near_f = np.concatenate([u_f > 0, d_f[:, -1:] > 0], axis=1)
+            keep = np.any(near_f & _side_dependent(stage, t_f), axis=1)
+            flagged, c0, v0, th0, om0, ar = (x[keep] for x in (flagged, c0, v0, th0, om0, ar))
+            kr = kr.take(np.flatnonzero(keep))
+            if not flagged.size:
+                break
+        return flagged
+
+    def _measure_overlaps(self, motion: Motion, depth: np.ndarray, other: Motion) -> None:
+        """P1 over the line in the final push, without contact: the overlap areas with P2 at moved samples.
+
+        The overlap can only change where the part has moved: keep the samples that are a hundredth of its
+        radius (or a milliradian) past the last kept one, and the end.
+        """
+        p1, p2 = self.parts[Role.INSERTING], self.parts[Role.INSERTED]
+        crossed = depth > 0.0
+        crossed &= _moved(motion.c, motion.th, 0.01 * p1.radius, 1e-3)
+        rows, cols = np.nonzero(crossed)
+        if rows.size:
+            p1_poses = _frame_poses(p1, motion.c[rows, cols], motion.th[rows, cols])
+            p2_poses = _frame_poses(p2, other.c[rows, cols], other.th[rows, cols])
+            area = _overlap_areas(p1, p2, p1_poses, p2_poses)
+            np.maximum.at(self.overlap_area, rows, area)
+
+    def _check_closed_form(self, stage: StagePlan, samples: dict) -> None:
+        """Without contact: trials where P1's kind says its closed form may not hold run on the exact engine."""
+        exits = stage.acting(Role.INSERTING).closed_form_exits(samples[Role.INSERTING], samples[Role.INSERTED],
+                                                               _exit_context(self.parts, self.plan))
+        if exits is not None:
+            self.needs_exact |= exits[0].any(axis=1)
+
+    def _locate_handover(self, issued: IssuedStage, samples: dict, final_over: dict) -> None:
+        """Where each trial not yet handed over hands over to the contact engine in this stage, and its state there
+        (with the policy's state for a closed-loop trial)."""
+        hand_index = _handover_index(self.parts, samples, self.margin, issued.stage.acting(Role.INSERTING), self.plan)
+        new = (hand_index >= 0) & ~self.handover
+        cols = np.where(new, hand_index, SAMPLES - 1)
+        rows = np.arange(self.n)
+        upto = np.arange(SAMPLES)[None, :] <= cols[:, None]
+        for role in ROLES:
+            self.violated |= np.any(final_over[role] & upto, axis=1) & ~self.handover
+            m = samples[role]
+            for slot, values in enumerate((m.c[rows, cols], m.v[rows, cols], m.th[rows, cols], m.om[rows, cols])):
+                self.final_starts[role][slot][new] = values[new]
+        self.hand_time[new] = samples[Role.INSERTING].t[rows, cols][new]
+        if self.policy is not None and new.any():
+            handed = np.flatnonzero(new)
+            snapshot = self.policy.take(handed)
+            for k, row in enumerate(handed):
+                self.hand_policy[int(row)] = (snapshot, k)
+        self.handover |= new
 
 
 def run_batch(problem: AssemblyProblem, plan: AssemblyPlan, trials: TrialSet, exact_fallback: bool = True,
-              force_exact: bool = False, actuator_pitch: float | None = None) -> BatchResult:
+              force_exact: bool = False, actuator_pitch: float | None = None,
+              feedback: FeedbackSettings | None = None, seed: int = 0) -> BatchResult:
     """Simulate a block of trials of ``plan`` (see the module docstring).
 
     Parameters
@@ -377,124 +444,39 @@ def run_batch(problem: AssemblyProblem, plan: AssemblyPlan, trials: TrialSet, ex
     actuator_pitch : float, optional
         Realize the fields by discrete actuator arrays of this pitch (:func:`actuated_plan`). Their
         per-cell forces have no closed-form motion, so every trial runs on the exact engine.
-
+    feedback : FeedbackSettings, optional
+        Run the plan closed loop (:mod:`fieldassembly.assembly.planning.policy`), each trial's sensings drawn
+        from its own generator ``default_rng([seed, trial, SENSING_STREAM])``; the corrections are closed forms
+        too, planned for every trial at once.
+    seed : int
+        The run's seed (for the sensings).
 
     With a contact model (``problem.contact``) the closed forms run into the final push as far as the
     parts are certain to stay farther apart than the hybrid engine's handover margin
     (:func:`_handover_index`); from the closed-form state at that sample the trial continues on the
-    per-trial engine (:func:`fieldassembly.assembly.execution.execute` with ``start_stage`` and ``start_time``),
-    which simulates the contact. A seated plan (a dock in the final push,
+    per-trial engine (:func:`fieldassembly.assembly.execution.execute` with ``start_stage`` and
+    ``start_time``), which simulates the contact. A seated plan (a dock in the final push,
     :mod:`fieldassembly.assembly.planning.seating`) hands every trial over.
     """
-    force_exact = force_exact or actuator_pitch is not None
-    n = len(trials)
-    arrays = stage_arrays(plan, problem, trials)
-    sides = {r: problem.side_of(r) for r in ROLES}
-    parts = {r: problem.part(r) for r in ROLES}
-    rho = {r: parts[r].density for r in ROLES}
-    a = {r: trials.damping / rho[r] for r in ROLES}
-    states = {r: _PartState(trials.centroid[r], trials.theta[r]) for r in ROLES}
-    needs_exact = np.full(n, bool(force_exact))
-    violated = np.zeros(n, dtype=bool)
-    overlap_area = np.zeros(n)
-    push_start = np.zeros((n, 3))
-    tol_overlap = problem.tolerance.overlap * min(parts["inserting"].area, parts["inserted"].area)
-    never = np.iinfo(int).max
-    first_overlap = np.full(n, never)
-    contact = problem.contact is not None
-    handover = np.zeros(n, dtype=bool)
-    margin = handover_margin(*(parts[r] for r in ROLES))
-    unit = np.linspace(0.0, 1.0, SAMPLES)[None, :]
-    final_push = plan.final_push_index
-    final_starts = {}
-    final_over = {}
-    hand_time = np.zeros(n)
-    for s_index, spec in enumerate(arrays):
-        T = spec.duration
-        crossing = spec.crossing_after is not None
-        if s_index == final_push:
-            push_start = _frame_poses(parts["inserting"], states["inserting"].c, states["inserting"].th)
-        samples = {}
-        starts = {}
-        for role in ROLES:
-            kind, p = spec.fields[sides[role]]
-            st = states[role]
-            starts[role] = (st.c.copy(), st.v.copy(), st.th.copy(), st.om.copy())
-            if kind.startswith("curl"):
-                t_s, c_s, v_s = _curl_translation(st, p, kind, a[role], rho[role], T)
-            else:
-                t_s = T[:, None] * unit
-                c_s, v_s = _translation_closed(st.c, st.v, kind, p, a[role], rho[role], t_s)
-            th_s, om_s = _angle(st.th, st.om, kind, p, a[role], rho[role], t_s)
-            samples[role] = (t_s, c_s, th_s, om_s, v_s)
-            st.c, st.v, st.th, st.om = c_s[:, -1].copy(), v_s[:, -1].copy(), th_s[:, -1].copy(), om_s[:, -1].copy()
+    sweep = _Sweep(problem, plan, trials, force_exact or actuator_pitch is not None, feedback, seed)
+    sweep.run()
+    return _finish(sweep, exact_fallback or force_exact, actuator_pitch)
 
-        for role in ROLES:
-            t_s, c_s, th_s, om_s, v_s = samples[role]
-            kind, p = spec.fields[sides[role]]
-            radius = parts[role].radius
-            depth, upper = _line_bound(parts[role], sides[role], t_s, c_s, th_s, om_s, v_s)
-            active = _stage_active(spec, t_s)
-            near = np.concatenate([upper > 0, depth[:, -1:] > 0], axis=1)
-            flagged = np.flatnonzero(np.any(near & active, axis=1))
-            if flagged.size and not kind.startswith("curl"):
-                # refine: re-evaluate the closed forms of the flagged trials on finer grids
-                c0, v0, th0, om0 = (x[flagged] for x in starts[role])
-                pr, ar = _rows(p, flagged), a[role][flagged]
-                for m in (SAMPLES * 16, SAMPLES * 128):
-                    t_f = T[flagged, None] * np.linspace(0.0, 1.0, m)[None, :]
-                    c_f, v_f = _translation_closed(c0, v0, kind, pr, ar, rho[role], t_f)
-                    th_f, om_f = _angle(th0, om0, kind, pr, ar, rho[role], t_f)
-                    d_f, u_f = _line_bound(parts[role], sides[role], t_f, c_f, th_f, om_f, v_f)
-                    near_f = np.concatenate([u_f > 0, d_f[:, -1:] > 0], axis=1)
-                    keep = np.any(near_f & _stage_active(spec, t_f, flagged), axis=1)
-                    flagged, c0, v0, th0, om0, ar = (x[keep] for x in (flagged, c0, v0, th0, om0, ar))
-                    pr = _rows(pr, np.flatnonzero(keep))
-                    if not flagged.size:
-                        break
-            needs_exact[flagged] = True
-            over = depth > 1e-9 * max(1.0, radius)
-            if role == "inserting" and crossing:
-                over &= t_s < spec.crossing_after
-            if s_index == final_push and contact:
-                final_over[role] = over
-            else:
-                violated |= np.any(over, axis=1)
-            if role == "inserting" and s_index == final_push and not contact:
-                # the overlap can only change where the part has moved: keep the samples that are
-                # a hundredth of its radius (or a milliradian) past the last kept one, and the end
-                crossed = depth > 0.0
-                crossed &= _moved(c_s, th_s, 0.01 * radius, 1e-3)
-                rows, cols = np.nonzero(crossed)
-                if rows.size:
-                    p1_poses = _frame_poses(parts["inserting"], c_s[rows, cols], th_s[rows, cols])
-                    _, c2_s, th2_s = samples["inserted"][:3]
-                    p2_poses = _frame_poses(parts["inserted"], c2_s[rows, cols], th2_s[rows, cols])
-                    area = _overlap_areas(parts["inserting"], parts["inserted"], p1_poses, p2_poses)
-                    np.maximum.at(overlap_area, rows, area)
-                    hit = area > tol_overlap
-                    np.minimum.at(first_overlap, rows[hit], cols[hit])
-        if s_index == final_push and contact:
-            hand_index = _handover_index(parts, samples, margin, spec.fields[sides["inserting"]], plan)
-            handover = hand_index >= 0
-            cols = np.where(handover, hand_index, SAMPLES - 1)
-            for role in ROLES:
-                upto = np.arange(SAMPLES)[None, :] <= cols[:, None]
-                violated |= np.any(final_over[role] & upto, axis=1)
-                t_s, c_s, th_s, om_s, v_s = samples[role]
-                rows = np.arange(n)
-                final_starts[role] = (c_s[rows, cols], v_s[rows, cols], th_s[rows, cols], om_s[rows, cols])
-            hand_time = samples["inserting"][0][np.arange(n), cols]
-    final = {r: _frame_poses(parts[r], states[r].c, states[r].th) for r in ROLES}
-    exact = needs_exact & (exact_fallback or force_exact)
+
+def _finish(sweep: _Sweep, exact_fallback: bool, actuator_pitch: float | None) -> BatchResult:
+    """Run the flagged and the handed-over trials on the per-trial engine, then judge every trial."""
+    problem, plan, trials, parts, n = sweep.problem, sweep.plan, sweep.trials, sweep.parts, sweep.n
+    final = {r: _frame_poses(parts[r], sweep.states[r].c, sweep.states[r].th) for r in ROLES}
+    exact = sweep.needs_exact & exact_fallback
     penetration = np.zeros(n)
     first_contact = np.full(n, np.nan)
     code = np.full(n, NO_CONTACT)
+    final_push = sweep.final_push
 
     def record(row: int, result) -> None:
         for r in ROLES:
             final[r][row] = result.final_poses[r].as_array()
-        overlap_area[row] = result.overlap.max_area if result.overlap else 0.0
+        sweep.overlap_area[row] = result.overlap.max_area if result.overlap else 0.0
         summary = result.contact
         if summary is not None:
             penetration[row] = summary.max_penetration
@@ -502,34 +484,54 @@ def run_batch(problem: AssemblyProblem, plan: AssemblyPlan, trials: TrialSet, ex
                 first_contact[row] = summary.first_time
             code[row] = final_contact_code(result.stages[-1].trajectory)
 
+    policy = sweep.policy
+    corrections = np.zeros(n, dtype=int) if policy is None else policy.corrections.copy()
+    correction_time = np.zeros(n) if policy is None else policy.correction_time.copy()
+
+    def count(row: int, result) -> None:
+        if result.feedback is not None:
+            corrections[row] = result.feedback.correction_count
+            correction_time[row] = result.feedback.correction_time
+
     for row in np.flatnonzero(exact):
-        row_plan = trial_plan(plan, problem, trials, int(row), arrays)
+        row_plan = trial_plan(plan, problem, trials, int(row), sweep.stages)
         if actuator_pitch is not None:
             row_plan = actuated_plan(row_plan, problem, actuator_pitch)
-        result = execute(trial_problem(problem, trials, int(row)), row_plan)
+        start = None if policy is None else sweep.initial_policy.take([int(row)])
+        result = execute(trial_problem(problem, trials, int(row)), row_plan, policy=start)
         record(int(row), result)
-        push_start[row] = result.stages[final_push - 1].end_poses[Role.INSERTING].as_array()
-        violated[row] = bool(result.violations)
-    handover &= ~exact
+        count(int(row), result)
+        before = next(s for s in result.stages if s.name == plan.stages[final_push - 1].name)
+        sweep.push_start[row] = before.end_poses[Role.INSERTING].as_array()
+        sweep.violated[row] = bool(result.violations)
+    handover = sweep.handover & ~exact
     for row in np.flatnonzero(handover):
-        row_plan = trial_plan(plan, problem, trials, int(row), arrays)
-        poses = {r: parts[r].pose_from_centroid(final_starts[r][0][row], float(final_starts[r][2][row])) for r in ROLES}
-        velocities = {r: np.array([*final_starts[r][1][row], final_starts[r][3][row]]) for r in ROLES}
+        row_plan = trial_plan(plan, problem, trials, int(row), sweep.stages)
+        starts = sweep.final_starts
+        poses = {r: parts[r].pose_from_centroid(starts[r][0][row], float(starts[r][2][row])) for r in ROLES}
+        velocities = {r: np.array([*starts[r][1][row], starts[r][3][row]]) for r in ROLES}
+        if policy is None:
+            resume = dict(start_stage=final_push)
+        else:
+            snapshot, k = sweep.hand_policy[int(row)]
+            resume = dict(policy=snapshot.take([k]))
         result = execute(trial_problem(problem, trials, int(row)), row_plan, initial_poses=poses,
-                         initial_velocities=velocities, start_stage=final_push, start_time=float(hand_time[row]))
+                         initial_velocities=velocities, start_time=float(sweep.hand_time[row]), **resume)
         record(int(row), result)
-        violated[row] = violated[row] or bool(result.violations)
-    overlapped = overlap_area > tol_overlap
-    errors = assembly_errors_batch(problem, final["inserting"], final["inserted"])
-    verdict = judge(problem, violated, overlapped, errors.position, errors.orientation, penetration, code)
+        count(int(row), result)
+        sweep.violated[row] = sweep.violated[row] or bool(result.violations)
+    overlapped = sweep.overlap_area > sweep.tol_overlap
+    errors = assembly_errors_batch(problem, final[Role.INSERTING], final[Role.INSERTED])
+    verdict = judge(problem, sweep.violated, overlapped, errors.position, errors.orientation, penetration, code)
     success, cause = np.atleast_1d(verdict.success), np.atleast_1d(verdict.cause)
     pair = np.atleast_1d(verdict.pair) * np.ones(n, dtype=int)
-    return BatchResult(trials.index.copy(), final, push_start, errors, success, cause, violated, overlapped,
-                       overlap_area, needs_exact, exact | handover if contact else np.zeros(n, dtype=bool),
-                       pair, penetration, first_contact)
+    contact = exact | handover if sweep.contact else np.zeros(n, dtype=bool)
+    return BatchResult(trials.index.copy(), final, sweep.push_start, errors, success, cause, sweep.violated,
+                       overlapped, sweep.overlap_area, sweep.needs_exact, contact, pair, penetration, first_contact,
+                       corrections, correction_time)
 
 
-def _handover_index(parts: dict, samples: dict, margin: float, p1_field: tuple, plan: AssemblyPlan) -> np.ndarray:
+def _handover_index(parts: dict, samples: dict, margin: float, p1_kind: FieldKind, plan: AssemblyPlan) -> np.ndarray:
     """Per trial, the sample of the final push after which the parts may come within ``margin`` (-1: never).
 
     Over the interval between two samples every vertex of either part travels at most ``L``: the chord
@@ -540,13 +542,14 @@ def _handover_index(parts: dict, samples: dict, margin: float, p1_field: tuple, 
     radii); where an interval is not cleared by them, the polygon distances at its ends are taken. The
     first interval not cleared is where the trial is handed over, at its first sample.
 
-    With a seating dock, the closed form (a plain radial field) holds only while P1 lies wholly inside
-    the corridor and P2 wholly outside it: a trial whose P1 leaves the planned line, or whose P2 its
-    pose, by more than half the corridor's pad and clearance hands over at the dock's start.
+    Where P1's kind says its closed form stops holding because of the other part
+    (``FieldKind.closed_form_exits``: the seating dock holds only while P1 lies wholly inside the corridor
+    and P2 wholly outside it), a trial that gets there first hands over at the sample before.
     """
     r1, r2 = parts["inserting"].radius, parts["inserted"].radius
-    t1, c1, th1, om1, v1 = samples["inserting"]
-    _, c2, th2, om2, v2 = samples["inserted"]
+    m1, m2 = samples["inserting"], samples["inserted"]
+    t1, c1, v1, th1, om1 = m1
+    _, c2, v2, th2, om2 = m2
     n, m = th1.shape
     dt = np.diff(t1, axis=1)
     speed = (np.hypot(*np.moveaxis(v1, -1, 0)) + r1 * np.abs(om1) + np.hypot(*np.moveaxis(v2, -1, 0))
@@ -570,27 +573,13 @@ def _handover_index(parts: dict, samples: dict, margin: float, p1_field: tuple, 
         lower[rows, cols] = _distances(parts["inserting"], parts["inserted"], p1, p2)
     open_intervals = not_cleared(lower)
     out = np.where(open_intervals.any(axis=1), open_intervals.argmax(axis=1), -1)
-    kind, p = p1_field
-    if kind == "push + dock":
-        start = float(p["dock_start"])
-        goal = np.asarray(p["dock_center"], dtype=float)
-        n_vec = np.array([math.cos(p["angle"]), math.sin(p["angle"])])
-        lateral = np.abs((c1 - goal) @ np.array([-n_vec[1], n_vec[0]]))
-        theta1 = plan.targets["inserting"].theta
-        pose2 = plan.targets["inserted"]
-        c2_goal = parts["inserted"].centroid_world(pose2)
-        off1 = lateral + r1 * np.abs(th1 - theta1)
-        off2 = np.hypot(*np.moveaxis(c2 - c2_goal, -1, 0)) + r2 * np.abs(th2 - pose2.theta)
-        bad = (t1 >= start) & ((off1 > 0.5 * float(p["pad"])) | (off2 > 0.5 * float(p["clearance"])))
+    exits = p1_kind.closed_form_exits(m1, m2, _exit_context(parts, plan))
+    if exits is not None:
+        bad, since = exits
         if out.size:
             bad &= (np.arange(m)[None, :] <= np.where(out >= 0, out, m - 1)[:, None])
         leave = bad.any(axis=1)
         if leave.any():
-            at_start = np.argmax(t1 >= start, axis=1)
+            at_start = np.argmax(t1 >= since, axis=1)
             out[leave] = np.maximum(at_start[leave] - 1, 0)
     return out
-
-
-def _distances(part1, part2, poses1: np.ndarray, poses2: np.ndarray) -> np.ndarray:
-    """Distances between part1 and part2 at K pairs of frame poses (K, 3), vectorized (shapely)."""
-    return shapely.distance(_polygons(part1, poses1), _polygons(part2, poses2))

@@ -27,19 +27,19 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
-from fieldassembly.assembly.planning import AssemblyPlan, HalfPlaneField
+from fieldassembly.assembly.planning import AssemblyPlan, FieldGains, StagePlan
+from fieldassembly.assembly.planning.kinds import ActuatedKind
+from fieldassembly.assembly.planning.policy import FeedbackSettings, PolicyRun
 from fieldassembly.assembly.problem import ROLES, AssemblyProblem, allowed_centroids
 from fieldassembly.errors import MonteCarloError
-from fieldassembly.geometry.pose import wrap_angles
-from fieldassembly.physics import closed_form as cf
 
 __all__ = [
     "ErrorModel",
     "MonteCarloSpec",
     "TrialSet",
-    "StageArrays",
     "draw_trials",
-    "stage_arrays",
+    "trial_stages",
+    "trial_policy",
     "trial_plan",
     "trial_problem",
     "actuated_plan",
@@ -80,6 +80,7 @@ class MonteCarloSpec:
     damping_error: ErrorModel = field(default_factory=ErrorModel)
     timing_jitter: ErrorModel = field(default_factory=ErrorModel)
     actuator_pitch: float | None = None
+    push_direction_error: ErrorModel = field(default_factory=ErrorModel)
 
     def __post_init__(self) -> None:
         if self.trials < 1:
@@ -112,7 +113,8 @@ class MonteCarloSpec:
                    sensing_error=error("sensing_error"),
                    radial_error=ErrorModel(fe.get("radial", 0.0), dist), curl_error=ErrorModel(fe.get("curl", 0.0), dist),
                    push_error=ErrorModel(fe.get("push", 0.0), dist), damping_error=error("damping_error"),
-                   timing_jitter=error("timing_jitter"), actuator_pitch=section.get("actuator_pitch"))
+                   timing_jitter=error("timing_jitter"), actuator_pitch=section.get("actuator_pitch"),
+                   push_direction_error=error("push_direction_error"))
 
     def with_value(self, name: str, value: float) -> "MonteCarloSpec":
         """A copy with one error scale (``sensing_sigma``, ``curl_error``, …) set, for sweeps."""
@@ -137,6 +139,11 @@ class TrialSet:
     gain_push: np.ndarray
     damping: np.ndarray
     durations: np.ndarray
+    push_angle: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.push_angle is None:
+            object.__setattr__(self, "push_angle", np.zeros(len(self.index)))
 
     def __len__(self) -> int:
         return len(self.index)
@@ -146,7 +153,7 @@ class TrialSet:
         return TrialSet(self.index[rows], {r: v[rows] for r, v in self.centroid.items()},
                         {r: v[rows] for r, v in self.theta.items()}, {r: v[rows] for r, v in self.sensed.items()},
                         self.gain_radial[rows], self.gain_curl[rows], self.gain_push[rows], self.damping[rows],
-                        self.durations[rows])
+                        self.durations[rows], self.push_angle[rows])
 
 
 def draw_trials(problem: AssemblyProblem, plan: AssemblyPlan, spec: MonteCarloSpec, start: int, stop: int) -> TrialSet:
@@ -159,6 +166,7 @@ def draw_trials(problem: AssemblyProblem, plan: AssemblyPlan, spec: MonteCarloSp
     gains = np.empty((n, 3))
     damping = np.empty(n)
     durations = np.empty((n, n_stages))
+    push_angle = np.empty(n)
     nominal_durations = np.array([s.duration for s in plan.stages])
     ws = problem.workspace
     for row, index in enumerate(range(start, stop)):
@@ -179,78 +187,53 @@ def draw_trials(problem: AssemblyProblem, plan: AssemblyPlan, spec: MonteCarloSp
         damping[row] = problem.damping * (1.0 + spec.damping_error.draw(rng))
         durations[row] = np.maximum(nominal_durations + spec.timing_jitter.draw(rng, n_stages),
                                     0.1 * nominal_durations)
+        # drawn last, so that the draws above are those of a run without it
+        push_angle[row] = spec.push_direction_error.draw(rng)
     if np.any(damping <= 0) or np.any(gains <= 0):
         raise MonteCarloError("monte_carlo: an error draw made a damping or a field gain <= 0; use smaller scales")
     return TrialSet(np.arange(start, stop), centroid, theta, sensed, gains[:, 0], gains[:, 1], gains[:, 2],
-                    damping, durations)
+                    damping, durations, push_angle)
 
 
-@dataclass(frozen=True, eq=False)
-class StageArrays:
-    """One stage of the trials' plans as arrays: kind and parameters of each half plane's field."""
+def trial_stages(plan: AssemblyPlan, problem: AssemblyProblem, trials: TrialSet) -> list[StagePlan]:
+    """Every trial's plan as a batch: the single source for the batch engine and :func:`trial_plan`.
 
-    name: str
-    duration: np.ndarray                 # (N,)
-    fields: dict                         # side -> (kind, {parameter: scalar or (N,) array})
-    crossing_after: float | None = None  # as StagePlan.crossing_after
-
-
-def stage_arrays(plan: AssemblyPlan, problem: AssemblyProblem, trials: TrialSet) -> list[StageArrays]:
-    """Every trial's plan, as arrays: the single source for the batch engine and :func:`trial_plan`.
-
-    Curls are re-planned from the trials' sensed angles (inverse of eq. 15 with the nominal
-    damping) and so is the rotation stage's settle time; the fields then apply the trials' gains;
-    every stage lasts its jittered duration.
+    Each stage is re-planned from the trials' sensed angles by the stage planner that made it
+    (``StagePlanner.replan``: the rotation's curls and settle time, eq. 15 inverted with the nominal
+    damping); the fields then apply the trials' gains (``FieldKind.perturbed``); every stage lasts its
+    jittered duration. The stages' per-trial values are (N,) arrays.
     """
-    tol = plan.settings.settle_fraction * problem.tolerance.orientation
+    gains = FieldGains(trials.gain_radial, trials.gain_curl, trials.gain_push, trials.push_angle)
     out = []
     for s_index, stage in enumerate(plan.stages):
-        duration = trials.durations[:, s_index].copy()
-        settle = np.zeros(len(trials))
-        replanned = False
-        sides = {}
-        for side, hpf in stage.fields.items():
-            p = dict(hpf.parameters)
-            if "beta_r" in p:
-                p["beta_r"] = p["beta_r"] * trials.gain_radial
-            if hpf.kind.has_curl:
-                role = next(r for r in ROLES if problem.side_of(r) == side)
-                profile = cf.FadeOut(tau=p["tau"])
-                turn = wrap_angles(plan.targets[role].theta - trials.sensed[role])
-                planned = turn / cf.damping_reciprocal(plan.damping, profile)
-                settle = np.maximum(settle, cf.first_order_settle_time(planned, problem.part(role).density,
-                                                                       plan.damping, profile, tol))
-                replanned = True
-                p["turn"] = turn
-                p["beta"] = planned * trials.gain_curl
-            if "gamma" in p:
-                p["gamma"] = p["gamma"] * trials.gain_push
-            if "beta_dock" in p:
-                p["beta_dock"] = p["beta_dock"] * trials.gain_radial
-            sides[side] = (hpf.kind, p)
-        if replanned:
-            duration = np.maximum(settle + duration - stage.duration, 0.1 * settle)
-        out.append(StageArrays(stage.name, duration, sides, stage.crossing_after))
+        drawn = trials.durations[:, s_index].copy()
+        batch = stage if stage.planner is None else stage.planner.replan(stage, problem, plan, trials.sensed)
+        if batch is stage:
+            duration = drawn
+        else:
+            # the trial's jitter on the re-planned settle time, never below a tenth of it
+            duration = np.maximum(batch.duration + drawn - stage.duration, 0.1 * batch.duration)
+        out.append(batch.with_fields({side: kind.perturbed(gains) for side, kind in batch.fields.items()},
+                                     duration=duration))
     return out
 
 
-def _row(value, row: int):
-    """One trial's value of a parameter that is either shared (scalar, list) or per trial ((N,) array)."""
-    return float(value[row]) if isinstance(value, np.ndarray) and value.ndim == 1 else value
-
-
 def trial_plan(plan: AssemblyPlan, problem: AssemblyProblem, trials: TrialSet, row: int,
-               arrays: list[StageArrays] | None = None) -> AssemblyPlan:
-    """The plan trial ``row`` of ``trials`` executes (see :func:`stage_arrays`), for the exact engine."""
-    arrays = arrays if arrays is not None else stage_arrays(plan, problem, trials)
-    ws = problem.workspace
-    stages = []
-    for stage, spec in zip(plan.stages, arrays):
-        new_fields = {side: HalfPlaneField.build(kind, {k: _row(v, row) for k, v in params.items()},
-                                                 ws.region(side))
-                      for side, (kind, params) in spec.fields.items()}
-        stages.append(replace(stage, fields=new_fields, duration=float(spec.duration[row])))
-    return replace(plan, stages=tuple(stages), damping=float(trials.damping[row]))
+               stages: list[StagePlan] | None = None) -> AssemblyPlan:
+    """The plan trial ``row`` of ``trials`` executes (see :func:`trial_stages`), for the exact engine."""
+    stages = stages if stages is not None else trial_stages(plan, problem, trials)
+    return replace(plan, stages=tuple(stage.take(row) for stage in stages), damping=float(trials.damping[row]))
+
+
+def trial_policy(plan: AssemblyPlan, problem: AssemblyProblem, trials: TrialSet, feedback: FeedbackSettings,
+                 seed: int, stages: list[StagePlan] | None = None) -> PolicyRun:
+    """The closed-loop policy of a block of trials: their stages (:func:`trial_stages`), their sensing errors (each
+    trial's own generator, :meth:`FeedbackSettings.draw_errors`), their true gains and jitter."""
+    stages = stages if stages is not None else trial_stages(plan, problem, trials)
+    gains = FieldGains(trials.gain_radial, trials.gain_curl, trials.gain_push, trials.push_angle)
+    jitter = trials.durations - np.array([s.duration for s in plan.stages])
+    return PolicyRun(problem, plan, stages, feedback, feedback.draw_errors(plan, seed, trials.index), trials.sensed,
+                     gains, jitter)
 
 
 def actuated_plan(plan: AssemblyPlan, problem: AssemblyProblem, pitch: float) -> AssemblyPlan:
@@ -260,19 +243,13 @@ def actuated_plan(plan: AssemblyPlan, problem: AssemblyProblem, pitch: float) ->
     straddles it, covering the half plane of the workspace (rounded out to whole cells). The cells
     sample the continuous field at their centres (:class:`fieldassembly.physics.actuators.ActuatorArray`).
     """
-    from fieldassembly.physics.actuators import ActuatorArray
-
     ws = problem.workspace
     nx = math.ceil(ws.width / 2 / pitch - 1e-9)
     ny = math.ceil(ws.height / 2 / pitch - 1e-9)
     extents = {"left": (-nx * pitch, 0.0, -ny * pitch, ny * pitch), "right": (0.0, nx * pitch, -ny * pitch, ny * pitch)}
-    stages = []
-    for stage in plan.stages:
-        new = {side: hpf if hpf.field is None else
-               HalfPlaneField(hpf.kind, ActuatorArray(hpf.field, pitch, extents[side]), hpf.parameters)
-               for side, hpf in stage.fields.items()}
-        stages.append(replace(stage, fields=new))
-    return replace(plan, stages=tuple(stages))
+    return replace(plan, stages=tuple(stage.with_fields({side: ActuatedKind(kind, pitch, extents[side])
+                                                           for side, kind in stage.fields.items()})
+                                      for stage in plan.stages))
 
 
 def trial_problem(problem: AssemblyProblem, trials: TrialSet, row: int) -> AssemblyProblem:

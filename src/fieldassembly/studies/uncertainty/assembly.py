@@ -21,7 +21,7 @@ import numpy as np
 import shapely
 
 from fieldassembly.assembly.execution import execute
-from fieldassembly.assembly.planning import AssemblyPlan, HalfPlaneField, StageKind
+from fieldassembly.assembly.planning import AssemblyPlan, StageKind
 from fieldassembly.assembly.problem import ROLES, AssemblyProblem, Role, worst_offset
 from fieldassembly.errors import UncertaintyError
 from fieldassembly.physics.fields.profiles import FadeOut
@@ -67,8 +67,8 @@ def sources_from_plan(problem: AssemblyProblem, plan: AssemblyPlan, errors: Sour
     rotation = plan.stage(StageKind.ROTATION)
     first = plan.stages.index(rotation)
     to_push = sum(s.duration for s in plan.stages[first:plan.final_push_index])
-    rot_tau = rotation.fields[plan.inserting_side].parameters["tau"]
-    push_tau = plan.final_push.fields[plan.inserting_side].parameters["tau"]
+    rot_tau = rotation.acting(Role.INSERTING).tau
+    push_tau = plan.final_push.acting(Role.INSERTING).tau
     c2 = problem.inserted.centroid_world(plan.targets[Role.INSERTED])
     lever = float(np.hypot(*(final_push_start(problem, plan) - c2)))
     return UncertaintySources(
@@ -190,12 +190,12 @@ def analyze_uncertainty(problem: AssemblyProblem, plan: AssemblyPlan, model: Unc
     elif model is None:
         raise UncertaintyError("uncertainty: give a model (r, phi, eps) or the sources to propagate it from")
     start = final_push_start(problem, plan)
-    push = plan.final_push.fields[plan.inserting_side].parameters
+    push = plan.final_push.acting(Role.INSERTING)
     cspace = build_cspace(problem.inserting, problem.inserted, plan.targets["inserted"],
                           problem.assembly.relative_pose, model, goal_tolerance=goal_tolerance,
                           precision_threshold=precision_threshold)
-    analysis = analyze_final_push(cspace, push["angle"], start)
-    return UncertaintyReport(model, propagated, cspace, analysis, start, float(push["angle"]))
+    analysis = analyze_final_push(cspace, push.angle, start)
+    return UncertaintyReport(model, propagated, cspace, analysis, start, float(push.angle))
 
 
 def analyze_section(problem: AssemblyProblem, plan: AssemblyPlan, section: dict | None,
@@ -228,10 +228,9 @@ def _final_push_trial(problem: AssemblyProblem, plan: AssemblyPlan, centroid, th
     index = plan.final_push_index
     stage = plan.stages[index]
     if turn != 0.0:
-        fields = {side: (HalfPlaneField.build(f.kind, dict(f.parameters, angle=f.parameters["angle"] + turn),
-                                              problem.workspace.region(side)) if f.kind.has_push else f)
-                  for side, f in stage.fields.items()}
-        plan = replace(plan, stages=plan.stages[:index] + (replace(stage, fields=fields),) + plan.stages[index + 1:])
+        side = stage.side_of(Role.INSERTING)
+        turned = stage.with_fields({side: stage.fields[side].turned(turn)})
+        plan = replace(plan, stages=plan.stages[:index] + (turned,) + plan.stages[index + 1:])
     poses = {Role.INSERTING: problem.inserting.pose_from_centroid(np.asarray(centroid, dtype=float), theta),
              Role.INSERTED: plan.targets[Role.INSERTED]}
     return execute(problem, plan, initial_poses=poses, start_stage=index)

@@ -1,0 +1,406 @@
+"""Closed loop: sense between the stages and correct, with the stage planners' own closed forms.
+
+Conventions: ``docs/conventions.md``; the design and its numbers: ``docs/feedback.md``. A plan is run as a
+**policy**: its stages in order, and after each sensing the rule that turns the sensed poses into the next
+stage. Both engines drive the same policy, the exact engine one trial at a time (:func:`~fieldassembly.
+assembly.execution.execute`) and the batch engine for many trials at once, so that a trial's corrections
+are the same in either: a :class:`PolicyRun` holds the state of N trials as arrays and hands out batched
+stages (per-trial values as (N,) arrays, a duration of 0 for a trial with nothing to correct).
+
+What is sensed and corrected (``feedback.sense_after`` names the stages after which the parts are sensed):
+
+* **after the centering**: the rotation is re-planned from the sensed angles (the curls of eq. 15) for a
+  trial whose sensed angle differs from the one the plan was made from by more than the threshold;
+* **after the rotation**: a corrective curl for each part whose sensed angle error is above the threshold
+  (P2 against its assembly angle, P1 against the assembly angle relative to P2's *sensed* angle), planned
+  by :meth:`RotationPlanner.correct` with the curl gain measured on the turns so far, repeated up to
+  ``max_corrections`` times;
+* **after a push**: a corrective push, planned by :meth:`~fieldassembly.assembly.planning.push.PushPlanner.
+  correct` with the push gain measured on the pushes so far: before the final push a lateral offset from
+  the line through P1's sensed target is taken out; after a final push into a free-space target the
+  remaining error, with a push confined to P1's approach corridor (P2 lies outside it); on a seat the dock
+  already presses P1 home.
+
+Every sensing draws its error from a per-trial table drawn once from the trial's own generator
+(:meth:`FeedbackSettings.draw_errors`), so a trial's sensings do not depend on chunks, workers or backend.
+With every error zero the sensed poses are the true ones, every deviation is the plan's own residual, below
+the thresholds (``docs/feedback.md``), and the policy runs exactly the open-loop plan.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from fieldassembly.assembly.planning.kinds import FieldGains, _take
+from fieldassembly.assembly.planning.plan import AssemblyPlan, StageKind, StagePlan
+from fieldassembly.assembly.problem import ROLES, AssemblyProblem, Role
+from fieldassembly.errors import PlanningError
+from fieldassembly.geometry.pose import wrap_angles
+from fieldassembly.validators import in_range, integer, nonnegative
+
+__all__ = [
+    "SensingModel",
+    "FeedbackSettings",
+    "Thresholds",
+    "SENSE_POINTS",
+    "SENSING_STREAM",
+    "MIN_GAIN_MOTION_SIGMAS",
+    "PolicyRun",
+    "IssuedStage",
+]
+
+SENSE_POINTS = {"centering": (StageKind.CENTERING,), "rotation": (StageKind.ROTATION,),
+                "push": (StageKind.VERTICAL_PUSH, StageKind.HORIZONTAL_PUSH)}
+"""The names ``feedback.sense_after`` accepts, and the stage kinds after which each senses."""
+
+SENSING_STREAM = 1
+"""The third word of a trial's sensing generator ``default_rng([seed, trial, SENSING_STREAM])`` (the trial's
+other draws use ``[seed, trial]``, so switching feedback on changes none of them)."""
+
+THRESHOLD_SIGMAS = 3.0
+"""A deviation is corrected when it exceeds this many standard deviations of the difference of two sensings
+(``sqrt 2`` times the sensing error's: a relative pose is two sensings apart)..."""
+
+THRESHOLD_TOLERANCE = 0.2
+"""...or this fraction of its tolerance, whichever is larger (twice the settle fraction, so that the plan's own
+residual, below ``settle_fraction`` of the tolerance, is never corrected)."""
+
+MIN_GAIN_MOTION_SIGMAS = 10.0
+"""A stage's measured gain is used only when its commanded motion is this many sensing sigmas or more."""
+
+
+@dataclass(frozen=True)
+class SensingModel:
+    """The error of one sensing: added to each part's centroid (x and y) and angle.
+
+    Parameters
+    ----------
+    distribution : {"gaussian", "bounded"}
+        ``gaussian``: the scales are standard deviations; ``bounded``: uniform on ± the scales.
+    position : float
+        Scale of the centroid error (length), >= 0.
+    orientation : float
+        Scale of the angle error (rad), in [0, pi].
+    """
+
+    distribution: str = "gaussian"
+    position: float = 0.0
+    orientation: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.distribution not in ("gaussian", "bounded"):
+            raise PlanningError(f"feedback.sensing_error.distribution: expected 'gaussian' or 'bounded', got "
+                                f"{self.distribution!r}")
+        object.__setattr__(self, "position", nonnegative(self.position, "feedback.sensing_error.position",
+                                                         PlanningError))
+        object.__setattr__(self, "orientation", in_range(self.orientation, "feedback.sensing_error.orientation",
+                                                         0.0, math.pi, PlanningError))
+
+    @property
+    def sigmas(self) -> tuple[float, float]:
+        """The standard deviations of the position and orientation errors (a bound ``b`` has ``b / sqrt 3``)."""
+        f = 1.0 if self.distribution == "gaussian" else 1.0 / math.sqrt(3.0)
+        return self.position * f, self.orientation * f
+
+    def draw(self, rng: np.random.Generator, count: int) -> np.ndarray:
+        """``count`` sensings of both parts: a (count, 2, 3) array of (dx, dy, dtheta) errors."""
+        scale = np.array([self.position, self.position, self.orientation])
+        unit = rng.standard_normal((count, 2, 3)) if self.distribution == "gaussian" else \
+            rng.uniform(-1.0, 1.0, (count, 2, 3))
+        return unit * scale
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """Deviations above which the policy corrects: position (length) and orientation (rad)."""
+
+    position: float
+    orientation: float
+
+
+@dataclass(frozen=True)
+class FeedbackSettings:
+    """A scenario's ``feedback`` section: when to sense, how well, and how often to correct.
+
+    Parameters
+    ----------
+    sense_after : tuple of str
+        Some of ``centering``, ``rotation``, ``push`` (default: all).
+    sensing : SensingModel
+    max_corrections : int
+        Corrective stages after each sensed stage, in [0, 10].
+    seed : int
+        Seed of a single run's sensing generator (Monte Carlo trials use their own, from the run's seed).
+    """
+
+    sense_after: tuple[str, ...] = ("centering", "rotation", "push")
+    sensing: SensingModel = field(default_factory=SensingModel)
+    max_corrections: int = 3
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        names = tuple(self.sense_after)
+        unknown = [n for n in names if n not in SENSE_POINTS]
+        if unknown:
+            raise PlanningError(f"feedback.sense_after: expected some of {', '.join(SENSE_POINTS)}, got "
+                                f"{unknown[0]!r}")
+        object.__setattr__(self, "sense_after", names)
+        if not isinstance(self.sensing, SensingModel):
+            raise PlanningError(f"feedback.sensing_error: expected a SensingModel, got {type(self.sensing).__name__}")
+        object.__setattr__(self, "max_corrections", integer(self.max_corrections, "feedback.max_corrections", 0, 10,
+                                                            PlanningError))
+        object.__setattr__(self, "seed", integer(self.seed, "feedback.seed", 0, 2 ** 63 - 1, PlanningError))
+
+    def senses_after(self, stage: StagePlan) -> bool:
+        return any(stage.kind in SENSE_POINTS[name] for name in self.sense_after)
+
+    def thresholds(self, problem: AssemblyProblem) -> Thresholds:
+        """``max(THRESHOLD_SIGMAS sqrt(2) sigma, THRESHOLD_TOLERANCE tolerance)`` for position and orientation."""
+        sp, so = self.sensing.sigmas
+        tol = problem.tolerance
+        spread = THRESHOLD_SIGMAS * math.sqrt(2.0)
+        return Thresholds(max(spread * sp, THRESHOLD_TOLERANCE * tol.position),
+                          max(spread * so, THRESHOLD_TOLERANCE * tol.orientation))
+
+    def sensings(self, plan: AssemblyPlan) -> int:
+        """The budget of sensings of one trial: one after each stage and each correction."""
+        return (len(plan.stages) + 1) * (self.max_corrections + 2)
+
+    def draw_errors(self, plan: AssemblyPlan, seed: int, trials) -> np.ndarray:
+        """The sensing errors of the trials ``trials`` (indices): (N, S, 2, 3), each from its own generator."""
+        count = self.sensings(plan)
+        out = np.empty((len(trials), count, 2, 3))
+        for row, index in enumerate(trials):
+            out[row] = self.sensing.draw(np.random.default_rng([seed, int(index), SENSING_STREAM]), count)
+        return out
+
+
+@dataclass(frozen=True, eq=False)
+class IssuedStage:
+    """A stage the policy hands to an engine.
+
+    Attributes
+    ----------
+    stage : StagePlan
+        Batched: its per-trial values are (N,) arrays, its duration (N,) (0 where a trial has nothing to do).
+    plan_index : int
+        The plan stage it is (or, for a correction, the plan stage it corrects).
+    correction : int
+        0 for the plan's own stage, 1, 2, ... for the corrections after it.
+    """
+
+    stage: StagePlan
+    plan_index: int
+    correction: int = 0
+
+    @property
+    def final_phase(self) -> bool:
+        """Whether P1 may be in P2's half plane: the final push, or a correction after it."""
+        return self.stage.crossing_after is not None
+
+
+class PolicyRun:
+    """The policy's state for N trials (see the module docstring) and the stages it issues.
+
+    Parameters
+    ----------
+    problem, plan : the nominal problem and plan
+    stages : list of StagePlan
+        The plan's stages as the trials run them (batched: each trial's re-planned rotation, gains, jitter;
+        :func:`~fieldassembly.studies.montecarlo.sampling.trial_stages`), or the plan's own for one run.
+    settings : FeedbackSettings
+    errors : (N, S, 2, 3) array
+        The trials' sensing errors (:meth:`FeedbackSettings.draw_errors`).
+    believed : dict
+        ``{Role: (N,) angles}`` the plan was made from (the initial sensings).
+    true_gains : FieldGains
+        What the trials' arrays really apply (a corrective stage, planned for gain 1 over the measured gain,
+        is perturbed by them as every stage is). The policy never reads them.
+    jitter : (N, stages) array, optional
+        The trials' timing jitter of each plan stage (added to a re-planned stage's duration).
+    """
+
+    def __init__(self, problem: AssemblyProblem, plan: AssemblyPlan, stages: list, settings: FeedbackSettings,
+                 errors: np.ndarray, believed: dict, true_gains=None, jitter: np.ndarray | None = None):
+        self.problem, self.plan, self.stages, self.settings = problem, plan, list(stages), settings
+        self.errors = np.asarray(errors, dtype=float)
+        self.n = n = len(self.errors)
+        self.true_gains = true_gains if true_gains is not None else FieldGains()
+        self.jitter_table = np.zeros((n, len(plan.stages))) if jitter is None else np.asarray(jitter, dtype=float)
+        self.thresholds = settings.thresholds(problem)
+        self.used = np.zeros(n, dtype=int)
+        self.active = np.ones(n, dtype=bool)
+        self.looping = np.ones(n, dtype=bool)
+        self.sensed: dict | None = None
+        self.believed_angle = {r: np.asarray(believed[r], dtype=float) * np.ones(n) for r in ROLES}
+        self.gain = {"curl": {r: np.ones(n) for r in ROLES}, "push": np.ones(n)}
+        self.gain_weight = {"curl": {r: np.zeros(n) for r in ROLES}, "push": np.zeros(n)}
+        self.corrections = np.zeros(n, dtype=int)
+        self.correction_time = np.zeros(n)
+        self.log: list[dict] = []
+        self.cache: dict = {}
+        self._index = 0
+        self._pending: IssuedStage | None = None
+        self._correction = 0
+        self._prepared = 0
+
+    def jitter(self, stage: StagePlan) -> np.ndarray:
+        """Each trial's timing jitter of the plan stage ``stage`` (by its index in the plan)."""
+        return self.jitter_table[:, self._index]
+
+    # -- sensing -------------------------------------------------------------------------------
+
+    def _sense(self, true: dict, rows: np.ndarray) -> None:
+        """Sense the trials ``rows`` (a mask): each adds its next row of its error table to its true pose."""
+        used = self.used[rows]
+        if used.size and used.max() >= self.errors.shape[1]:
+            raise PlanningError(f"feedback: a trial's sensing budget ({self.errors.shape[1]}) is used up")
+        e = self.errors[np.flatnonzero(rows), used]
+        if self.sensed is None:
+            self.sensed = {r: np.full((self.n, 3), np.nan) for r in ROLES}
+        for r in ROLES:
+            self.sensed[r][rows] = np.asarray(true[r], dtype=float)[rows] + e[:, r.index]
+        self.used[rows] += 1
+
+    # -- the stages ----------------------------------------------------------------------------
+
+    def next_stage(self) -> IssuedStage | None:
+        """The next stage to run (None: the policy is done).
+
+        Every trial runs every plan stage. A correction is run by the trials still in their loop (``self.looping``):
+        a trial leaves the loop when it needs no more correction or has had ``max_corrections``; it is then neither
+        moved (duration 0) nor sensed until the next plan stage, so its corrections are the same whatever trials
+        share its batch.
+        """
+        if self._pending is not None:
+            return self._pending
+        if self._index >= len(self.stages):
+            return None
+        index = self._index
+        stage = self.stages[index]
+        nominal = self.plan.stages[index]
+        planner = nominal.planner
+        if self.sensed is not None and planner is not None:
+            if self._prepared < self.settings.max_corrections and self.looping.any():
+                before = planner.prepare(nominal, self)
+                issued = self._correction_stage(before, index, -(self._prepared + 1))
+                if issued is not None:
+                    self._prepared += 1
+                    self._pending = issued
+                    return issued
+            stage = planner.reaim(stage, self)
+        self.active = np.ones(self.n, dtype=bool)
+        self._pending = IssuedStage(stage, index, 0)
+        return self._pending
+
+    def _correction_stage(self, stage: StagePlan | None, index: int, number: int) -> IssuedStage | None:
+        """The correction for the trials in their loop that need one (duration > 0); the others leave the loop."""
+        if stage is None:
+            self.looping[:] = False
+            return None
+        duration = np.asarray(stage.duration, dtype=float) * np.ones(self.n)
+        self.looping &= duration > 0
+        if not self.looping.any():
+            return None
+        duration = np.where(self.looping, duration, 0.0)
+        self.active = self.looping.copy()
+        self.corrections += self.looping
+        self.correction_time += duration
+        return IssuedStage(replace(stage, duration=duration), index, number)
+
+    def observe(self, issued: IssuedStage, true_end: dict) -> None:
+        """The true end poses ``{Role: (N, 3)}`` (centroid, angle) of the stage just run: sense, plan what follows."""
+        self._pending = None
+        nominal = self.plan.stages[issued.plan_index]
+        planner = nominal.planner
+        ran = self.active
+        if issued.correction >= 0 and not self.settings.senses_after(nominal):
+            self._advance()
+            return
+        before = None if self.sensed is None else {r: v.copy() for r, v in self.sensed.items()}
+        self._sense(true_end, ran)
+        self._record(issued, true_end, ran)
+        if planner is not None:
+            planner.measure(issued.stage, before, self)
+        if issued.correction < 0:
+            # a correction before the stage: the next call prepares another one, or runs the stage
+            return
+        if issued.correction == 0:
+            self.looping = np.ones(self.n, dtype=bool)
+        correction = None
+        if planner is not None and self._correction < self.settings.max_corrections:
+            correction = self._correction_stage(planner.correct(nominal, self), issued.plan_index,
+                                                self._correction + 1)
+        if correction is None:
+            self._advance()
+            return
+        self._correction += 1
+        self._pending = correction
+
+    def _record(self, issued: IssuedStage, true_end: dict, ran: np.ndarray) -> None:
+        self.log.append({"after": issued.stage.name, "plan_index": issued.plan_index,
+                         "correction": issued.correction, "rows": ran.copy(),
+                         "sensed": {r: v.copy() for r, v in self.sensed.items()},
+                         "true": {r: np.asarray(v, dtype=float).copy() for r, v in true_end.items()}})
+
+    def _advance(self) -> None:
+        self._index += 1
+        self._correction = 0
+        self._prepared = 0
+        self.looping = np.ones(self.n, dtype=bool)
+
+    def take(self, rows) -> "PolicyRun":
+        """The policy state of some trials (an index array), for the per-trial engine."""
+        rows = np.atleast_1d(rows)
+        out = object.__new__(PolicyRun)
+        out.__dict__.update(self.__dict__)
+        out.stages = [s.take(rows) for s in self.stages]
+        out.errors = self.errors[rows]
+        out.n = len(rows)
+        out.used = self.used[rows].copy()
+        out.active = self.active[rows].copy()
+        out.looping = self.looping[rows].copy()
+        out.sensed = None if self.sensed is None else {r: v[rows].copy() for r, v in self.sensed.items()}
+        out.believed_angle = {r: v[rows] for r, v in self.believed_angle.items()}
+        out.gain = {"curl": {r: v[rows] for r, v in self.gain["curl"].items()}, "push": self.gain["push"][rows]}
+        out.gain_weight = {"curl": {r: v[rows] for r, v in self.gain_weight["curl"].items()},
+                           "push": self.gain_weight["push"][rows]}
+        out.true_gains = _take(self.true_gains, rows)
+        out.jitter_table = self.jitter_table[rows]
+        out.cache = self.cache
+        out.corrections = self.corrections[rows].copy()
+        out.correction_time = self.correction_time[rows].copy()
+        out.log = []
+        out._pending = None if self._pending is None else IssuedStage(self._pending.stage.take(rows),
+                                                                       self._pending.plan_index,
+                                                                       self._pending.correction)
+        return out
+
+    # -- what the planners ask -----------------------------------------------------------------
+
+    def sensed_angle_error(self, role: Role, inserted_corrected=None) -> np.ndarray:
+        """Each trial's sensed angle error of a part: against the assembly angle (P2), or against the assembly
+        angle relative to where P2 will be (P1): P2's sensed angle, or its assembly angle for the trials in
+        ``inserted_corrected`` (a mask: P2 is turned there in the same stage)."""
+        targets = self.plan.targets
+        if role is Role.INSERTED:
+            return wrap_angles(targets[Role.INSERTED].theta - self.sensed[role][:, 2])
+        inserted = self.sensed[Role.INSERTED][:, 2]
+        if inserted_corrected is not None:
+            inserted = np.where(inserted_corrected, targets[Role.INSERTED].theta, inserted)
+        relative = self.problem.assembly.relative_pose.theta
+        return wrap_angles(inserted + relative - self.sensed[role][:, 2])
+
+    def sensed_inserting_target(self) -> np.ndarray:
+        """Each trial's P1 target centroid (N, 2) relative to P2's sensed pose."""
+        part2, part1 = self.problem.inserted, self.problem.inserting
+        c2, th2 = self.sensed[Role.INSERTED][:, :2], self.sensed[Role.INSERTED][:, 2]
+        cx2, cy2 = part2.centroid
+        cos2, sin2 = np.cos(th2), np.sin(th2)
+        origin2 = np.stack([c2[:, 0] - (cos2 * cx2 - sin2 * cy2), c2[:, 1] - (sin2 * cx2 + cos2 * cy2)], axis=-1)
+        rel = self.problem.assembly.relative_pose
+        local = rel.to_world(part1.centroid[None])[0]          # P1's centroid in P2's frame when assembled
+        return origin2 + np.stack([cos2 * local[0] - sin2 * local[1], sin2 * local[0] + cos2 * local[1]], axis=-1)

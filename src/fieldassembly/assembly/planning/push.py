@@ -1,0 +1,351 @@
+"""The push stage planner: one or two pushes slide P1 to its assembly pose relative to P2 (eqs. 16–17).
+
+Conventions: ``docs/conventions.md``. One horizontal push for a symmetric pair, or a vertical then a
+horizontal push for an asymmetric pair, each ``gamma = d k / G``, active only in the inserting part's half
+plane. The inserted part is held by its radial field during the vertical push; its half plane is switched
+off during the horizontal push, which P1 enters coasting. Checks: the active push phase (P1 wholly in its
+half plane while the push is on; NOTES.md: d1/d depends on ``a = k tau / rho``; repair: lower the push's
+tau), the approach path (the swept area must clear P2; no repair), the vertical push staying in the half
+plane. Where the assembly pose is a seat and the problem has a contact model, the final push is the
+seating push of :mod:`fieldassembly.assembly.planning.seating` (check "seating push"), and the vertical
+push of an asymmetric pair ends in an alignment hold (check "alignment hold").
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import shapely
+from scipy import optimize
+
+from fieldassembly.assembly.planning.kinds import (
+    Corridor,
+    CorridorKind,
+    Dock,
+    DockKind,
+    NoField,
+    PushKind,
+    RadialHold,
+    RadialKind,
+)
+from fieldassembly.assembly.planning.plan import PartMotion, StageKind, StagePlan
+from fieldassembly.assembly.planning.policy import MIN_GAIN_MOTION_SIGMAS
+from fieldassembly.assembly.planning.seating import (
+    CORRIDOR_PAD,
+    corridor_clearance,
+    corridor_pieces,
+    design_seating,
+    is_seat,
+)
+from fieldassembly.assembly.planning.stages import PlanningState, StagePlanner, design_push
+from fieldassembly.assembly.problem import ROLES, Role, Side, allowed_centroids
+from fieldassembly.geometry.polygons import extents, swept_translation
+from fieldassembly.physics import closed_form as cf
+from fieldassembly.physics.fields.profiles import FadeOut
+
+__all__ = ["PushPlanner", "approach_corridor", "CORRIDOR_REACH"]
+
+
+class PushPlanner(StagePlanner):
+    """Stage 3: one or two pushes slide P1 to its assembly pose relative to P2 (eq. 17)."""
+
+    def plan(self, state: PlanningState) -> None:
+        problem, settings, k = state.problem, state.settings, state.damping
+        ws, tol = problem.workspace, problem.tolerance
+        p1 = problem.inserting
+        s1, s2 = state.side(Role.INSERTING), state.side(Role.INSERTED)
+        theta1 = state.angle[Role.INSERTING]
+        c_start = np.asarray(state.centroid[Role.INSERTING], dtype=float)
+        target = state.inserting_target()
+        c_goal = p1.centroid_world(target)
+        dy = float(c_goal[1] - c_start[1])
+        dx = float(c_goal[0] - c_start[0])
+        state.symmetric = abs(dy) <= 1e-12 * ws.height
+        push_tol = settings.settle_fraction * tol.position
+        # the seat: where the assembly is a contact configuration, a dock finishes a shorter push
+        p2_pose = state.inserted_target() if state.centroid[Role.INSERTED] is None else state.pose(Role.INSERTED)
+        p2_target = problem.inserted.polygon_world(p2_pose)
+        direction = (math.copysign(1.0, dx), 0.0)
+        seated = problem.contact is not None and is_seat(p1.polygon_world(target), p2_target, direction,
+                                                         problem.length_scale)
+        budget = settings.seating_budget
+        if not state.symmetric:
+            self._vertical(state, c_start, dy, push_tol, budget if seated else None)
+            c_start = np.asarray(state.centroid[Role.INSERTING], dtype=float)
+        start_poly = p1.polygon_world(p1.pose_from_centroid(c_start, theta1))
+        seat_distance = abs(dx)
+
+        distance = seat_distance / (1.0 + 2.0 * budget) if seated else seat_distance
+        toward_line = (dx > 0) == (s1 is Side.LEFT)
+        tau = self._active_phase(state, c_start, theta1, distance)
+        self._approach(state, start_poly, p2_target, dx, toward_line)
+        profile = FadeOut(tau=tau)
+        design = design_push(p1, (math.copysign(distance, dx), 0.0), push_tol, k, profile)
+        push = {"gamma": design.magnitude, "angle": 0.0 if dx >= 0 else math.pi, "distance": distance, "tau": tau}
+        magnitudes = {"gamma_x": design.magnitude}
+        if seated:
+            dock, seat = self._seating(state, start_poly, p2_target, c_start, c_goal, target, direction, dy, distance,
+                                       seat_distance, tau)
+            fields = {s1: PushKind(**push, dock=dock), s2: DockKind(dock)}
+            magnitudes["beta_dock"] = seat.dock_beta
+            profile_text = f"FadeOut(tau={tau:.6g}); dock from t = {seat.dock_start:.6g}"
+            duration = seat.duration
+        else:
+            fields = {s1: PushKind(**push), s2: NoField()}
+            profile_text = f"FadeOut(tau={tau:.6g})"
+            duration = design.duration
+        state.centroid[Role.INSERTING] = c_goal
+        state.add_stage(state.stage(
+            "horizontal push", StageKind.HORIZONTAL_PUSH, fields, magnitudes, profile_text, duration,
+            {Role.INSERTING: target, Role.INSERTED: state.pose(Role.INSERTED)},
+            crossing={Role.INSERTING: tau * math.pi / 2}, planner=self,
+        ))
+
+    @staticmethod
+    def _active_phase(state: PlanningState, c_start: np.ndarray, theta1: float, distance: float) -> float:
+        """The push's time scale: P1 must stay wholly in its half plane while the push is on (NOTES.md: d1/d
+        depends on ``a = k tau / rho``); repaired by lowering tau. Returns the tau to use."""
+        problem, settings, k = state.problem, state.settings, state.damping
+        p1, tol, s1 = problem.inserting, problem.tolerance, state.side(Role.INSERTING)
+        rho1 = state.density(Role.INSERTING)
+        dxmin, dxmax, _, _ = extents(p1, theta1)
+        lead = -(c_start[0] + dxmax) if s1 is Side.LEFT else (c_start[0] + dxmin)
+        margin = tol.position
+        tau = settings.push_tau
+
+        def active_distance(tau_: float) -> float:
+            return cf.active_phase_fraction(rho1, k, tau_) * distance
+
+        ok = active_distance(tau) <= lead - margin
+        adjusted = False
+        detail = (f"d1 = {active_distance(tau):.4g} of d = {distance:.4g} (d1/d = "
+                  f"{cf.active_phase_fraction(rho1, k, tau):.4f} at k/rho = {k / rho1:.4g}, "
+                  f"tau = {tau:.4g}); the leading edge is {lead:.4g} from the dividing line")
+        # the smallest time scale tried: a = k tau / rho of 1e-3, where d1/d is about 1e-3 (NOTES.md)
+        tau_floor = 1e-3 * rho1 / k
+        room = 0.9 * (lead - margin)
+        if not ok and settings.adjust and lead - margin > 0 and tau_floor < tau and active_distance(tau_floor) < room:
+            tau_new = optimize.brentq(lambda t_: active_distance(t_) - room, tau_floor, tau, xtol=1e-12 * tau)
+            detail = (f"push time scale lowered tau {tau:.4g} -> {tau_new:.4g}: d1 = {active_distance(tau_new):.4g} "
+                      f"<= {lead - margin:.4g} (was {active_distance(tau):.4g}; d1/d "
+                      f"{cf.active_phase_fraction(rho1, k, tau):.4f} -> "
+                      f"{cf.active_phase_fraction(rho1, k, tau_new):.4f})")
+            tau, ok, adjusted = tau_new, True, True
+        state.check("active push phase", ok, detail, adjusted,
+                    failure=f"active push phase: the inserting part would leave its half plane while the push "
+                            f"is on (d1 = {active_distance(tau):.4g} > {lead - margin:.4g})")
+        return tau
+
+    @staticmethod
+    def _approach(state: PlanningState, start_poly, p2_target, dx: float, toward_line: bool) -> None:
+        """The approach path: the swept area must clear P2 until the final contact."""
+        problem, tol, p1 = state.problem, state.problem.tolerance, state.problem.inserting
+        blocked = swept_translation(start_poly, (dx, 0.0)).intersection(p2_target).area
+        threshold = tol.overlap * min(p1.area, problem.inserted.area)
+        clear = blocked <= threshold and toward_line
+        state.check("approach path", clear,
+                    f"swept area meets the inserted part in {blocked:.3g} (threshold {threshold:.3g})"
+                    + ("" if toward_line else "; the target is not across the dividing line"),
+                    failure="approach path: the horizontal push's swept area runs into the inserted part"
+                    if toward_line else "approach path: the assembly position is not on the far side of the "
+                                        "dividing line from the inserting part")
+
+    @staticmethod
+    def _seating(state: PlanningState, start_poly, p2_target, c_start, c_goal, target, direction, dy: float,
+                 distance: float, seat_distance: float, tau: float):
+        """The seating dock of a seat (:mod:`fieldassembly.assembly.planning.seating`) and its check."""
+        problem, settings, k = state.problem, state.settings, state.damping
+        p1, tol, budget = problem.inserting, problem.tolerance, settings.seating_budget
+        threshold = tol.overlap * min(p1.area, problem.inserted.area)
+        pad = max(CORRIDOR_PAD * p1.radius, 2.0 * budget * abs(dy))
+        clearance = corridor_clearance(p1, problem.inserted)
+        seat = design_seating(p1, start_poly, p2_target, c_start, c_goal, direction, budget, 0.5 * tol.position,
+                              pad, clearance, k, tau)
+        dock = Dock(seat.dock_beta, seat.dock_center, seat.dock_start, seat.corridor, pad, clearance)
+        corridor = shapely.union_all([shapely.Polygon(r) for r in seat.corridor])
+        near_p2 = p2_target.buffer(clearance, join_style="mitre", mitre_limit=10.0)
+        outside = start_poly.difference(corridor).area + \
+            p1.polygon_world(target).difference(corridor).difference(near_p2).area
+        state.check("seating push", outside <= threshold,
+                    f"the assembly is a contact configuration: the push is planned for {distance:.4g} of the "
+                    f"{seat_distance:.4g} to the seat (gains up to {1 + budget:.3g} stop {seat.standoff:.3g} "
+                    f"short); from t = {seat.dock_start:.4g} a dock (beta_d = {seat.dock_beta:.4g}, "
+                    f"critically damped at gain {1 + budget:.3g}) in P1's corridor presses it home with "
+                    f"{seat.press_force:.3g}, centred {seat.press_depth:.3g} past the seat; P1 arrives at "
+                    f"speed {seat.arrival_speed:.3g}, and P2 is pressed away by about {seat.press_depth:.3g}",
+                    failure=f"seating push: the dock's corridor leaves {outside:.3g} of the inserting part "
+                            f"outside at the start or at the seat, away from the inserted part "
+                            f"(threshold {threshold:.3g})")
+        return dock, seat
+
+    def _vertical(self, state: PlanningState, c_start: np.ndarray, dy: float, push_tol: float,
+                  budget: float | None = None) -> None:
+        """The vertical push of an asymmetric pair, with P2 held by its radial field.
+
+        With a gain budget (a seated assembly) a radial hold (eq. 6) centred on P1's raised position
+        switches on when the push's active phase ends: its equilibrium does not depend on the push's gain,
+        so P1 starts the final push on its line, whatever the push gain; critically damped at the gain
+        ``1 + budget`` (:mod:`fieldassembly.assembly.planning.seating`), the stage lasts until the worst gain in
+        the budget has settled to the push tolerance.
+        """
+        problem, settings, k = state.problem, state.settings, state.damping
+        p1 = problem.inserting
+        theta1 = state.angle[Role.INSERTING]
+        profile = FadeOut(tau=settings.push_tau)
+        design = design_push(p1, (0.0, dy), push_tol, k, profile)
+        push = {"gamma": design.magnitude, "angle": math.copysign(math.pi / 2, dy), "distance": abs(dy),
+                "tau": settings.push_tau}
+        hold, duration, magnitudes, profile_text = None, design.duration, {"gamma_y": design.magnitude}, \
+            f"FadeOut(tau={settings.push_tau:g})"
+        if budget is not None:
+            rho = p1.density
+            beta = k * k / (4.0 * rho * (1.0 + budget))
+            t_hold = profile.duration
+            reach, speed = (float(v) for v in cf.fadeout_response(design.magnitude / rho, k / rho, profile.tau,
+                                                                   t_hold))
+            duration = t_hold + max(
+                cf.centering_settle_time(g * reach - abs(dy), push_tol, rho, k, beta * h, g * speed)
+                for g in (1.0 - budget, 1.0 + budget) for h in (1.0 - budget, 1.0 + budget))
+            hold = RadialHold(beta, c_start + np.array([0.0, dy]), t_hold)
+            magnitudes["beta_align"] = beta
+            profile_text += f"; radial hold from t = {t_hold:.6g}"
+        xmin, xmax, ymin, ymax = allowed_centroids(p1, theta1, problem.workspace.half_bounds(state.side(Role.INSERTING)))
+        slack = 1e-12 * problem.workspace.height
+        if budget is not None:
+            # from the hold's start P1 is at most |g reach - |dy|| off the raised position, moving at g speed;
+            # the hold pulls it back, so it strays at most a further g speed rho / k (the free coast)
+            stray = max(abs(g * reach - abs(dy)) + g * speed * rho / k for g in (1.0 - budget, 1.0 + budget))
+            raised = c_start[1] + dy
+            state.check("alignment hold", ymin - slack <= raised - stray and raised + stray <= ymax + slack,
+                        f"a radial hold (beta_r = {beta:.4g}) centred on the raised position from t = {t_hold:.4g} "
+                        f"puts P1 on its line within {push_tol:.3g} for push and hold gains in "
+                        f"[{1 - budget:.3g}, {1 + budget:.3g}]; P1 strays at most {stray:.3g} from it, within "
+                        f"[{ymin:.6g}, {ymax:.6g}]",
+                        failure="with the gain-error budget the vertical push could carry the inserting part out of "
+                                "its half plane")
+        ok = ymin - slack <= c_start[1] + dy <= ymax + slack
+        state.check("workspace (vertical push stays in the half plane)", ok,
+                    f"raised centroid y {c_start[1] + dy:.6g} within [{ymin:.6g}, {ymax:.6g}]",
+                    failure="the vertical push would move the inserting part out of its half plane")
+        state.centroid[Role.INSERTING] = c_start + np.array([0.0, dy])
+        state.add_stage(state.stage(
+            "vertical push", StageKind.VERTICAL_PUSH,
+            {state.side(Role.INSERTING): PushKind(**push, hold=hold),
+             state.side(Role.INSERTED): RadialKind(state.stiffness[Role.INSERTED], state.origin(Role.INSERTED),
+                                                   hold=True)},
+            magnitudes, profile_text, duration, state.poses(), planner=self,
+        ))
+
+    # -- the closed loop (fieldassembly.assembly.planning.policy) --------------------------------
+
+    def measure(self, stage, before, run) -> None:
+        """The push gain: P1's sensed travel along a plain push over its commanded distance (the longest so far).
+
+        A push with a radial hold or a dock ends where their equilibrium is, whatever the gain: not measured.
+        """
+        kind = _plain_push(stage.acting(Role.INSERTING))
+        if kind is None or before is None:
+            return
+        sigma = run.settings.sensing.sigmas[0]
+        commanded = np.asarray(kind.distance, dtype=float) * np.ones(run.n)
+        angle = np.asarray(kind.angle, dtype=float) * np.ones(run.n)
+        moved = run.sensed[Role.INSERTING][:, :2] - before[Role.INSERTING][:, :2]
+        travelled = moved[:, 0] * np.cos(angle) + moved[:, 1] * np.sin(angle)
+        usable = (commanded >= MIN_GAIN_MOTION_SIGMAS * sigma) & (commanded > run.gain_weight["push"]) & run.active
+        safe = np.where(usable, commanded, 1.0)
+        run.gain["push"] = np.where(usable, travelled / safe, run.gain["push"])
+        run.gain_weight["push"] = np.where(usable, commanded, run.gain_weight["push"])
+
+    def prepare(self, stage, run):
+        """Before the final push: a push across it that takes out P1's lateral offset from the line through its
+        sensed target (relative to P2's sensed pose), where above the threshold; P2 held by its radial field."""
+        if stage.crossing_after is None:
+            return None
+        push = stage.acting(Role.INSERTING)
+        n = np.array([math.cos(float(push.angle)), math.sin(float(push.angle))])
+        m = np.array([-n[1], n[0]])
+        offset = (run.sensed_inserting_target() - run.sensed[Role.INSERTING][:, :2]) @ m
+        need = np.abs(offset) > run.thresholds.position
+        if not need.any():
+            return None
+        side1, side2 = stage.side_of(Role.INSERTING), stage.side_of(Role.INSERTED)
+        angle = math.atan2(m[1], m[0]) + np.where(offset < 0, math.pi, 0.0)
+        kind = _corrective_push(run, np.where(need, np.abs(offset), 0.0), angle)
+        hold = RadialKind(run.plan.magnitudes[f"beta_r{Role.INSERTED.key}"], run.problem.workspace.origin(side2),
+                          hold=True)
+        fields = {side1: kind.perturbed(run.true_gains), side2: hold.perturbed(run.true_gains)}
+        return StagePlan("lateral correction", StageKind.CORRECTION, fields, {"gamma_lateral": kind.gamma},
+                         f"FadeOut(tau={kind.tau:.6g})", _push_duration(run, kind, need), {},
+                         {r: PartMotion(stage.side_of(r)) for r in ROLES}, stage.line, self)
+
+    def correct(self, stage, run):
+        """After a final push into a free-space target: a push toward the sensed target (relative to P2's sensed
+        pose) where the error is above the threshold, confined to P1's approach corridor (P2 outside it). On a seat
+        the dock presses P1 home: no correction."""
+        if stage.crossing_after is None or _plain_push(stage.acting(Role.INSERTING)) is None:
+            return None
+        error = run.sensed_inserting_target() - run.sensed[Role.INSERTING][:, :2]
+        distance = np.hypot(error[:, 0], error[:, 1])
+        need = distance > run.thresholds.position
+        if not need.any():
+            return None
+        corridor = run.cache.get("approach corridor")
+        if corridor is None:
+            corridor = run.cache["approach corridor"] = approach_corridor(run.problem, run.plan, stage)
+        angle = np.arctan2(error[:, 1], error[:, 0])
+        push = _corrective_push(run, np.where(need, distance, 0.0), angle)
+        kind = CorridorKind(push, corridor).perturbed(run.true_gains)
+        side1, side2 = stage.side_of(Role.INSERTING), stage.side_of(Role.INSERTED)
+        parts = {Role.INSERTING: PartMotion(side1, 0.0), Role.INSERTED: PartMotion(side2, None, NoField())}
+        return StagePlan("push correction", StageKind.CORRECTION, {side1: kind, side2: kind},
+                         {"gamma_correction": push.gamma}, f"FadeOut(tau={push.tau:.6g}) in P1's corridor",
+                         _push_duration(run, push, need), {}, parts, stage.line, self)
+
+
+def _plain_push(kind):
+    """The push without a hold or a dock that moves P1 (itself, or inside a corridor), or None."""
+    inner = kind.inner if isinstance(kind, CorridorKind) else kind
+    if isinstance(inner, PushKind) and inner.hold is None and inner.dock is None:
+        return inner
+    return None
+
+
+def _corrective_push(run, distance: np.ndarray, angle) -> PushKind:
+    """A push for ``distance`` (N,) along ``angle`` divided by the measured push gain (eq. 17 inverted)."""
+    profile = FadeOut(tau=run.plan.settings.push_tau)
+    commanded = distance / run.gain["push"]
+    gamma = commanded / cf.damping_reciprocal(run.problem.damping, profile)
+    return PushKind(gamma, np.asarray(angle, dtype=float) * np.ones(run.n), commanded, profile.tau)
+
+
+def _push_duration(run, push: PushKind, need: np.ndarray) -> np.ndarray:
+    """The settle time of each trial's corrective push to the push tolerance (0 where nothing is corrected)."""
+    profile = FadeOut(tau=push.tau)
+    tol = run.plan.settings.settle_fraction * run.problem.tolerance.position
+    settle = cf.first_order_settle_time(np.where(need, push.gamma, 1.0), run.problem.inserting.density,
+                                        run.problem.damping, profile, tol)
+    return np.where(need, settle, 0.0)
+
+
+CORRIDOR_REACH = 1.5
+"""The approach corridor of a free-space target reaches this many times the final push's distance (so a push
+gain up to 1.5 leaves P1 inside it)."""
+
+
+def approach_corridor(problem, plan, stage) -> Corridor:
+    """P1's corridor for corrections after the final push ``stage``: its padded swept area from the push's start
+    to ``CORRIDOR_REACH`` times its distance, with P2 at its target grown by the corridor clearance cut out."""
+    index = plan.stages.index(stage) if stage in plan.stages else plan.final_push_index
+    start = plan.stages[index - 1].predicted_end[Role.INSERTING]
+    p1, p2 = problem.inserting, problem.inserted
+    c_start = p1.centroid_world(start)
+    c_goal = p1.centroid_world(plan.targets[Role.INSERTING])
+    delta = CORRIDOR_REACH * (c_goal - c_start)
+    length = float(np.hypot(*delta))
+    n = delta / length
+    pad = CORRIDOR_PAD * p1.radius
+    clearance = corridor_clearance(p1, p2)
+    grown = p2.polygon_world(plan.targets[Role.INSERTED]).buffer(clearance, join_style="mitre", mitre_limit=10.0)
+    rings = corridor_pieces(p1.polygon_world(start), grown, delta, n, pad, p1.radius)
+    return Corridor(rings, tuple(c_start), tuple(n), length, pad, clearance)

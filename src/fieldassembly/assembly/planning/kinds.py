@@ -121,6 +121,15 @@ def _point(value, where: str) -> tuple[float, float]:
     return float(arr[0]), float(arr[1])
 
 
+def _points(value, where: str):
+    """A point [x, y] (a tuple), or an (N, 2) array of one point per trial."""
+    if isinstance(value, np.ndarray) and value.ndim == 2:
+        if value.shape[1] != 2 or not np.all(np.isfinite(value)):
+            raise PlanningError(f"{where}: expected (N, 2) finite points, got shape {value.shape}")
+        return value.astype(float, copy=False)
+    return _point(value, where)
+
+
 def _col(value) -> np.ndarray:
     value = np.asarray(value, dtype=float)
     return value[:, None] if value.ndim == 1 else value
@@ -182,8 +191,10 @@ def _radial_translation(c0, v0, a, rho: float, t, beta, center):
     w_sq = _col(beta) / rho
     out_c, out_v = [], []
     for axis in (0, 1):
-        x, v = cf.oscillator_response((c0[:, axis] - o[axis])[:, None], v0[:, axis][:, None], a2, w_sq, t)
-        out_c.append(x + o[axis])
+        # one centre for every trial, or one per trial ((N, 2): a re-aimed dock)
+        o_axis = o[axis] if o.ndim == 1 else o[:, axis]
+        x, v = cf.oscillator_response((c0[:, axis] - o_axis)[:, None], v0[:, axis][:, None], a2, w_sq, t)
+        out_c.append(x + (o_axis if o.ndim == 1 else o_axis[:, None]))
         out_v.append(v)
     return np.stack(out_c, -1), np.stack(out_v, -1)
 
@@ -195,11 +206,12 @@ def _decay_translation(c0, v0, a, t):
 
 def _switch_to_radial(before, c0, v0, a, rho: float, t, t_switch, beta, center):
     """``before``'s motion until ``t_switch``, then a radial field's oscillator from the state there."""
-    c_b, v_b = before(c0, v0, a, rho, np.minimum(t, t_switch))
-    switch = np.broadcast_to(_col(t_switch), (len(a), 1)) if np.ndim(t_switch) else np.full((len(a), 1), t_switch)
+    ts = _col(t_switch) if np.ndim(t_switch) else t_switch
+    c_b, v_b = before(c0, v0, a, rho, np.minimum(t, ts))
+    switch = np.broadcast_to(ts, (len(a), 1)) if np.ndim(t_switch) else np.full((len(a), 1), t_switch)
     c_sw, v_sw = before(c0, v0, a, rho, switch)
-    c_r, v_r = _radial_translation(c_sw[:, 0], v_sw[:, 0], a, rho, np.maximum(t - t_switch, 0.0), beta, center)
-    after = (t > t_switch)[..., None]
+    c_r, v_r = _radial_translation(c_sw[:, 0], v_sw[:, 0], a, rho, np.maximum(t - ts, 0.0), beta, center)
+    after = (t > ts)[..., None]
     return np.where(after, c_r, c_b), np.where(after, v_r, v_b)
 
 
@@ -293,6 +305,12 @@ class FieldKind(ABC):
         """Where a part over the dividing line would feel a half-plane-dependent (partial) resultant."""
         return np.ones(np.shape(t), dtype=bool)
 
+    def moves(self) -> np.ndarray | bool:
+        """Whether the kind is meant to move a part that rests where the plan put it (per trial): a centering,
+        a turn or a push does; no field or a hold does not. The closed loop averages the sensings of a part
+        since its last move."""
+        return True
+
     def rates(self, density: float) -> dict[str, float]:
         """The rates (1/time) of the dynamics this kind adds, for the planner's simulation budget."""
         return {}
@@ -374,6 +392,9 @@ class NoField(FieldKind):
     def side_dependent(self, t):
         return np.zeros(np.shape(t), dtype=bool)
 
+    def moves(self):
+        return False
+
 
 @dataclass(frozen=True, eq=False)
 class RadialKind(FieldKind):
@@ -409,6 +430,9 @@ class RadialKind(FieldKind):
 
     def perturbed(self, gains: FieldGains) -> "RadialKind":
         return dataclasses.replace(self, beta_r=self.beta_r * gains.radial)
+
+    def moves(self):
+        return not self.hold
 
     def translation(self, c0, v0, a, rho, t):
         return _radial_translation(c0, v0, a, rho, t, self.beta_r, self.center)
@@ -479,6 +503,9 @@ class CurlKind(FieldKind):
         out["sqrt(beta/rho)"] = math.sqrt(float(np.max(np.abs(self.beta))) / density)
         out["1/tau"] = 1.0 / self.tau
         return out
+
+    def moves(self):
+        return np.asarray(self.beta) != 0
 
     def perturbed(self, gains: FieldGains) -> "CurlKind":
         hold = None if self.hold_beta_r is None else self.hold_beta_r * gains.radial
@@ -573,11 +600,11 @@ class Dock:
     corridor: tuple
     pad: float
     clearance: float
-    trial_fields: ClassVar[tuple[str, ...]] = ("beta", "start")
+    trial_fields: ClassVar[tuple[str, ...]] = ("beta", "start", "center")
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "beta", _value(self.beta, "dock.beta_dock", positive=True))
-        object.__setattr__(self, "center", _point(self.center, "dock.dock_center"))
+        object.__setattr__(self, "center", _points(self.center, "dock.dock_center"))
         object.__setattr__(self, "start", _value(self.start, "dock.dock_start", nonnegative=True))
         rings = tuple(np.asarray(r, dtype=float) for r in self.corridor)
         if not rings or any(r.ndim != 2 or r.shape[1] != 2 or len(r) < 3 for r in rings):
@@ -592,7 +619,7 @@ class Dock:
 
     @property
     def parameters(self) -> dict:
-        return {"beta_dock": _plain(self.beta), "dock_center": list(self.center), "dock_start": _plain(self.start),
+        return {"beta_dock": _plain(self.beta), "dock_center": _plain(self.center), "dock_start": _plain(self.start),
                 "corridor": [r.tolist() for r in self.corridor], "pad": self.pad, "clearance": self.clearance}
 
     @classmethod
@@ -679,8 +706,13 @@ class PushKind(FieldKind):
     def side_dependent(self, t):
         if self.hold is not None:
             return np.ones(np.shape(t), dtype=bool)
-        # the dock is the same field on both sides of the dividing line (the corridor's radial field)
-        return np.asarray(t) <= self.active_end
+        # the dock is the same field on both sides of the dividing line (the corridor's radial field), and a push of
+        # zero (a dock alone) depends on no side at all
+        active = np.asarray(t) <= self.active_end
+        gamma = np.asarray(self.gamma)
+        if gamma.ndim:
+            return active & (gamma != 0)[:, None]
+        return active if gamma != 0 else np.zeros(np.shape(t), dtype=bool)
 
     def rates(self, density: float) -> dict[str, float]:
         out = {}
@@ -694,6 +726,9 @@ class PushKind(FieldKind):
         dock = None if self.dock is None else dataclasses.replace(self.dock, beta=self.dock.beta * gains.radial)
         angle = self.angle if np.all(np.asarray(gains.push_angle) == 0) else self.angle + gains.push_angle
         return dataclasses.replace(self, gamma=self.gamma * gains.push, angle=angle, hold=hold, dock=dock)
+
+    def moves(self):
+        return np.asarray(self.gamma) != 0
 
     def turned(self, turn: float) -> "PushKind":
         """The same push in a direction turned by ``turn`` (rad): a push-direction error."""
@@ -723,7 +758,8 @@ class PushKind(FieldKind):
         if self.dock is None:
             return None
         dock = self.dock
-        rel = motion.c - np.asarray(dock.center)
+        center = np.asarray(dock.center, dtype=float)
+        rel = motion.c - (center if center.ndim == 1 else center[:, None, :])
         if np.ndim(self.angle):
             # a push direction per trial (a push-direction error)
             angle = np.asarray(self.angle, dtype=float)[:, None]
@@ -737,7 +773,7 @@ class PushKind(FieldKind):
         off1 = lateral + context["radius"] * np.abs(motion.th - theta1)
         off2 = np.hypot(*np.moveaxis(other.c - context["other_target_centroid"], -1, 0)) + \
             context["other_radius"] * np.abs(other.th - pose2.theta)
-        start = float(dock.start)
+        start = dock.start if not np.ndim(dock.start) else np.asarray(dock.start)[:, None]
         return (motion.t >= start) & ((off1 > 0.5 * dock.pad) | (off2 > 0.5 * dock.clearance)), start
 
 
@@ -762,6 +798,10 @@ class DockKind(FieldKind):
 
     def side_dependent(self, t):
         return np.zeros(np.shape(t), dtype=bool)
+
+    def moves(self):
+        # the dock acts inside P1's corridor, not on the inserted part on this side
+        return False
 
     def perturbed(self, gains: FieldGains) -> "DockKind":
         return dataclasses.replace(self, dock=dataclasses.replace(self.dock, beta=self.dock.beta * gains.radial))
@@ -815,6 +855,9 @@ class ActuatedKind(FieldKind):
 
     def side_dependent(self, t):
         return self.inner.side_dependent(t)
+
+    def moves(self):
+        return self.inner.moves()
 
     def rates(self, density: float) -> dict[str, float]:
         return self.inner.rates(density)
@@ -897,6 +940,9 @@ class CorridorKind(FieldKind):
     def side_dependent(self, t):
         # the corridor's field is the same on both sides of the dividing line
         return np.zeros(np.shape(t), dtype=bool)
+
+    def moves(self):
+        return self.inner.moves()
 
     def rates(self, density: float) -> dict[str, float]:
         return self.inner.rates(density)

@@ -64,6 +64,10 @@ THRESHOLD_SIGMAS = 3.0
 """A deviation is corrected when it exceeds this many standard deviations of the difference of two sensings
 (``sqrt 2`` times the sensing error's: a relative pose is two sensings apart)..."""
 
+THRESHOLD_CAP = 0.5
+"""...but never more than this fraction of the tolerance: where the sensing is that coarse, a correction chases
+the noise (it costs time, not accuracy: each leaves an error of the order of the sensing's)..."""
+
 THRESHOLD_TOLERANCE = 0.2
 """...or this fraction of its tolerance, whichever is larger (twice the settle fraction, so that the plan's own
 residual, below ``settle_fraction`` of the tolerance, is never corrected)."""
@@ -115,10 +119,13 @@ class SensingModel:
 
 @dataclass(frozen=True)
 class Thresholds:
-    """Deviations above which the policy corrects: position (length) and orientation (rad)."""
+    """Deviations above which the policy corrects: position (length) and orientation (rad); and ``aim`` (length),
+    the deviation of a sensed target or start from the plan's above which a stage is re-aimed (a re-aimed stage
+    costs nothing, so only the plan's own residual, below ``settle_fraction`` of the tolerance, is below it)."""
 
     position: float
     orientation: float
+    aim: float
 
 
 @dataclass(frozen=True)
@@ -158,12 +165,14 @@ class FeedbackSettings:
         return any(stage.kind in SENSE_POINTS[name] for name in self.sense_after)
 
     def thresholds(self, problem: AssemblyProblem) -> Thresholds:
-        """``max(THRESHOLD_SIGMAS sqrt(2) sigma, THRESHOLD_TOLERANCE tolerance)`` for position and orientation."""
+        """``max(min(THRESHOLD_SIGMAS sqrt(2) sigma, THRESHOLD_CAP tol), THRESHOLD_TOLERANCE tol)`` for position and
+        orientation."""
         sp, so = self.sensing.sigmas
         tol = problem.tolerance
         spread = THRESHOLD_SIGMAS * math.sqrt(2.0)
-        return Thresholds(max(spread * sp, THRESHOLD_TOLERANCE * tol.position),
-                          max(spread * so, THRESHOLD_TOLERANCE * tol.orientation))
+        return Thresholds(max(min(spread * sp, THRESHOLD_CAP * tol.position), THRESHOLD_TOLERANCE * tol.position),
+                          max(min(spread * so, THRESHOLD_CAP * tol.orientation), THRESHOLD_TOLERANCE * tol.orientation),
+                          THRESHOLD_TOLERANCE * tol.position)
 
     def sensings(self, plan: AssemblyPlan) -> int:
         """The budget of sensings of one trial: one after each stage and each correction."""
@@ -232,6 +241,7 @@ class PolicyRun:
         self.jitter_table = np.zeros((n, len(plan.stages))) if jitter is None else np.asarray(jitter, dtype=float)
         self.thresholds = settings.thresholds(problem)
         self.used = np.zeros(n, dtype=int)
+        self.samples = {r: np.zeros(n, dtype=int) for r in ROLES}
         self.active = np.ones(n, dtype=bool)
         self.looping = np.ones(n, dtype=bool)
         self.sensed: dict | None = None
@@ -248,21 +258,39 @@ class PolicyRun:
         self._prepared = 0
 
     def jitter(self, stage: StagePlan) -> np.ndarray:
-        """Each trial's timing jitter of the plan stage ``stage`` (by its index in the plan)."""
+        """Each trial's timing jitter of the plan stage being issued."""
         return self.jitter_table[:, self._index]
+
+    def plan_index_of(self, stage: StagePlan) -> int:
+        """The index in the plan of the stage being issued (or re-aimed)."""
+        return self._index
 
     # -- sensing -------------------------------------------------------------------------------
 
-    def _sense(self, true: dict, rows: np.ndarray) -> None:
-        """Sense the trials ``rows`` (a mask): each adds its next row of its error table to its true pose."""
+    def _sense(self, true: dict, rows: np.ndarray, stage: StagePlan) -> None:
+        """Sense the trials ``rows`` (a mask): each adds its next row of its error table to its true pose.
+
+        What the planners read (``self.sensed``) is each part's estimate: the mean of its sensings since the
+        stage that last moved it (``FieldKind.moves``; a part at rest is sensed again and again, and the errors
+        average out), the newest sensing alone for a part that has just moved.
+        """
         used = self.used[rows]
         if used.size and used.max() >= self.errors.shape[1]:
             raise PlanningError(f"feedback: a trial's sensing budget ({self.errors.shape[1]}) is used up")
         e = self.errors[np.flatnonzero(rows), used]
         if self.sensed is None:
-            self.sensed = {r: np.full((self.n, 3), np.nan) for r in ROLES}
+            self.sensed = {r: np.zeros((self.n, 3)) for r in ROLES}
         for r in ROLES:
-            self.sensed[r][rows] = np.asarray(true[r], dtype=float)[rows] + e[:, r.index]
+            moved = np.asarray(stage.acting(r).moves(), dtype=bool) * np.ones(self.n, dtype=bool)
+            self.samples[r][rows & moved] = 0
+            raw = np.asarray(true[r], dtype=float)[rows] + e[:, r.index]
+            count = self.samples[r][rows] + 1
+            old = self.sensed[r][rows]
+            first = (count == 1)[:, None]
+            delta = raw - old
+            delta[:, 2] = wrap_angles(delta[:, 2])
+            self.sensed[r][rows] = np.where(first, raw, old + delta / count[:, None])
+            self.samples[r][rows] = count
         self.used[rows] += 1
 
     # -- the stages ----------------------------------------------------------------------------
@@ -321,7 +349,7 @@ class PolicyRun:
             self._advance()
             return
         before = None if self.sensed is None else {r: v.copy() for r, v in self.sensed.items()}
-        self._sense(true_end, ran)
+        self._sense(true_end, ran, issued.stage)
         self._record(issued, true_end, ran)
         if planner is not None:
             planner.measure(issued.stage, before, self)
@@ -361,6 +389,7 @@ class PolicyRun:
         out.errors = self.errors[rows]
         out.n = len(rows)
         out.used = self.used[rows].copy()
+        out.samples = {r: v[rows].copy() for r, v in self.samples.items()}
         out.active = self.active[rows].copy()
         out.looping = self.looping[rows].copy()
         out.sensed = None if self.sensed is None else {r: v[rows].copy() for r, v in self.sensed.items()}

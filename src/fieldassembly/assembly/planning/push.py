@@ -13,6 +13,7 @@ push of an asymmetric pair ends in an alignment hold (check "alignment hold").
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -279,11 +280,22 @@ class PushPlanner(StagePlanner):
                          f"FadeOut(tau={kind.tau:.6g})", _push_duration(run, kind, need), {},
                          {r: PartMotion(stage.side_of(r)) for r in ROLES}, stage.line, self)
 
+    def reaim(self, stage, run):
+        """The final push re-aimed from the sensed poses of both parts (:func:`_reaim_final_push`)."""
+        if stage.crossing_after is None:
+            return stage
+        return _reaim_final_push(self, stage, run)
+
     def correct(self, stage, run):
         """After a final push into a free-space target: a push toward the sensed target (relative to P2's sensed
-        pose) where the error is above the threshold, confined to P1's approach corridor (P2 outside it). On a seat
-        the dock presses P1 home: no correction."""
-        if stage.crossing_after is None or _plain_push(stage.acting(Role.INSERTING)) is None:
+        pose) where the error is above the threshold, confined to P1's approach corridor (P2 outside it). On a
+        seat: the dock again, centred on the seat as P2's sensings now place it (:func:`_redock`)."""
+        if stage.crossing_after is None:
+            return None
+        push = stage.acting(Role.INSERTING)
+        if isinstance(push, PushKind) and push.dock is not None:
+            return _redock(self, stage, run)
+        if _plain_push(push) is None:
             return None
         error = run.sensed_inserting_target() - run.sensed[Role.INSERTING][:, :2]
         distance = np.hypot(error[:, 0], error[:, 1])
@@ -333,6 +345,10 @@ CORRIDOR_REACH = 1.5
 gain up to 1.5 leaves P1 inside it)."""
 
 
+CORRIDOR_GAP_SHARE = 0.25
+"""The approach corridor keeps this share of the fit's gap at a free-space target away from P2."""
+
+
 def approach_corridor(problem, plan, stage) -> Corridor:
     """P1's corridor for corrections after the final push ``stage``: its padded swept area from the push's start
     to ``CORRIDOR_REACH`` times its distance, with P2 at its target grown by the corridor clearance cut out."""
@@ -345,7 +361,79 @@ def approach_corridor(problem, plan, stage) -> Corridor:
     length = float(np.hypot(*delta))
     n = delta / length
     pad = CORRIDOR_PAD * p1.radius
-    clearance = corridor_clearance(p1, p2)
-    grown = p2.polygon_world(plan.targets[Role.INSERTED]).buffer(clearance, join_style="mitre", mitre_limit=10.0)
+    p2_target = p2.polygon_world(plan.targets[Role.INSERTED])
+    # away from P2 by a quarter of the fit's gap at the target (at least the seating corridor's clearance): a
+    # P2 that moved or turned less than that stays outside
+    gap = float(p1.polygon_world(plan.targets[Role.INSERTING]).distance(p2_target))
+    clearance = max(corridor_clearance(p1, p2), CORRIDOR_GAP_SHARE * gap)
+    grown = p2_target.buffer(clearance, join_style="mitre", mitre_limit=10.0)
     rings = corridor_pieces(p1.polygon_world(start), grown, delta, n, pad, p1.radius)
     return Corridor(rings, tuple(c_start), tuple(n), length, pad, clearance)
+
+
+def _reaim_final_push(planner, stage, run):
+    """The final push aimed at P1's target relative to P2's sensed pose (the estimate of its sensings): the push's
+    distance from P1's sensed centroid along the push (over the measured push gain, where one is known) and, on
+    a seat, the dock's centre on the sensed seat. Trials whose sensed target and start lie within ``aim`` of the
+    plan's keep the plan's values exactly."""
+    nominal = run.plan.stages[run.plan_index_of(stage)]
+    side1 = nominal.side_of(Role.INSERTING)
+    push = nominal.fields[side1]
+    if not isinstance(push, PushKind):
+        return stage
+    p1 = run.problem.inserting
+    angle = float(push.angle)
+    n = np.array([math.cos(angle), math.sin(angle)])
+    target = run.sensed_inserting_target()
+    c1 = run.sensed[Role.INSERTING][:, :2]
+    planned_target = p1.centroid_world(run.plan.targets[Role.INSERTING])
+    planned_start = p1.centroid_world(run.plan.stages[run.plan_index_of(stage) - 1].predicted_end[Role.INSERTING])
+    aim = run.thresholds.aim
+    moved = (np.hypot(*(target - planned_target).T) > aim) | (np.hypot(*(c1 - planned_start).T) > aim)
+    if not moved.any():
+        return stage
+    budget = run.plan.settings.seating_budget
+    reach = (target - c1) @ n
+    distance = np.where(run.gain_weight["push"] > 0, reach / run.gain["push"], reach)
+    if push.dock is not None:
+        distance = distance / (1.0 + 2.0 * budget)
+    gamma = np.maximum(distance, 0.0) / cf.damping_reciprocal(run.problem.damping, FadeOut(tau=push.tau))
+    dock = None
+    if push.dock is not None:
+        depth = np.asarray(push.dock.center) - planned_target
+        dock = dataclasses.replace(push.dock, center=target + depth)
+    aimed = dataclasses.replace(push, gamma=gamma, distance=np.maximum(distance, 0.0), dock=dock)
+    fields = {side1: aimed.perturbed(run.true_gains)}
+    if dock is not None:
+        other = nominal.side_of(Role.INSERTED)
+        fields[other] = DockKind(dock).perturbed(run.true_gains)
+    return stage.blend(stage.with_fields(fields), moved)
+
+
+def _redock(planner, stage, run):
+    """On a seat, where P1's sensed pose relative to P2's (the estimate of P2's sensings since it last moved) is off
+    the assembly by more than the threshold: the dock once more, centred on the seat where the estimate now puts
+    it, from the start (a push of zero with the dock; critically damped at the gain ``1 + b``), for as long as the
+    slowest gain in the budget takes to close the offset to the push tolerance."""
+    push = stage.acting(Role.INSERTING)
+    p1 = run.problem.inserting
+    target = run.sensed_inserting_target()
+    error = target - run.sensed[Role.INSERTING][:, :2]
+    need = np.hypot(error[:, 0], error[:, 1]) > run.thresholds.position
+    if not need.any():
+        return None
+    planned_target = p1.centroid_world(run.plan.targets[Role.INSERTING])
+    depth = np.asarray(push.dock.center) - planned_target
+    dock = dataclasses.replace(push.dock, center=target + depth, start=0.0)
+    still = PushKind(0.0, push.angle, 0.0, push.tau, dock=dock)
+    b = run.plan.settings.seating_budget
+    tol = run.plan.settings.settle_fraction * run.problem.tolerance.position
+    gap = np.hypot(error[:, 0], error[:, 1]) + float(np.hypot(*depth))
+    settle = np.array([cf.centering_settle_time(g, tol, p1.density, run.problem.damping, float(dock.beta) * (1.0 - b))
+                       if n else 0.0 for g, n in zip(gap, need)])
+    side1, side2 = stage.side_of(Role.INSERTING), stage.side_of(Role.INSERTED)
+    parts = {Role.INSERTING: PartMotion(side1, 0.0), Role.INSERTED: PartMotion(side2, None, NoField())}
+    return StagePlan("dock correction", StageKind.CORRECTION,
+                     {side1: still.perturbed(run.true_gains), side2: DockKind(dock).perturbed(run.true_gains)},
+                     {"beta_dock": dock.beta}, "dock from t = 0", np.where(need, settle, 0.0), {}, parts, stage.line,
+                     planner)

@@ -580,6 +580,6 @@ def _handover_index(parts: dict, samples: dict, margin: float, p1_kind: FieldKin
             bad &= (np.arange(m)[None, :] <= np.where(out >= 0, out, m - 1)[:, None])
         leave = bad.any(axis=1)
         if leave.any():
-            at_start = np.argmax(t1 >= since, axis=1)
+            at_start = np.argmax(t1 >= since, axis=1)   # since: a time, or (N, 1) per trial
             out[leave] = np.maximum(at_start[leave] - 1, 0)
     return out

@@ -403,41 +403,44 @@ def execute(problem: AssemblyProblem, plan: AssemblyPlan, settings: IntegratorSe
         policy = PolicyRun(problem, plan, list(plan.stages), feedback,
                            feedback.draw_errors(plan, feedback.seed, [0]),
                            {r: np.array([problem.sensed_theta(r)]) for r in ROLES})
+    runner = _StageRunner(problem, plan.damping, settings, poses, velocities, progress)
     if policy is not None:
-        source = _policy_stages(problem, policy)
+        _run_policy(problem, policy, runner, float(start_time))
     else:
         if not 0 <= int(start_stage) < len(plan.stages):
             raise PlanningError(f"execute.start_stage: expected a stage index in [0, {len(plan.stages)}), got "
                                 f"{start_stage!r}")
-        source = _plan_stages(plan, int(start_stage))
-    stage = next(source, None)
-    if stage is not None and not 0.0 <= float(start_time) < max(float(stage.duration), 1e-300):
-        raise PlanningError(f"execute.start_time: expected a time in [0, {float(stage.duration):.6g}) on the clock "
-                            f"of stage '{stage.name}', got {start_time!r}")
-    runner = _StageRunner(problem, plan.damping, settings, poses, velocities, progress)
-    t_start = float(start_time)
-    while stage is not None:
-        end = runner.run(stage, t_start)
-        t_start = 0.0
-        try:
-            stage = source.send(end)
-        except StopIteration:
-            break
+        first = plan.stages[int(start_stage)]
+        if not 0.0 <= float(start_time) < first.duration:
+            raise PlanningError(f"execute.start_time: expected a time in [0, {first.duration:.6g}) on the clock of "
+                                f"stage {start_stage}, got {start_time!r}")
+        for index, stage in enumerate(plan.stages[int(start_stage):]):
+            runner.run(stage, float(start_time) if index == 0 else 0.0)
     return runner.result(plan, policy)
 
 
-def _plan_stages(plan: AssemblyPlan, start: int):
-    """The plan's stages from ``start`` on (an iterator that ignores what is sent back)."""
-    for stage in plan.stages[start:]:
-        yield stage
+def _true_poses(problem: AssemblyProblem, poses: dict) -> dict:
+    """``{Role: (1, 3)}`` centroid and angle of frame poses, as a policy senses them."""
+    return {r: np.array([[*problem.part(r).centroid_world(poses[r]), poses[r].theta]]) for r in ROLES}
 
 
-def _policy_stages(problem: AssemblyProblem, policy: PolicyRun):
-    """The policy's stages for its one trial; the runner's end poses go back to the policy after each."""
+def _run_policy(problem: AssemblyProblem, policy: PolicyRun, runner: "_StageRunner", t_start: float) -> None:
+    """Run a policy's stages for its one trial: at a stage's checkpoint the policy senses, and a trial it cuts there
+    ends the stage at the checkpoint (the stage is run again to it, from the same state)."""
     while (issued := policy.next_stage()) is not None:
-        end = yield issued.stage.take(0)
-        true = {r: np.array([[*problem.part(r).centroid_world(end[r]), end[r].theta]]) for r in ROLES}
-        policy.observe(issued, true)
+        stage = issued.stage.take(0)
+        checkpoint = stage.checkpoint if issued.correction == 0 else None
+        if checkpoint is not None and t_start < checkpoint < float(stage.duration):
+            start = runner.mark()
+            runner.run(stage, t_start)
+            there = runner.last_poses_at(checkpoint)
+            if policy.checkpoint(issued, _true_poses(problem, there))[0]:
+                runner.restore(start)
+                runner.run(replace(stage, duration=checkpoint), t_start)
+        else:
+            runner.run(stage, t_start)
+        policy.observe(issued, _true_poses(problem, runner.poses))
+        t_start = 0.0
 
 
 class _StageRunner:
@@ -449,6 +452,22 @@ class _StageRunner:
         self.results: list[StageResult] = []
         self.violations: list[HalfPlaneViolation] = []
         self.overlap = None
+
+    def mark(self) -> tuple:
+        """The runner's state now, to :meth:`restore` (a stage cut at its checkpoint is run again)."""
+        return (dict(self.poses), {r: v.copy() for r, v in self.velocities.items()}, len(self.results),
+                len(self.violations), self.overlap)
+
+    def restore(self, mark: tuple) -> None:
+        poses, velocities, results, violations, overlap = mark
+        self.poses, self.velocities, self.overlap = dict(poses), dict(velocities), overlap
+        del self.results[results:]
+        del self.violations[violations:]
+
+    def last_poses_at(self, t: float) -> dict:
+        """The frame poses at stage time ``t`` of the last stage run (its dense output)."""
+        traj = self.results[-1].trajectory
+        return {r: pose_from_state(self.problem.part(r), tr.state_at(t)) for r, tr in zip(ROLES, traj.trajectories)}
 
     def run(self, stage: StagePlan, t_start: float) -> dict:
         problem = self.problem

@@ -140,6 +140,9 @@ class StagePlan:
     planner : StagePlanner or None
         The stage planner that made the stage; a Monte Carlo trial asks it to re-plan the stage from the
         trial's own sensed state (``StagePlanner.replan``), and a closed-loop policy to correct it.
+    checkpoint : float or None
+        A time within the stage at which a closed-loop policy senses and may cut the stage short for a
+        correction (the end of a final push's active phase: it can still brake an overshoot); None: none.
 
     Raises
     ------
@@ -158,6 +161,7 @@ class StagePlan:
     parts: dict = field(default_factory=dict)
     line: DividingLine = PAPER_LINE
     planner: object = field(default=None, compare=False, repr=False)
+    checkpoint: float | None = None
 
     def __post_init__(self) -> None:
         fields = {}
@@ -240,6 +244,7 @@ class StagePlan:
             "parts": {str(r): {"side": str(m.side), "crossing_after": m.crossing_after,
                                "model": None if m.model is None else m.model.name} for r, m in self.parts.items()},
             "line": {"angle": self.line.angle, "offset": self.line.offset},
+            "checkpoint": self.checkpoint,
             "predicted_end": {str(k): v.as_array().tolist() for k, v in self.predicted_end.items()},
             "crossing_after": self.crossing_after,
         }

@@ -64,7 +64,7 @@ THRESHOLD_SIGMAS = 3.0
 """A deviation is corrected when it exceeds this many standard deviations of the difference of two sensings
 (``sqrt 2`` times the sensing error's: a relative pose is two sensings apart)..."""
 
-THRESHOLD_CAP = 0.5
+THRESHOLD_CAP = 0.3
 """...but never more than this fraction of the tolerance: where the sensing is that coarse, a correction chases
 the noise (it costs time, not accuracy: each leaves an error of the order of the sensing's)..."""
 
@@ -256,6 +256,8 @@ class PolicyRun:
         self._pending: IssuedStage | None = None
         self._correction = 0
         self._prepared = 0
+        self._cut = np.zeros(n, dtype=bool)
+        self._brake = None
 
     def jitter(self, stage: StagePlan) -> np.ndarray:
         """Each trial's timing jitter of the plan stage being issued."""
@@ -339,6 +341,24 @@ class PolicyRun:
         self.correction_time += duration
         return IssuedStage(replace(stage, duration=duration), index, number)
 
+    def checkpoint(self, issued: IssuedStage, true_there: dict) -> np.ndarray:
+        """The true poses ``{Role: (N, 3)}`` at the stage's checkpoint: sense there and return the trials to cut
+        (a mask); their stage ends at the checkpoint, and the planner's correction from there follows it."""
+        nominal = self.plan.stages[issued.plan_index]
+        planner = nominal.planner
+        self._cut = np.zeros(self.n, dtype=bool)
+        self._brake = None
+        if planner is None or nominal.checkpoint is None or issued.correction != 0:
+            return self._cut
+        before = None if self.sensed is None else {r: v.copy() for r, v in self.sensed.items()}
+        ran = np.ones(self.n, dtype=bool)
+        self._sense(true_there, ran, issued.stage)
+        self._record(IssuedStage(issued.stage, issued.plan_index, 0), true_there, ran, "checkpoint")
+        decided = planner.checkpoint(nominal, before, self)
+        if decided is not None:
+            self._cut, self._brake = decided
+        return self._cut
+
     def observe(self, issued: IssuedStage, true_end: dict) -> None:
         """The true end poses ``{Role: (N, 3)}`` (centroid, angle) of the stage just run: sense, plan what follows."""
         self._pending = None
@@ -348,10 +368,15 @@ class PolicyRun:
         if issued.correction >= 0 and not self.settings.senses_after(nominal):
             self._advance()
             return
+        cut = self._cut if issued.correction == 0 else np.zeros(self.n, dtype=bool)
+        self._cut = np.zeros(self.n, dtype=bool)
+        # a trial cut at the checkpoint was sensed there, where its stage ended
+        ran = ran & ~cut
         before = None if self.sensed is None else {r: v.copy() for r, v in self.sensed.items()}
         self._sense(true_end, ran, issued.stage)
         self._record(issued, true_end, ran)
         if planner is not None:
+            self.active = ran
             planner.measure(issued.stage, before, self)
         if issued.correction < 0:
             # a correction before the stage: the next call prepares another one, or runs the stage
@@ -360,16 +385,19 @@ class PolicyRun:
             self.looping = np.ones(self.n, dtype=bool)
         correction = None
         if planner is not None and self._correction < self.settings.max_corrections:
-            correction = self._correction_stage(planner.correct(nominal, self), issued.plan_index,
-                                                self._correction + 1)
+            planned = planner.correct(nominal, self)
+            if cut.any():
+                brake = self._brake
+                planned = brake if planned is None else planned.blend(brake, cut)
+            correction = self._correction_stage(planned, issued.plan_index, self._correction + 1)
         if correction is None:
             self._advance()
             return
         self._correction += 1
         self._pending = correction
 
-    def _record(self, issued: IssuedStage, true_end: dict, ran: np.ndarray) -> None:
-        self.log.append({"after": issued.stage.name, "plan_index": issued.plan_index,
+    def _record(self, issued: IssuedStage, true_end: dict, ran: np.ndarray, where: str = "end") -> None:
+        self.log.append({"after": issued.stage.name, "at": where, "plan_index": issued.plan_index,
                          "correction": issued.correction, "rows": ran.copy(),
                          "sensed": {r: v.copy() for r, v in self.sensed.items()},
                          "true": {r: np.asarray(v, dtype=float).copy() for r, v in true_end.items()}})
@@ -403,6 +431,8 @@ class PolicyRun:
         out.corrections = self.corrections[rows].copy()
         out.correction_time = self.correction_time[rows].copy()
         out.log = []
+        out._cut = self._cut[rows]
+        out._brake = None if self._brake is None else self._brake.take(rows)
         out._pending = None if self._pending is None else IssuedStage(self._pending.stage.take(rows),
                                                                        self._pending.plan_index,
                                                                        self._pending.correction)

@@ -101,6 +101,8 @@ class PushPlanner(StagePlanner):
             "horizontal push", StageKind.HORIZONTAL_PUSH, fields, magnitudes, profile_text, duration,
             {Role.INSERTING: target, Role.INSERTED: state.pose(Role.INSERTED)},
             crossing={Role.INSERTING: tau * math.pi / 2}, planner=self,
+            # a closed loop senses when the push is over and P1 still coasts in its half plane (it can brake)
+            checkpoint=None if seated else tau * math.pi / 2,
         ))
 
     @staticmethod
@@ -286,6 +288,15 @@ class PushPlanner(StagePlanner):
             return stage
         return _reaim_final_push(self, stage, run)
 
+    def checkpoint(self, stage, before, run):
+        """At the end of a final push's active phase (P1 coasting, still in its half plane): the push gain from the
+        travel so far, P1's predicted stop, and for the trials where it misses the sensed target by more than the
+        threshold a correction from there on (:func:`_brake`), so that an overshoot is braked before it reaches P2."""
+        push = _plain_push(stage.acting(Role.INSERTING))
+        if push is None or before is None or stage.checkpoint is None:
+            return None
+        return _brake(self, stage, push, before, run)
+
     def correct(self, stage, run):
         """After a final push into a free-space target: a push toward the sensed target (relative to P2's sensed
         pose) where the error is above the threshold, confined to P1's approach corridor (P2 outside it). On a
@@ -437,3 +448,44 @@ def _redock(planner, stage, run):
                      {side1: still.perturbed(run.true_gains), side2: DockKind(dock).perturbed(run.true_gains)},
                      {"beta_dock": dock.beta}, "dock from t = 0", np.where(need, settle, 0.0), {}, parts, stage.line,
                      planner)
+
+
+def _brake(planner, stage, push: PushKind, before: dict, run):
+    """``(cut, correction)`` at the checkpoint of a plain final push (see ``PushPlanner.checkpoint``).
+
+    The travel so far over the nominal travel at the checkpoint (eq. 17's fade-out response at gain 1) is the
+    push gain ``g``; P1 then stops at ``start + g d n`` (its free coast). Where that misses the sensed target by
+    more than the threshold, a push in P1's corridor for the difference (over ``g``) starts at once; it lasts until
+    both its own response and the coast it adds to have settled to the push tolerance.
+    """
+    p1, k = run.problem.inserting, run.problem.damping
+    rho, t_c = p1.density, float(stage.checkpoint)
+    n = np.array([math.cos(float(push.angle)), math.sin(float(push.angle))])
+    nominal_travel, nominal_speed = (float(v) for v in cf.fadeout_response(
+        float(push.gamma) / rho, k / rho, push.tau, t_c))
+    start = before[Role.INSERTING][:, :2]
+    now = run.sensed[Role.INSERTING][:, :2]
+    gain = ((now - start) @ n) / nominal_travel
+    gain = np.where(np.isfinite(gain) & (gain > 0.0), gain, 1.0)
+    stop = start + (gain * float(push.distance))[:, None] * n
+    miss = run.sensed_inserting_target() - stop
+    cut = np.hypot(miss[:, 0], miss[:, 1]) > run.thresholds.position
+    if not cut.any():
+        return None
+    run.gain["push"] = np.where(cut, gain, run.gain["push"])
+    run.gain_weight["push"] = np.where(cut, float(push.distance), run.gain_weight["push"])
+    distance = np.hypot(miss[:, 0], miss[:, 1])
+    correction = _corrective_push(run, np.where(cut, distance, 0.0), np.arctan2(miss[:, 1], miss[:, 0]))
+    corridor = run.cache.get("approach corridor")
+    if corridor is None:
+        corridor = run.cache["approach corridor"] = approach_corridor(run.problem, run.plan, stage)
+    kind = CorridorKind(correction, corridor).perturbed(run.true_gains)
+    tol = run.plan.settings.settle_fraction * run.problem.tolerance.position
+    a = k / rho
+    coast = np.log(np.maximum(gain * nominal_speed / (a * tol), 1.0)) / a
+    duration = np.maximum(_push_duration(run, correction, cut), np.where(cut, coast, 0.0))
+    side1, side2 = stage.side_of(Role.INSERTING), stage.side_of(Role.INSERTED)
+    parts = {Role.INSERTING: PartMotion(side1, 0.0), Role.INSERTED: PartMotion(side2, None, NoField())}
+    return cut, StagePlan("push correction", StageKind.CORRECTION, {side1: kind, side2: kind},
+                          {"gamma_correction": correction.gamma}, f"FadeOut(tau={correction.tau:.6g}) in P1's corridor",
+                          duration, {}, parts, stage.line, planner)

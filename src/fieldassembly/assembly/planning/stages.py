@@ -254,10 +254,10 @@ class PlanningState:
 
     def stage(self, name: str, kind: str, fields: dict, magnitudes: dict, profile: str, duration: float,
               predicted_end: dict, crossing: dict | None = None, models: dict | None = None,
-              planner: "StagePlanner | None" = None) -> StagePlan:
+              planner: "StagePlanner | None" = None, checkpoint: float | None = None) -> StagePlan:
         """A stage on this state's dividing line, with its parts where the state believes them."""
         return StagePlan(name, kind, fields, magnitudes, profile, duration, predicted_end,
-                         self.part_motions(crossing, models), self.line, planner)
+                         self.part_motions(crossing, models), self.line, planner, checkpoint)
 
     def result(self, strategy: str) -> AssemblyPlan:
         return AssemblyPlan(
@@ -306,6 +306,12 @@ class StagePlanner(ABC):
 
     def correct(self, stage: StagePlan, run) -> StagePlan | None:
         """A corrective stage after ``stage`` from the trials' sensed state, or None when no trial needs one."""
+        return None
+
+    def checkpoint(self, stage: StagePlan, before: dict, run):
+        """At ``stage.checkpoint``, from the trials' sensed state there (``run.sensed``) and before the stage
+        (``before``): ``(cut, correction)``, the trials to stop there (a mask) and the stage they run instead of
+        the rest, or None when no trial is cut. The default: none."""
         return None
 
 

@@ -31,7 +31,7 @@ Everything is vectorized with numpy over the trials of a chunk.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import shapely
@@ -311,6 +311,8 @@ class _Sweep:
             if issued.plan_index == self.final_push and issued.correction == 0:
                 st = self.states[Role.INSERTING]
                 self.push_start = _frame_poses(self.parts[Role.INSERTING], st.c, st.th)
+            if self.policy is not None and stage.checkpoint is not None and issued.correction == 0:
+                stage = self._checkpoint(issued)
             samples, starts = self._advance(stage)
             final = issued.final_phase
             over = {r: self._check_line(stage, r, samples[r], starts[r], final, samples) for r in ROLES}
@@ -321,6 +323,24 @@ class _Sweep:
                     self.violated |= np.any(over[r], axis=1)
                 if final:
                     self._check_closed_form(stage, samples)
+
+    def _checkpoint(self, issued: IssuedStage) -> StagePlan:
+        """The parts' closed-form poses at the stage's checkpoint go to the policy; the trials it cuts there end
+        the stage at the checkpoint (their duration becomes it)."""
+        stage, t_c = issued.stage, float(issued.stage.checkpoint)
+        there = {}
+        for role in ROLES:
+            st, kind = self.states[role], stage.acting(role)
+            t = np.full((self.n, 1), t_c)
+            moved = kind.translation(st.c, st.v, self.a[role], self.rho[role], t)
+            th, _ = kind.angle_response(st.th, st.om, self.a[role], self.rho[role], t)
+            if moved is None:
+                return stage
+            there[role] = np.column_stack([moved[0][:, 0], th[:, 0]])
+        cut = self.policy.checkpoint(issued, there)
+        if not cut.any():
+            return stage
+        return replace(stage, duration=np.where(cut, t_c, stage.duration))
 
     def _advance(self, stage: StagePlan):
         """Every part's closed-form samples over the stage, and the state at its end."""

@@ -135,8 +135,10 @@ class FeedbackSummary:
     Attributes
     ----------
     sensings : tuple of dict
-        Each sensing: ``after`` (the stage), ``correction`` (0: the plan's stage; k > 0: its k-th correction;
-        k < 0: a correction before it), and for each part its ``true`` and ``sensed`` centroid and angle.
+        Each sensing: ``after`` (the stage), ``at`` (``end``, or ``checkpoint`` within it), ``correction`` (0: the
+        plan's stage; k > 0: its k-th correction; k < 0: a correction before it), ``stage_index`` and ``time``
+        (the stage among the run's stages and the time on its clock), and for each part its ``true`` pose and what
+        the policy estimated from its sensings (``sensed``; centroid and angle).
     corrections : tuple of dict
         Each corrective stage run: ``name``, ``duration`` and its ``magnitudes``.
     correction_time : float
@@ -153,7 +155,8 @@ class FeedbackSummary:
 
     @classmethod
     def of(cls, policy: PolicyRun, results: list) -> "FeedbackSummary":
-        sensings = tuple({"after": e["after"], "correction": e["correction"],
+        sensings = tuple({"after": e["after"], "at": e["at"], "correction": e["correction"],
+                          "stage_index": e.get("stage_index"), "time": e.get("time"),
                           "true": {str(r): np.asarray(v)[0].tolist() for r, v in e["true"].items()},
                           "sensed": {str(r): np.asarray(v)[0].tolist() for r, v in e["sensed"].items()}}
                          for e in policy.log if e["rows"][0])
@@ -172,7 +175,8 @@ class FeedbackSummary:
 
 @dataclass(frozen=True, eq=False)
 class StageResult:
-    """One simulated stage: its trajectory and the end poses and velocities."""
+    """One simulated stage: its trajectory, the end poses and velocities, and the stage that was run (``stage``:
+    the plan's, or a closed loop's correction, ``correction`` True)."""
 
     name: str
     duration: float
@@ -182,6 +186,7 @@ class StageResult:
     violations: tuple[HalfPlaneViolation, ...]
     correction: bool = False
     magnitudes: dict | None = None
+    stage: StagePlan | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -427,6 +432,13 @@ def _true_poses(problem: AssemblyProblem, poses: dict) -> dict:
 def _run_policy(problem: AssemblyProblem, policy: PolicyRun, runner: "_StageRunner", t_start: float) -> None:
     """Run a policy's stages for its one trial: at a stage's checkpoint the policy senses, and a trial it cuts there
     ends the stage at the checkpoint (the stage is run again to it, from the same state)."""
+    def stamp(since: int, time: float | None) -> None:
+        # the sensings just logged happened in the last stage run, at ``time`` on its clock (None: its end)
+        index = len(runner.results) - 1
+        for entry in policy.log[since:]:
+            entry["stage_index"] = index
+            entry["time"] = runner.results[index].duration if time is None and index >= 0 else time
+
     while (issued := policy.next_stage()) is not None:
         stage = issued.stage.take(0)
         checkpoint = stage.checkpoint if issued.correction == 0 else None
@@ -434,12 +446,16 @@ def _run_policy(problem: AssemblyProblem, policy: PolicyRun, runner: "_StageRunn
             start = runner.mark()
             runner.run(stage, t_start)
             there = runner.last_poses_at(checkpoint)
+            logged = len(policy.log)
             if policy.checkpoint(issued, _true_poses(problem, there))[0]:
                 runner.restore(start)
                 runner.run(replace(stage, duration=checkpoint), t_start)
+            stamp(logged, checkpoint)
         else:
             runner.run(stage, t_start)
+        logged = len(policy.log)
         policy.observe(issued, _true_poses(problem, runner.poses))
+        stamp(logged, None)
         t_start = 0.0
 
 
@@ -490,7 +506,8 @@ class _StageRunner:
         self.results.append(StageResult(stage.name, float(stage.duration), traj, dict(self.poses),
                                         {r: v.copy() for r, v in self.velocities.items()}, tuple(found),
                                         stage.kind == StageKind.CORRECTION,
-                                        {k: float(np.asarray(v).reshape(-1)[0]) for k, v in stage.magnitudes.items()}))
+                                        {k: float(np.asarray(v).reshape(-1)[0]) for k, v in stage.magnitudes.items()},
+                                        stage))
         return self.poses
 
     def result(self, plan: AssemblyPlan, policy: PolicyRun | None) -> ExecutionResult:

@@ -20,6 +20,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from fieldassembly.assembly.planning import PlannerSettings
+from fieldassembly.assembly.planning.policy import FeedbackSettings, SensingModel
 from fieldassembly.assembly.problem import AssemblyProblem, AssemblySpec, Tolerance, Workspace
 from fieldassembly.errors import FieldAssemblyError, ScenarioError
 from fieldassembly.geometry.part import Part
@@ -190,6 +191,28 @@ class MonteCarloSection(_Strict):
     damping_error: RelativeErrorSpec = RelativeErrorSpec()
     timing_jitter: ErrorSpec = ErrorSpec()
     actuator_pitch: Positive | None = None
+    push_direction_error: AngleErrorSpec = AngleErrorSpec()
+
+
+class SensingErrorSpec(_Strict):
+    distribution: Distribution = "gaussian"
+    position: NonNegative = 0.0
+    orientation: Annotated[float, Field(ge=0, le=math.pi, allow_inf_nan=False, strict=True)] = 0.0
+
+
+class FeedbackSpec(_Strict):
+    sense_after: Annotated[list[Literal["centering", "rotation", "push"]], Field(max_length=3)] = [
+        "centering", "rotation", "push"]
+    sensing_error: SensingErrorSpec = SensingErrorSpec()
+    max_corrections: Annotated[int, Field(ge=0, le=10, strict=True)] = 3
+    seed: Annotated[int, Field(ge=0, lt=2**63, strict=True)] = 0
+
+    @field_validator("sense_after")
+    @classmethod
+    def _once(cls, v: list) -> list:
+        if len(set(v)) != len(v):
+            raise ValueError(f"expected each of centering, rotation, push at most once, got {v}")
+        return v
 
 
 class UncertaintySourcesSpec(_Strict):
@@ -225,6 +248,7 @@ class Scenario(_Strict):
     integrator: IntegratorSpec = IntegratorSpec()
     monte_carlo: MonteCarloSection = MonteCarloSection()
     uncertainty: UncertaintySection | None = None
+    feedback: FeedbackSpec | None = None
 
     @field_validator("name")
     @classmethod
@@ -325,6 +349,14 @@ class Scenario(_Strict):
 
     def planner_settings(self) -> PlannerSettings:
         return PlannerSettings(**self.planner.model_dump())
+
+    def feedback_settings(self) -> FeedbackSettings | None:
+        """The ``feedback`` section as the closed loop's settings (None: the plan runs open loop)."""
+        if self.feedback is None:
+            return None
+        f = self.feedback
+        sensing = SensingModel(f.sensing_error.distribution, f.sensing_error.position, f.sensing_error.orientation)
+        return FeedbackSettings(tuple(f.sense_after), sensing, f.max_corrections, f.seed)
 
     def echo(self) -> dict:
         """The scenario as plain data, for report.json."""

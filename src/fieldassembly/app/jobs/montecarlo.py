@@ -124,7 +124,7 @@ def _prepare(scenario: Scenario, out, command: str, grids, spec, trials, seed, c
     problem = scenario.to_problem()
     plan = plan_assembly(problem, scenario.planner_settings())
     report = scenario_uncertainty(scenario, problem, plan) if scenario.uncertainty is not None else None
-    context = mc.RunContext(problem, scenario.planner_settings(), spec, scenario.echo())
+    context = mc.RunContext(problem, scenario.planner_settings(), spec, scenario.echo(), scenario.feedback_settings())
     # plan every distinct point now, so that a bad value is one line before anything is written
     seen = set()
     for point in mc.grid_points(grids):
@@ -274,7 +274,7 @@ def _trial_pages(job: MonteCarloJob, store: ResultStore, guarantee: dict | None)
     the viewer draws affine fields only.
     """
     from fieldassembly.app.viz.viewer import build_viewer_data, render_viewer_html
-    from fieldassembly.studies.montecarlo.sampling import draw_trials, trial_plan, trial_problem
+    from fieldassembly.studies.montecarlo.sampling import draw_trials, trial_plan, trial_policy, trial_problem
 
     point = mc.point_context(job.context, {})
     if point.spec.actuator_pitch is not None:
@@ -299,7 +299,9 @@ def _trial_pages(job: MonteCarloJob, store: ResultStore, guarantee: dict | None)
     for trial, name in chosen:
         trials = draw_trials(point.problem, point.plan, point.spec, trial, trial + 1)
         problem, plan = trial_problem(point.problem, trials, 0), trial_plan(point.plan, point.problem, trials, 0)
-        result = execute(problem, plan, _integrator(job.scenario, problem))
+        policy = None if point.feedback is None else trial_policy(point.plan, point.problem, trials, point.feedback,
+                                                                   point.spec.seed)
+        result = execute(problem, plan, _integrator(job.scenario, problem), policy=policy)
         page = build_viewer_data(problem, plan, result)
         cause = cause_of.get(trial)
         page["name"] = f"{job.scenario.name} — Monte Carlo trial {trial}"

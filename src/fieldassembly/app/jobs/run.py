@@ -89,7 +89,8 @@ def run_assembly(scenario: Scenario, out: OutputClaim | str | Path | None, figur
     say("planning")
     plan = plan_assembly(problem, scenario.planner_settings())
     result = execute(problem, plan, _integrator(scenario, problem),
-                     progress=lambda i, name: say(f"simulating stage {i + 1}: {name}"))
+                     progress=lambda i, name: say(f"simulating stage {i + 1}: {name}"),
+                     feedback=scenario.feedback_settings())
     report = build_report(scenario, plan, result)
     uncertainty = None
     if scenario.uncertainty is not None:

@@ -168,7 +168,8 @@ def rebuild_viewer(source: str | Path, out: str | Path | None = None, overwrite:
     say("planning")
     plan = plan_assembly(problem, scenario.planner_settings())
     result = execute(problem, plan, _integrator(scenario, problem),
-                     progress=lambda i, name: say(f"simulating stage {i + 1}: {name}"))
+                     progress=lambda i, name: say(f"simulating stage {i + 1}: {name}"),
+                     feedback=scenario.feedback_settings())
     difference = _replay_difference(path, report, problem, result)
     from fieldassembly.app.viz.viewer import build_viewer_data, render_viewer_html
 

@@ -98,10 +98,12 @@ def _draw_contacts(ax, result: ExecutionResult, scale: float) -> None:
 
 def plot_snapshots(problem: AssemblyProblem, plan: AssemblyPlan, result: ExecutionResult, path: str | Path) -> Path:
     """The paper's Figure 1 panels (a)–(f): initial, centered, curl applied, oriented, push applied, assembled."""
-    i_rot = plan.stages.index(plan.stage(StageKind.ROTATION))
-    i_push = plan.final_push_index
-    rot_plan = plan.stages[i_rot]
-    push_plan = plan.stages[i_push]
+    # the result's stages are the plan's, with a closed loop's corrections between them
+    in_plan = [i for i, s in enumerate(result.stages) if not s.correction]
+    i_rot = in_plan[plan.stages.index(plan.stage(StageKind.ROTATION))]
+    i_push = in_plan[plan.final_push_index]
+    rot_plan = plan.stages[plan.stages.index(plan.stage(StageKind.ROTATION))]
+    push_plan = result.stages[i_push].stage or plan.final_push
     t_curl = 0.5 * rot_plan.acting(Role.INSERTING).active_end
     t_push = 0.5 * push_plan.acting(Role.INSERTING).active_end
     panels = [
@@ -176,6 +178,11 @@ def plot_trajectory(problem: AssemblyProblem, plan: AssemblyPlan, result: Execut
             ax.axvline(t0, color="0.7", lw=0.7)
             if row == 0:
                 ax.text(t0, 1.0, f" {stage.name}", transform=ax.get_xaxis_transform(), fontsize=6, va="top")
+        for t_sense in _sensing_times(result, stage_starts):
+            ax.axvline(t_sense, color="#6a3d9a", lw=0.6, ls=":")
+        for t0, stage in zip(stage_starts, result.stages):
+            if stage.correction:
+                ax.axvspan(t0, t0 + stage.duration, color="#6a3d9a", alpha=0.08, lw=0)
         for t_contact, name in _contact_times(result, stage_starts):
             ax.axvline(t_contact, color="#e31a1c", lw=0.8, ls="--")
             if row == 0:
@@ -184,11 +191,20 @@ def plot_trajectory(problem: AssemblyProblem, plan: AssemblyPlan, result: Execut
         ax.set_ylabel(label, fontsize=8)
         ax.tick_params(labelsize=7)
     ax.set_xlabel("time", fontsize=8)
-    title = "stage boundaries in grey" + ("; contact events dashed red" if result.contact is not None else "")
+    title = "stage boundaries in grey" + ("; contact events dashed red" if result.contact is not None else "") + \
+        ("; sensings dotted purple, corrections shaded" if result.feedback is not None else "")
     fig.suptitle(f"{problem.name}: trajectories ({title})", fontsize=10)
     fig.tight_layout()
     fig.savefig(path)
     return Path(path)
+
+
+def _sensing_times(result: ExecutionResult, stage_starts: list[float]) -> list[float]:
+    """The closed loop's sensings on the plan's clock."""
+    if result.feedback is None:
+        return []
+    return [stage_starts[s["stage_index"]] + float(s["time"]) for s in result.feedback.sensings
+            if s.get("stage_index") is not None and 0 <= s["stage_index"] < len(stage_starts)]
 
 
 def _contact_times(result: ExecutionResult, stage_starts: list[float]) -> list[tuple[float, str]]:
@@ -219,7 +235,7 @@ def animate_assembly(problem: AssemblyProblem, plan: AssemblyPlan, result: Execu
     def draw(frame: int):
         index, t = schedule[frame]
         ax.clear()
-        stage = plan.stages[index]
+        stage = result.stages[index].stage or plan.stages[index]
         _workspace_axes(ax, problem, f"{problem.name} — stage {index + 1}: {stage.name}, t = {t:6.2f}")
         _quiver(ax, stage.world_field(), problem, t, n=9)
         _draw_parts(ax, problem, _poses_at(result, index, t, problem))

@@ -249,6 +249,35 @@ def _execution_events(result: ExecutionResult, starts: list[float]) -> list[dict
     return out
 
 
+def _executed_stages(plan: AssemblyPlan, result: ExecutionResult) -> list:
+    """The stage each result stage ran: its own record, or (an execution without one) the plan's in order."""
+    plan_stages = iter(plan.stages)
+    out = []
+    for sr in result.stages:
+        planned = None if sr.correction else next(plan_stages)
+        out.append(sr.stage if sr.stage is not None else planned)
+    return out
+
+
+def _feedback_events(result: ExecutionResult, starts: list[float]) -> list[dict]:
+    """The closed loop's sensings and the start of each correction, on the global clock."""
+    out = []
+    loop = result.feedback
+    if loop is None:
+        return out
+    for sensing in loop.sensings:
+        index = sensing.get("stage_index")
+        if index is None or index < 0 or index >= len(starts):
+            continue
+        error = np.hypot(*(np.asarray(sensing["sensed"]["inserting"][:2]) - np.asarray(sensing["true"]["inserting"][:2])))
+        out.append({"t": starts[index] + float(sensing["time"]), "kind": "sensing",
+                    "label": f"sensed after {sensing['after']} ({sensing['at']}; P1's estimate off by {error:.2g})"})
+    for i, stage in enumerate(result.stages):
+        if stage.correction:
+            out.append({"t": starts[i], "kind": "correction", "label": f"{stage.name} ({stage.duration:.3g} long)"})
+    return out
+
+
 def _contact_events(result: ExecutionResult, starts: list[float]) -> list[dict]:
     """Each contact-engine segment's first contact and, where the parts came apart, its end."""
     out = []
@@ -405,9 +434,10 @@ def build_viewer_data(problem: AssemblyProblem, plan: AssemblyPlan, result: Exec
         raise ViewerDataError(f"frames: expected an integer >= 2, got {frames!r}")
     frames = int(frames)
     plan_names = [s.name for s in plan.stages]
-    run_names = [s.name for s in result.stages]
+    run_names = [s.name for s in result.stages if not s.correction]
     if plan_names != run_names:
         raise ViewerDataError(f"result: its stages {run_names} are not the plan's stages {plan_names}")
+    executed = _executed_stages(plan, result)
     durations = [float(s.duration) for s in result.stages]
     starts = [0.0]
     for d in durations[:-1]:
@@ -415,7 +445,7 @@ def build_viewer_data(problem: AssemblyProblem, plan: AssemblyPlan, result: Exec
     ends = [s + d for s, d in zip(starts, durations)]
     total = ends[-1]
 
-    events = _execution_events(result, starts) + _contact_events(result, starts)
+    events = _execution_events(result, starts) + _contact_events(result, starts) + _feedback_events(result, starts)
     events += [_extra_event(ev, i, total) for i, ev in enumerate(extra_events or ())]
 
     # (global time, stage whose pose is shown, stage-local time) of the frames that must be exact
@@ -477,7 +507,7 @@ def build_viewer_data(problem: AssemblyProblem, plan: AssemblyPlan, result: Exec
             "initial_pose": _nums(problem.pose(r).as_array()),
         }
     stages = []
-    for i, (sp, sr) in enumerate(zip(plan.stages, result.stages)):
+    for i, (sp, sr) in enumerate(zip(executed, result.stages)):
         fields = {}
         for side in SIDES:
             kind = sp.fields[side]

@@ -37,6 +37,7 @@ import numpy as np
 
 from fieldassembly.assembly.judge import FAILURE_CAUSES
 from fieldassembly.assembly.planning import AssemblyPlan, PlannerSettings, plan_assembly
+from fieldassembly.assembly.planning.policy import FeedbackSettings
 from fieldassembly.assembly.problem import ROLES, AssemblyProblem, Role
 from fieldassembly.errors import MonteCarloError
 from fieldassembly.geometry.pose import wrap_angles
@@ -78,7 +79,10 @@ MAX_GRID_AXIS = 1000
 """Most values along one grid axis."""
 
 SWEEP_PARAMETERS = ("damping", "sensing_sigma", "radial_error", "curl_error", "push_error", "damping_error",
-                    "timing_jitter", "actuator_pitch")
+                    "timing_jitter", "actuator_pitch", "push_direction_error", "sensing_position",
+                    "sensing_orientation", "max_corrections")
+FEEDBACK_PARAMETERS = ("sensing_position", "sensing_orientation", "max_corrections")
+"""Sweep parameters of the closed loop (``feedback``): its sensing error's scales and its corrections."""
 GRID_RANGES = {
     "damping": (0.0, math.inf, False),
     "sensing_sigma": (0.0, math.pi, True),
@@ -88,6 +92,10 @@ GRID_RANGES = {
     "damping_error": (0.0, 0.5, True),
     "timing_jitter": (0.0, math.inf, True),
     "actuator_pitch": (0.0, math.inf, True),
+    "push_direction_error": (0.0, math.pi, True),
+    "sensing_position": (0.0, math.inf, True),
+    "sensing_orientation": (0.0, math.pi, True),
+    "max_corrections": (0.0, 10.0, True),
 }
 """Allowed values of each sweep parameter: (low, high, low included)."""
 
@@ -137,26 +145,43 @@ class RunContext:
     settings: PlannerSettings
     spec: MonteCarloSpec
     description: dict | None = None
+    feedback: FeedbackSettings | None = None
 
 
 @dataclass(frozen=True, eq=False)
 class PointContext:
-    """One point of a run or sweep: the problem, its plan and the uncertainty model there."""
+    """One point of a run or sweep: the problem, its plan, the uncertainty model and the closed loop there."""
 
     problem: AssemblyProblem
     plan: AssemblyPlan
     spec: MonteCarloSpec
+    feedback: FeedbackSettings | None = None
+
+
+def _with_feedback(feedback: FeedbackSettings | None, name: str, value: float) -> FeedbackSettings:
+    if feedback is None:
+        raise MonteCarloError(f"--grid {name}: the scenario has no feedback section to vary (add 'feedback:')")
+    if name == "max_corrections":
+        if value != int(value):
+            raise MonteCarloError(f"--grid max_corrections: expected whole numbers, got {value:g}")
+        return replace(feedback, max_corrections=int(value))
+    sensing = feedback.sensing
+    key = "position" if name == "sensing_position" else "orientation"
+    return replace(feedback, sensing=replace(sensing, **{key: float(value)}))
 
 
 def point_context(context: RunContext, overrides: dict) -> PointContext:
-    """The problem and plan at a sweep point: ``damping`` re-plans, any other name sets an error scale."""
-    problem, spec = context.problem, context.spec
+    """The problem and plan at a sweep point: ``damping`` re-plans, a feedback name (:data:`FEEDBACK_PARAMETERS`)
+    changes the closed loop, any other name sets an error scale."""
+    problem, spec, feedback = context.problem, context.spec, context.feedback
     for name, value in overrides.items():
         if name == "damping":
             problem = problem.with_changes(damping=float(value))
+        elif name in FEEDBACK_PARAMETERS:
+            feedback = _with_feedback(feedback, name, float(value))
         else:
             spec = spec.with_value(name, float(value))
-    return PointContext(problem, plan_assembly(problem, context.settings), spec)
+    return PointContext(problem, plan_assembly(problem, context.settings), spec, feedback)
 
 
 @lru_cache(maxsize=16)
@@ -173,7 +198,7 @@ def compute_chunk(blob: bytes, start: int, stop: int) -> dict:
     point = _unpacked(blob)
     problem, plan, spec = point.problem, point.plan, point.spec
     trials = draw_trials(problem, plan, spec, start, stop)
-    res = run_batch(problem, plan, trials, actuator_pitch=spec.actuator_pitch)
+    res = run_batch(problem, plan, trials, actuator_pitch=spec.actuator_pitch, feedback=point.feedback, seed=spec.seed)
     f1, f2 = res.final_poses[Role.INSERTING], res.final_poses[Role.INSERTED]
     starts = {r: np.column_stack([trials.centroid[r], trials.theta[r]]) for r in ROLES}
     return {
@@ -202,6 +227,8 @@ def compute_chunk(blob: bytes, start: int, stop: int) -> dict:
         "contact_state": np.array(res.pair_names(), dtype=object),
         "penetration": res.penetration,
         "first_contact": res.first_contact,
+        "corrections": res.corrections.astype(float),
+        "correction_time": res.correction_time,
     }
 
 
@@ -406,7 +433,7 @@ def check_grids(grids: list[tuple[str, np.ndarray]]) -> None:
 # ----------------------------------------------------------------------------------------------
 
 SUMMARY_COLUMNS = ("success", "cause", "position_error", "orientation_error", "exact", "contact", "contact_state",
-                   "penetration")
+                   "penetration", "corrections", "correction_time")
 GUARANTEE_COLUMNS = ("success", "push_x1", "push_y1", "push_theta1", "final_x2", "final_y2", "final_theta2")
 
 
@@ -441,6 +468,9 @@ class MonteCarloSummary:
         where no contact model ran).
     max_penetration : float
         The largest penetration between the parts over all trials (length; 0 without contact).
+    corrections : dict
+        The closed loop's corrective stages per trial, ``mean`` and ``max``, and the time they took,
+        ``mean_time`` and ``max_time`` (all 0 open loop).
     """
 
     trials: int
@@ -454,6 +484,7 @@ class MonteCarloSummary:
     contact_trials: int = 0
     pair_states: dict | None = None
     max_penetration: float = 0.0
+    corrections: dict | None = None
 
     def to_dict(self) -> dict:
         out = asdict(self)
@@ -480,7 +511,11 @@ def summarize(store: ResultStore, point: int = 0) -> MonteCarloSummary:
                              int(np.sum(data["exact"] > 0.5)), _stats(data["position_error"]),
                              _stats(data["orientation_error"]), int(np.sum(data["contact"] > 0.5)),
                              {str(k): int(v) for k, v in zip(states, counts)},
-                             float(np.max(data["penetration"])) if n else 0.0)
+                             float(np.max(data["penetration"])) if n else 0.0,
+                             {"mean": float(np.mean(data["corrections"])) if n else 0.0,
+                              "max": int(np.max(data["corrections"])) if n else 0,
+                              "mean_time": float(np.mean(data["correction_time"])) if n else 0.0,
+                              "max_time": float(np.max(data["correction_time"])) if n else 0.0})
 
 
 @dataclass(frozen=True, eq=False)

@@ -35,7 +35,7 @@ TRIAL_COLUMNS = (
     "push_x1", "push_y1", "push_theta1",
     "start_x1", "start_y1", "start_theta1", "start_x2", "start_y2", "start_theta2",
     "sensed_theta1", "sensed_theta2", "gain_radial", "gain_curl", "gain_push", "damping",
-    "contact", "contact_state", "penetration", "first_contact",
+    "contact", "contact_state", "penetration", "first_contact", "corrections", "correction_time",
 )
 
 TEXT_COLUMNS = ("cause", "contact_state")

@@ -305,6 +305,12 @@ class FieldKind(ABC):
         """Where a part over the dividing line would feel a half-plane-dependent (partial) resultant."""
         return np.ones(np.shape(t), dtype=bool)
 
+    def remaining(self, duration, a: float, rho: float) -> np.ndarray | None:
+        """The motion still to come after ``duration`` of a part that started at rest, at gain 1: (N, 3) or (3,)
+        ``(dx, dy, dtheta)``, or None for none. A fade-out curl or push is over by then but the part still coasts
+        (eq. 12's free decay): the closed loop adds this to a sensing taken at the stage's end."""
+        return None
+
     def moves(self) -> np.ndarray | bool:
         """Whether the kind is meant to move a part that rests where the plan put it (per trial): a centering,
         a turn or a push does; no field or a hold does not. The closed loop averages the sensings of a part
@@ -506,6 +512,15 @@ class CurlKind(FieldKind):
 
     def moves(self):
         return np.asarray(self.beta) != 0
+
+    def remaining(self, duration, a: float, rho: float):
+        if self.hold_beta_r is None and np.all(np.asarray(self.beta) == 0):
+            return None
+        # the share of eq. 15's turn done by then does not depend on the gain: (displacement / total) of eq. 12
+        done, _ = cf.fadeout_response(1.0, a, self.tau, duration)
+        total = self.tau * (math.pi / 2 - 1.0) / a
+        turn = np.asarray(self.turn, dtype=float) * (1.0 - done / total)
+        return np.stack([np.zeros_like(turn), np.zeros_like(turn), turn], axis=-1)
 
     def perturbed(self, gains: FieldGains) -> "CurlKind":
         hold = None if self.hold_beta_r is None else self.hold_beta_r * gains.radial
@@ -730,6 +745,15 @@ class PushKind(FieldKind):
     def moves(self):
         return np.asarray(self.gamma) != 0
 
+    def remaining(self, duration, a: float, rho: float):
+        if self.hold is not None or self.dock is not None:
+            return None
+        done, _ = cf.fadeout_response(1.0, a, self.tau, duration)
+        total = self.tau * (math.pi / 2 - 1.0) / a
+        left = np.asarray(self.distance, dtype=float) * (1.0 - done / total)
+        angle = np.asarray(self.angle, dtype=float)
+        return np.stack([left * np.cos(angle), left * np.sin(angle), np.zeros_like(left * angle)], axis=-1)
+
     def turned(self, turn: float) -> "PushKind":
         """The same push in a direction turned by ``turn`` (rad): a push-direction error."""
         return dataclasses.replace(self, angle=self.angle + turn)
@@ -859,6 +883,9 @@ class ActuatedKind(FieldKind):
     def moves(self):
         return self.inner.moves()
 
+    def remaining(self, duration, a: float, rho: float):
+        return self.inner.remaining(duration, a, rho)
+
     def rates(self, density: float) -> dict[str, float]:
         return self.inner.rates(density)
 
@@ -943,6 +970,9 @@ class CorridorKind(FieldKind):
 
     def moves(self):
         return self.inner.moves()
+
+    def remaining(self, duration, a: float, rho: float):
+        return self.inner.remaining(duration, a, rho)
 
     def rates(self, density: float) -> dict[str, float]:
         return self.inner.rates(density)

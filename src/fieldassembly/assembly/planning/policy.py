@@ -242,6 +242,8 @@ class PolicyRun:
         self.thresholds = settings.thresholds(problem)
         self.used = np.zeros(n, dtype=int)
         self.samples = {r: np.zeros(n, dtype=int) for r in ROLES}
+        self.residual = {r: np.zeros((n, 3)) for r in ROLES}
+        self.residual_age = {r: np.zeros(n) for r in ROLES}
         self.active = np.ones(n, dtype=bool)
         self.looping = np.ones(n, dtype=bool)
         self.sensed: dict | None = None
@@ -269,12 +271,14 @@ class PolicyRun:
 
     # -- sensing -------------------------------------------------------------------------------
 
-    def _sense(self, true: dict, rows: np.ndarray, stage: StagePlan) -> None:
+    def _sense(self, true: dict, rows: np.ndarray, stage: StagePlan, within: bool = False) -> None:
         """Sense the trials ``rows`` (a mask): each adds its next row of its error table to its true pose.
 
         What the planners read (``self.sensed``) is each part's estimate: the mean of its sensings since the
         stage that last moved it (``FieldKind.moves``; a part at rest is sensed again and again, and the errors
-        average out), the newest sensing alone for a part that has just moved.
+        average out), the newest sensing alone for a part that has just moved; to a sensing at a stage's end, the
+        motion the stage still leaves to come (``FieldKind.remaining``) is added. ``within``: a sensing inside the
+        stage (its checkpoint), taken as it is.
         """
         used = self.used[rows]
         if used.size and used.max() >= self.errors.shape[1]:
@@ -282,10 +286,27 @@ class PolicyRun:
         e = self.errors[np.flatnonzero(rows), used]
         if self.sensed is None:
             self.sensed = {r: np.zeros((self.n, 3)) for r in ROLES}
+        duration = np.asarray(stage.duration, dtype=float) * np.ones(self.n)
         for r in ROLES:
-            moved = np.asarray(stage.acting(r).moves(), dtype=bool) * np.ones(self.n, dtype=bool)
+            kind = stage.acting(r)
+            moved = np.asarray(kind.moves(), dtype=bool) * np.ones(self.n, dtype=bool)
             self.samples[r][rows & moved] = 0
-            raw = np.asarray(true[r], dtype=float)[rows] + e[:, r.index]
+            # what the stage that moved the part leaves to come, decaying as the part coasts (eq. 12)
+            a = self.problem.damping / self.problem.part(r).density
+            if within:
+                raw = np.asarray(true[r], dtype=float)[rows] + e[:, r.index]
+                self.samples[r][rows] = 0
+                self.sensed[r][rows] = raw
+                self.samples[r][rows] = 1
+                continue
+            self.residual_age[r][rows & ~moved] += duration[rows & ~moved]
+            if (rows & moved).any():
+                left = kind.remaining(duration, a, self.problem.part(r).density)
+                left = np.zeros((self.n, 3)) if left is None else np.broadcast_to(left, (self.n, 3))
+                self.residual[r][rows & moved] = left[rows & moved]
+                self.residual_age[r][rows & moved] = 0.0
+            ahead = self.residual[r][rows] * np.exp(-a * self.residual_age[r][rows])[:, None]
+            raw = np.asarray(true[r], dtype=float)[rows] + e[:, r.index] + ahead
             count = self.samples[r][rows] + 1
             old = self.sensed[r][rows]
             first = (count == 1)[:, None]
@@ -352,7 +373,7 @@ class PolicyRun:
             return self._cut
         before = None if self.sensed is None else {r: v.copy() for r, v in self.sensed.items()}
         ran = np.ones(self.n, dtype=bool)
-        self._sense(true_there, ran, issued.stage)
+        self._sense(true_there, ran, issued.stage, within=True)
         self._record(IssuedStage(issued.stage, issued.plan_index, 0), true_there, ran, "checkpoint")
         decided = planner.checkpoint(nominal, before, self)
         if decided is not None:
@@ -418,6 +439,8 @@ class PolicyRun:
         out.n = len(rows)
         out.used = self.used[rows].copy()
         out.samples = {r: v[rows].copy() for r, v in self.samples.items()}
+        out.residual = {r: v[rows].copy() for r, v in self.residual.items()}
+        out.residual_age = {r: v[rows].copy() for r, v in self.residual_age.items()}
         out.active = self.active[rows].copy()
         out.looping = self.looping[rows].copy()
         out.sensed = None if self.sensed is None else {r: v[rows].copy() for r, v in self.sensed.items()}

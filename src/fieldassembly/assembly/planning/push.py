@@ -293,8 +293,13 @@ class PushPlanner(StagePlanner):
         travel so far, P1's predicted stop, and for the trials where it misses the sensed target by more than the
         threshold a correction from there on (:func:`_brake`), so that an overshoot is braked before it reaches P2."""
         push = _plain_push(stage.acting(Role.INSERTING))
-        if push is None or before is None or stage.checkpoint is None:
+        if push is None or stage.checkpoint is None:
             return None
+        if before is None:
+            # nothing sensed before the push: it starts where the plan put P1
+            index = run.plan_index_of(stage)
+            start = run.problem.inserting.centroid_world(run.plan.stages[index - 1].predicted_end[Role.INSERTING])
+            before = {Role.INSERTING: np.tile([*start, 0.0], (run.n, 1))}
         return _brake(self, stage, push, before, run)
 
     def correct(self, stage, run):

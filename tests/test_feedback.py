@@ -1,0 +1,207 @@
+"""The closed loop (issue 18): sensing between the stages and correcting with the stage planners' closed forms.
+
+References: with every error zero the policy is the open-loop plan, bit for bit (the same stages run on the same
+engines); the batch engine and the per-trial engine agree on closed-loop trials to the batch engine's tolerance
+against the exact engine (1e-9, tests/test_montecarlo.py); a trial's corrections depend on its own draws only; a
+corrective curl turns by the sensed error over the measured gain (eq. 15 inverted), so after one correction the
+error is of the order of the sensing error, not of the gain error times the turn.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from fieldassembly.assembly.execution import execute
+from fieldassembly.assembly.planning import CurlKind, plan_assembly
+from fieldassembly.assembly.planning.policy import FeedbackSettings, SensingModel
+from fieldassembly.assembly.problem import ROLES, Role
+from fieldassembly.errors import PlanningError, ScenarioError
+from fieldassembly.io.scenario import load_example, parse_scenario
+from fieldassembly.studies.montecarlo.batch import run_batch
+from fieldassembly.studies.montecarlo.sampling import (
+    ErrorModel,
+    MonteCarloSpec,
+    draw_trials,
+    trial_plan,
+    trial_policy,
+    trial_problem,
+)
+
+SENSING = 2e-4
+GAINS = 0.05
+FEEDBACK = FeedbackSettings(sensing=SensingModel("gaussian", SENSING, SENSING))
+
+
+def _case(name: str = "rectangle_in_slot", contact: bool = False):
+    sc = load_example(name)
+    problem = sc.to_problem()
+    if not contact:
+        problem = problem.with_changes(contact=None)
+    return problem, plan_assembly(problem, sc.planner_settings())
+
+
+def _spec(n: int, seed: int = 1, gains: float = GAINS, sensing: float = SENSING) -> MonteCarloSpec:
+    return MonteCarloSpec(trials=n, seed=seed, sensing_error=ErrorModel(sensing), radial_error=ErrorModel(gains),
+                          curl_error=ErrorModel(gains), push_error=ErrorModel(gains))
+
+
+def test_with_every_error_zero_the_policy_is_the_open_loop_plan():
+    problem, plan = _case()
+    silent = FeedbackSettings(sensing=SensingModel("gaussian", 0.0, 0.0))
+    closed = execute(problem, plan, feedback=silent)
+    open_ = execute(problem, plan)
+    assert closed.feedback.correction_count == 0 and not closed.feedback.corrections
+    assert [s.name for s in closed.stages] == [s.name for s in open_.stages]
+    for a, b in zip(closed.stages, open_.stages):
+        for r in ROLES:
+            np.testing.assert_array_equal(a.end_poses[r].as_array(), b.end_poses[r].as_array())
+            np.testing.assert_array_equal(a.trajectory.trajectories[r.index].states,
+                                          b.trajectory.trajectories[r.index].states)
+    # a sensing after every stage: without error it is the true pose plus the motion the stage still leaves to come
+    # (the curl's remaining turn, eq. 12's free decay), so P2's estimate after the rotation is its assembly angle
+    # while its true angle there is still a settle residual (below settle_fraction of the tolerance) short of it
+    assert len(closed.feedback.sensings) >= len(plan.stages)
+    after_rotation = next(s for s in closed.feedback.sensings if s["after"] == "rotation")
+    target = plan.targets[Role.INSERTED].theta
+    assert abs(after_rotation["true"]["inserted"][2] - target) > 1e-6
+    assert after_rotation["sensed"]["inserted"][2] == pytest.approx(target, abs=1e-9)
+    assert after_rotation["sensed"]["inserted"][:2] == after_rotation["true"]["inserted"][:2]
+
+
+def test_with_every_error_zero_the_batch_engine_runs_the_open_loop_trials():
+    problem, plan = _case()
+    spec = MonteCarloSpec(trials=20, seed=3)
+    trials = draw_trials(problem, plan, spec, 0, 20)
+    silent = FeedbackSettings(sensing=SensingModel("gaussian", 0.0, 0.0))
+    closed = run_batch(problem, plan, trials, feedback=silent, seed=spec.seed)
+    open_ = run_batch(problem, plan, trials)
+    assert not closed.corrections.any()
+    for r in ROLES:
+        np.testing.assert_array_equal(closed.final_poses[r], open_.final_poses[r])
+    np.testing.assert_array_equal(closed.success, open_.success)
+
+
+def test_batch_and_per_trial_engines_agree_on_closed_loop_trials():
+    problem, plan = _case()
+    n = 6
+    spec = _spec(n)
+    trials = draw_trials(problem, plan, spec, 0, n)
+    batch = run_batch(problem, plan, trials, feedback=FEEDBACK, seed=spec.seed)
+    assert batch.corrections.sum() > 0          # the gains are 5% off: the loop corrects
+    for row in range(n):
+        policy = trial_policy(plan, problem, trials.take([row]), FEEDBACK, spec.seed)
+        ref = execute(trial_problem(problem, trials, row), trial_plan(plan, problem, trials, row), policy=policy)
+        assert ref.feedback.correction_count == batch.corrections[row]
+        assert ref.success == batch.success[row]
+        for role in ROLES:
+            # the batch engine's tolerance against the exact engine (tests/test_montecarlo.py)
+            np.testing.assert_allclose(batch.final_poses[role][row], ref.final_poses[role].as_array(), atol=1e-9)
+
+
+def test_a_trials_closed_loop_does_not_depend_on_the_trials_beside_it():
+    problem, plan = _case()
+    spec = _spec(12, seed=7)
+    whole = run_batch(problem, plan, draw_trials(problem, plan, spec, 0, 12), feedback=FEEDBACK, seed=spec.seed)
+    parts = [run_batch(problem, plan, draw_trials(problem, plan, spec, a, b), feedback=FEEDBACK, seed=spec.seed)
+             for a, b in ((0, 5), (5, 6), (6, 12))]
+    for r in ROLES:
+        np.testing.assert_array_equal(np.concatenate([p.final_poses[r] for p in parts]), whole.final_poses[r])
+    np.testing.assert_array_equal(np.concatenate([p.corrections for p in parts]), whole.corrections)
+
+
+def test_a_corrective_curl_turns_by_the_sensed_error_over_the_measured_gain():
+    problem, plan = _case()
+    spec = MonteCarloSpec(trials=1, seed=2, curl_error=ErrorModel(0.05))
+    trials = draw_trials(problem, plan, spec, 0, 1)
+    exact = FeedbackSettings(sensing=SensingModel("gaussian", 0.0, 0.0), sense_after=("rotation",))
+    policy = trial_policy(plan, problem, trials, exact, spec.seed)
+    result = execute(trial_problem(problem, trials, 0), trial_plan(plan, problem, trials, 0), policy=policy)
+    names = [s.name for s in result.stages]
+    assert names.count("rotation correction") == 1       # one correction suffices when the gain is measured
+    index = names.index("rotation correction")
+    rotation = result.stages[index - 1].stage
+    correction = result.stages[index].stage
+    gain = float(trials.gain_curl[0])
+    for role in ROLES:
+        first = rotation.fields[rotation.side_of(role)]
+        fix = correction.fields[correction.side_of(role)]
+        assert isinstance(fix, CurlKind)
+        # the sensed error after the first turn is (gain - 1) times it; corrected over the measured gain, the
+        # correction commands that error / gain: a tiny turn, not the whole turn again
+        planned = float(np.asarray(first.turn).reshape(-1)[0])
+        commanded = float(np.asarray(fix.turn).reshape(-1)[0])
+        expected = -(gain - 1.0) * planned / gain
+        if role is Role.INSERTING:
+            # P1's target follows P2, which turns in the same correction: its error is its own relative one
+            continue
+        assert commanded == pytest.approx(expected, rel=1e-3)
+        assert abs(commanded) < 0.1 * abs(planned)
+    # with exact sensing the relative angle ends within 1% of the tolerance: the measured gain is off only by the
+    # gain error of the first turn's remaining coast (5% of a settle residual of 1e-4, over a turn of order 1)
+    assert result.errors.orientation < 1e-2 * problem.tolerance.orientation
+
+
+def test_a_free_space_overshoot_is_braked_at_the_checkpoint():
+    problem, plan = _case()
+    assert plan.final_push.checkpoint == pytest.approx(plan.final_push.acting(Role.INSERTING).tau * math.pi / 2)
+    spec = MonteCarloSpec(trials=1, seed=0, initial_positions="nominal", push_error=ErrorModel(1e-9))
+    trials = draw_trials(problem, plan, spec, 0, 1)
+    hot = trials.take([0])
+    object.__setattr__(hot, "gain_push", np.array([1.12]))   # 12% too strong: it would hit the slot's bottom
+    exact = FeedbackSettings(sensing=SensingModel("gaussian", 0.0, 0.0), sense_after=("rotation", "push"))
+    policy = trial_policy(plan, problem, hot, exact, spec.seed)
+    result = execute(trial_problem(problem, hot, 0), trial_plan(plan, problem, hot, 0), policy=policy)
+    push = next(s for s in result.stages if s.name == "horizontal push")
+    assert push.duration == pytest.approx(plan.final_push.checkpoint)      # cut at the checkpoint
+    assert any(s["at"] == "checkpoint" for s in result.feedback.sensings)
+    assert result.success and result.overlap is None
+
+
+@pytest.mark.parametrize("section, words", [
+    ({"sense_after": ["centring"]}, "feedback.sense_after.0: input should be 'centering', 'rotation' or 'push'"),
+    ({"sense_after": ["push", "push"]}, "feedback.sense_after: expected each of centering, rotation, push at most once"),
+    ({"max_corrections": 11}, "feedback.max_corrections: input should be less than or equal to 10"),
+    ({"max_corrections": 1.5}, "feedback.max_corrections: input should be a valid integer"),
+    ({"sensing_error": {"position": -1e-4}}, "feedback.sensing_error.position: input should be greater than or equal"),
+    ({"sensing_error": {"orientation": 4.0}}, "feedback.sensing_error.orientation: input should be less than"),
+    ({"sensing_error": {"distribution": "laplace"}}, "feedback.sensing_error.distribution"),
+    ({"threshold": 1e-4}, "feedback.threshold: unknown key"),
+])
+def test_a_bad_feedback_section_names_its_key(section, words):
+    import yaml
+
+    from fieldassembly.io.scenario import example_text
+
+    data = yaml.safe_load(example_text("rectangle_in_slot"))
+    data["feedback"] = section
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(data)
+    assert words in str(info.value)
+
+
+def test_feedback_settings_are_checked():
+    with pytest.raises(PlanningError, match="feedback.sense_after: expected some of centering, rotation, push"):
+        FeedbackSettings(sense_after=("dock",))
+    with pytest.raises(PlanningError, match="feedback.sensing_error.orientation"):
+        SensingModel("gaussian", 0.0, -1.0)
+    # thresholds: 3 sqrt 2 sigma, capped at 0.3 and floored at 0.2 of the tolerance (docs/feedback.md)
+    problem, _ = _case()
+    tol = problem.tolerance
+    for sigma, expected in ((0.0, 0.2), (5e-5, 3 * math.sqrt(2) * 5e-5 / 1e-3), (2e-4, 0.3)):
+        th = FeedbackSettings(sensing=SensingModel("gaussian", sigma, sigma)).thresholds(problem)
+        assert th.position == pytest.approx(expected * tol.position, rel=1e-12)
+        assert th.orientation == pytest.approx(expected * tol.orientation, rel=1e-12)
+
+
+def test_each_trial_draws_its_sensings_from_its_own_generator():
+    problem, plan = _case()
+    a = FEEDBACK.draw_errors(plan, 5, [3, 4])
+    b = FEEDBACK.draw_errors(plan, 5, [4])
+    np.testing.assert_array_equal(a[1], b[0])
+    assert a.shape[1] == FEEDBACK.sensings(plan)
+    # the spread is the model's (2e-4 in position and orientation)
+    many = FEEDBACK.draw_errors(plan, 5, range(200))
+    assert np.std(many) == pytest.approx(SENSING, rel=0.05)

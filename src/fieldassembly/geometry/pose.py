@@ -42,8 +42,21 @@ def angle_in_period(theta: float, period: float = 2 * math.pi) -> float:
 
 
 def wrap_angles(angles) -> np.ndarray:
-    """:func:`wrap_angle` of every element of an array (the same rounding, element by element)."""
-    return _WRAP(np.asarray(angles, dtype=float))[()]
+    """:func:`wrap_angle` of every element of an array (the same rounding, element by element).
+
+    Angles within three half turns of 0 are wrapped with one subtraction of ``2 pi``, which is exact there (Sterbenz:
+    the difference of two doubles within a factor 2 of each other), so the result is ``math.remainder``'s to the
+    bit; the others go through :func:`wrap_angle` itself.
+    """
+    x = np.asarray(angles, dtype=float)
+    two_pi = 2 * math.pi
+    near = np.abs(x) < 3 * math.pi
+    if not near.all():
+        return _WRAP(x)[()]
+    out = np.where(x > math.pi, x - two_pi, np.where(x <= -math.pi, x + two_pi, x))
+    # a half turn is +pi (as wrap_angle's: remainder's -pi is returned as pi)
+    out = np.where(out == -math.pi, math.pi, out)
+    return out[()]
 
 
 _WRAP = np.vectorize(wrap_angle, otypes=[float])

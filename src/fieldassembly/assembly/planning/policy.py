@@ -294,18 +294,15 @@ class PolicyRun:
             # what the stage that moved the part leaves to come, decaying as the part coasts (eq. 12)
             a = self.problem.damping / self.problem.part(r).density
             if within:
-                raw = np.asarray(true[r], dtype=float)[rows] + e[:, r.index]
-                self.samples[r][rows] = 0
-                self.sensed[r][rows] = raw
-                self.samples[r][rows] = 1
-                continue
-            self.residual_age[r][rows & ~moved] += duration[rows & ~moved]
-            if (rows & moved).any():
-                left = kind.remaining(duration, a, self.problem.part(r).density)
-                left = np.zeros((self.n, 3)) if left is None else np.broadcast_to(left, (self.n, 3))
-                self.residual[r][rows & moved] = left[rows & moved]
-                self.residual_age[r][rows & moved] = 0.0
-            ahead = self.residual[r][rows] * np.exp(-a * self.residual_age[r][rows])[:, None]
+                ahead = 0.0
+            else:
+                self.residual_age[r][rows & ~moved] += duration[rows & ~moved]
+                if (rows & moved).any():
+                    left = kind.remaining(duration, a, self.problem.part(r).density)
+                    left = np.zeros((self.n, 3)) if left is None else np.broadcast_to(left, (self.n, 3))
+                    self.residual[r][rows & moved] = left[rows & moved]
+                    self.residual_age[r][rows & moved] = 0.0
+                ahead = self.residual[r][rows] * np.exp(-a * self.residual_age[r][rows])[:, None]
             raw = np.asarray(true[r], dtype=float)[rows] + e[:, r.index] + ahead
             count = self.samples[r][rows] + 1
             old = self.sensed[r][rows]

@@ -31,6 +31,7 @@ Everything is vectorized with numpy over the trials of a chunk.
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -62,6 +63,8 @@ from fieldassembly.studies.montecarlo.sampling import (
 __all__ = ["BatchResult", "run_batch", "seen_from_target", "centroids_of", "SAMPLES"]
 
 SAMPLES = 256
+HANDOVER_STRIDE = 16
+"""The coarse grid of the handover search: exact polygon distances at every 16th sample first."""
 """Samples of every stage along its closed forms (the curl's active phase adds its RK4 steps)."""
 
 
@@ -125,6 +128,15 @@ class _PartState:
         self.v = np.zeros_like(c)
         self.th = theta.copy()
         self.om = np.zeros_like(theta)
+
+    @classmethod
+    def of(cls, state: "_PartState", rows: np.ndarray) -> "_PartState":
+        out = cls(state.c[rows], state.th[rows])
+        out.v, out.om = state.v[rows].copy(), state.om[rows].copy()
+        return out
+
+    def put(self, rows: np.ndarray, part: "_PartState") -> None:
+        self.c[rows], self.v[rows], self.th[rows], self.om[rows] = part.c, part.v, part.th, part.om
 
 
 def _shell_extreme(part, c: np.ndarray, th: np.ndarray, side: Side, line: DividingLine) -> np.ndarray:
@@ -291,6 +303,7 @@ class _Sweep:
         self.final_starts = {r: [np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n), np.zeros(n)] for r in ROLES}
         self.hand_time = np.zeros(n)
         self.hand_policy: dict[int, tuple] = {}
+        self.row_of = np.arange(n)
         self.policy = None if feedback is None else trial_policy(plan, problem, trials, feedback, seed, self.stages)
         self.initial_policy = None if self.policy is None else self.policy.take(np.arange(n))
 
@@ -313,16 +326,51 @@ class _Sweep:
                 self.push_start = _frame_poses(self.parts[Role.INSERTING], st.c, st.th)
             if self.policy is not None and stage.checkpoint is not None and issued.correction == 0:
                 stage = self._checkpoint(issued)
-            samples, starts = self._advance(stage)
-            final = issued.final_phase
-            over = {r: self._check_line(stage, r, samples[r], starts[r], final, samples) for r in ROLES}
-            if final and self.contact:
-                self._locate_handover(issued, samples, over)
-            else:
-                for r in ROLES:
-                    self.violated |= np.any(over[r], axis=1)
-                if final:
-                    self._check_closed_form(stage, samples)
+            moving = np.flatnonzero(np.asarray(stage.duration, dtype=float) * np.ones(self.n) > 0)
+            if moving.size == self.n:
+                self._stage(issued, stage)
+            elif moving.size:
+                # a correction: only the trials that run it move; the others keep their state
+                with self._narrowed(moving):
+                    self._stage(issued, stage.take(moving))
+
+    def _stage(self, issued: IssuedStage, stage: StagePlan) -> None:
+        samples, starts = self._advance(stage)
+        final = issued.final_phase
+        over = {r: self._check_line(stage, r, samples[r], starts[r], final, samples) for r in ROLES}
+        if final and self.contact:
+            self._locate_handover(issued, samples, over)
+        else:
+            for r in ROLES:
+                self.violated |= np.any(over[r], axis=1)
+            if final:
+                self._check_closed_form(stage, samples)
+
+    _PER_TRIAL = ("needs_exact", "violated", "overlap_area", "handover", "hand_time", "row_of")
+
+    @contextlib.contextmanager
+    def _narrowed(self, rows: np.ndarray):
+        """The sweep's per-trial state narrowed to ``rows`` for one stage, and written back after it."""
+        saved = {name: getattr(self, name) for name in self._PER_TRIAL}
+        states, a, n, starts = self.states, self.a, self.n, self.final_starts
+        self.states = {r: _PartState.of(st, rows) for r, st in states.items()}
+        self.a = {r: v[rows] for r, v in a.items()}
+        self.final_starts = {r: [x[rows].copy() for x in v] for r, v in starts.items()}
+        for name, value in saved.items():
+            setattr(self, name, value[rows].copy())
+        self.n = len(rows)
+        try:
+            yield
+        finally:
+            for name, value in saved.items():
+                value[rows] = getattr(self, name)
+                setattr(self, name, value)
+            for r, st in states.items():
+                st.put(rows, self.states[r])
+            for r, v in starts.items():
+                for full, part in zip(v, self.final_starts[r]):
+                    full[rows] = part
+            self.states, self.a, self.n, self.final_starts = states, a, n, starts
 
     def _checkpoint(self, issued: IssuedStage) -> StagePlan:
         """The parts' closed-form poses at the stage's checkpoint go to the policy; the trials it cuts there end
@@ -438,7 +486,7 @@ class _Sweep:
                 self.final_starts[role][slot][new] = values[new]
         self.hand_time[new] = samples[Role.INSERTING].t[rows, cols][new]
         if self.policy is not None and new.any():
-            handed = np.flatnonzero(new)
+            handed = self.row_of[np.flatnonzero(new)]
             snapshot = self.policy.take(handed)
             for k, row in enumerate(handed):
                 self.hand_policy[int(row)] = (snapshot, k)
@@ -582,15 +630,34 @@ def _handover_index(parts: dict, samples: dict, margin: float, p1_kind: FieldKin
     def not_cleared(bound: np.ndarray) -> np.ndarray:
         return 0.5 * (bound[:, :-1] + bound[:, 1:] - travel) <= margin
 
+    def exact(rows: np.ndarray, cols: np.ndarray) -> None:
+        if rows.size:
+            p1 = _frame_poses(parts["inserting"], c1[rows, cols], th1[rows, cols])
+            p2 = _frame_poses(parts["inserted"], c2[rows, cols], th2[rows, cols])
+            lower[rows, cols] = _distances(parts["inserting"], parts["inserted"], p1, p2)
+
     open_intervals = not_cleared(lower)
+    uncertain = np.flatnonzero(open_intervals.any(axis=1))
+    if uncertain.size and m > 2 * HANDOVER_STRIDE:
+        # coarse to fine: the exact distance at every HANDOVER_STRIDE-th sample of the uncertain trials, then at
+        # every sample between two of them the larger of the two 1-Lipschitz bounds from them (the distance falls
+        # by at most the travel in between); only intervals that stay uncertain get exact distances at their ends
+        coarse = np.unique(np.r_[np.arange(0, m, HANDOVER_STRIDE), m - 1])
+        rr, cc = np.meshgrid(uncertain, coarse, indexing="ij")
+        exact(rr.ravel(), cc.ravel())
+        reach = np.concatenate([np.zeros((n, 1)), np.cumsum(travel, axis=1)], axis=1)
+        before = coarse[np.clip(np.searchsorted(coarse, np.arange(m), side="right") - 1, 0, len(coarse) - 1)]
+        after = coarse[np.clip(np.searchsorted(coarse, np.arange(m), side="left"), 0, len(coarse) - 1)]
+        sub = lower[uncertain]
+        r_sub = reach[uncertain]
+        from_before = sub[:, before] - (r_sub - r_sub[:, before])
+        from_after = sub[:, after] - (r_sub[:, after] - r_sub)
+        lower[uncertain] = np.maximum(sub, np.maximum(from_before, from_after))
+        open_intervals = not_cleared(lower)
     ends = np.zeros((n, m), dtype=bool)
     ends[:, :-1] |= open_intervals
     ends[:, 1:] |= open_intervals
-    rows, cols = np.nonzero(ends)
-    if rows.size:
-        p1 = _frame_poses(parts["inserting"], c1[rows, cols], th1[rows, cols])
-        p2 = _frame_poses(parts["inserted"], c2[rows, cols], th2[rows, cols])
-        lower[rows, cols] = _distances(parts["inserting"], parts["inserted"], p1, p2)
+    exact(*np.nonzero(ends))
     open_intervals = not_cleared(lower)
     out = np.where(open_intervals.any(axis=1), open_intervals.argmax(axis=1), -1)
     exits = p1_kind.closed_form_exits(m1, m2, _exit_context(parts, plan))

@@ -314,3 +314,23 @@ def test_the_judge_fails_deep_penetration_and_names_stuck_contacts():
     assert judge(p, False, False, 2e-3, 0.0, contact=CONTACT).failures() == ["jammed"]
     # without a contact model a penetration is never measured, so it cannot fail a run
     assert bool(judge(square_problem(Pose(-6.0, 0.0, 0.0)), False, False, 0, 0, penetration=1.0).success)
+
+
+def test_an_assembly_in_the_wrong_place_fails_with_cause_placement():
+    # P1 at its relative pose to P2, but P2 0.05 from its target: assembled, misplaced (tolerance.placement,
+    # ten position tolerances by default); a P2 0.005 off is within it
+    problem = square_problem(Pose(-6.0, 0.0, 0.0))
+    assert problem.tolerance.placement == pytest.approx(10 * problem.tolerance.position)
+    target2 = problem.target_poses()[Role.INSERTED]
+    plan = hand_plan(problem, stage("rest", 1.0, crossing_after=0.0))
+    for shift, failure in ((0.05, "placement"), (0.005, None)):
+        p2 = Pose(target2.x, target2.y + shift, target2.theta)
+        p1 = problem.assembly.inserting_target(p2)
+        result = execute(problem, plan, initial_poses={Role.INSERTING: p1, Role.INSERTED: p2})
+        assert result.errors.position < 1e-12 and result.errors.inserted_position == pytest.approx(shift, rel=1e-9)
+        assert result.failure == failure
+    # the one judge, on arrays: the placement error is the last cause tested
+    verdict = judge(problem, np.array([False, False]), np.array([False, False]), np.zeros(2), np.zeros(2),
+                    placement_error=np.array([0.5, 1e-3]))
+    assert verdict.failures() == ["placement", None]
+    assert "placement" == FAILURE_CAUSES[-1]

@@ -205,3 +205,40 @@ def test_each_trial_draws_its_sensings_from_its_own_generator():
     # the spread is the model's (2e-4 in position and orientation)
     many = FEEDBACK.draw_errors(plan, 5, range(200))
     assert np.std(many) == pytest.approx(SENSING, rel=0.05)
+
+
+# ---- bad input on the command line (one line, exit 2, nothing written) -------------------------------
+
+FEEDBACK_CASES = [
+    ("an unknown sense point", "feedback: {sense_after: [dock]}\n", ["validate", "s.yaml"],
+     "feedback.sense_after.0: input should be 'centering', 'rotation' or 'push'"),
+    ("too many corrections", "feedback: {max_corrections: 50}\n", ["validate", "s.yaml"],
+     "feedback.max_corrections: input should be less than or equal to 10"),
+    ("a NaN sensing error", "feedback: {sensing_error: {position: .nan}}\n", ["validate", "s.yaml"],
+     "feedback.sensing_error.position: input should be a finite number"),
+    ("feedback is not a mapping", "feedback: yes\n", ["validate", "s.yaml"], "feedback: input should be"),
+    ("a push-direction error beyond a half turn", "monte_carlo: {push_direction_error: {scale: 4.0}}\n",
+     ["validate", "s.yaml"], "monte_carlo.push_direction_error.scale: input should be less than or equal to"),
+    ("a fractional max_corrections in a sweep", "feedback: {}\n",
+     ["sweep", "s.yaml", "--grid", "max_corrections=0.5,1", "--trials", "2", "--out", "sw"],
+     "--grid max_corrections: expected whole numbers, got 0.5"),
+    ("a feedback grid without feedback", "",
+     ["sweep", "s.yaml", "--grid", "sensing_position=0,1e-4", "--trials", "2", "--out", "sw"],
+     "the scenario has no feedback section to vary"),
+]
+
+
+@pytest.mark.parametrize("label, extra, argv, words", FEEDBACK_CASES, ids=[c[0] for c in FEEDBACK_CASES])
+def test_bad_feedback_input_is_one_line_and_exit_2(scratch, capsys, label, extra, argv, words):
+    from fieldassembly.cli import main
+    from fieldassembly.io.scenario import example_text
+    from tests.conftest import snapshot
+
+    (scratch / "s.yaml").write_text(example_text("rectangle_in_slot") + "contact: {enabled: false}\n" + extra)
+    before = snapshot(scratch)
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    lines = [line for line in captured.err.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in captured.err, captured.err
+    assert words in lines[0], lines[0]
+    assert snapshot(scratch) == before

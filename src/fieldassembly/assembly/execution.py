@@ -519,7 +519,8 @@ class _StageRunner:
         penetration = max((r.trajectory.contact.max_penetration for r in results if r.trajectory.contact is not None),
                           default=0.0)
         verdict = judge(problem, bool(violations), self.overlap is not None, errors.position, errors.orientation,
-                        penetration, final_contact_code(results[-1].trajectory) if results else NO_CONTACT)
+                        penetration, final_contact_code(results[-1].trajectory) if results else NO_CONTACT,
+                        errors.inserted_position)
         success = bool(verdict.success)
         contact = None if problem.contact is None else _contact_summary(problem, results, verdict.pair_state)
         if violations and success:

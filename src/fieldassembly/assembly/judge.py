@@ -8,13 +8,16 @@ once the motion has settled,
 * with contact between the parts, no contact ever penetrated deeper than the contact slop (with the
   tenth more that the solver's position correction lets a pressed contact sink,
   :data:`PENETRATION_ALLOWANCE`), and
-* without contact (the paper's model), the parts never overlapped beyond the overlap tolerance.
+* without contact (the paper's model), the parts never overlapped beyond the overlap tolerance, and
+* the assembled pair is where it should be: P2 within ``tolerance.placement`` of its target (default ten
+  position tolerances).
 
 The cause of a failure is the first of :class:`FailureCause` that holds: a part over the dividing
 line when the plan did not allow it is named first (on its own, in an assembly that still ends
 within the tolerance, it is a warning, not a failure); then penetration, overlap; then, for a pair
 that ends in contact short of the goal, wedged (stuck at two points on opposing faces, as a tilted
-peg in a hole) or jammed (stuck in any other contact); then the position and orientation errors.
+peg in a hole) or jammed (stuck in any other contact); then the position and orientation errors; last
+the placement of the pair.
 
 The final state of the pair (:class:`PairState`) is reported with the verdict: free (no contact at
 the end), seated (in contact and within the tolerance), wedged or jammed.
@@ -60,6 +63,7 @@ class FailureCause(StrEnum):
     JAMMED = "jammed"
     POSITION = "position error"
     ORIENTATION = "orientation error"
+    PLACEMENT = "placement"
 
 
 FAILURE_CAUSES = tuple(c.value for c in FailureCause)
@@ -212,7 +216,7 @@ class Verdict:
 
 
 def judge(problem: AssemblyProblem, violated, overlapped, position_error, orientation_error, penetration=0.0,
-          contact=NO_CONTACT) -> Verdict:
+          contact=NO_CONTACT, placement_error=0.0) -> Verdict:
     """Success, failure cause and final pair state of one or many assemblies (arrays broadcast).
 
     Parameters
@@ -227,6 +231,9 @@ def judge(problem: AssemblyProblem, violated, overlapped, position_error, orient
         The deepest contact of the run (length; 0 without contact).
     contact : int or array
         The contact at the end: :data:`NO_CONTACT`, :data:`CONTACT` or :data:`OPPOSING_CONTACT`.
+    placement_error : float or array
+        How far P2's centroid ends from its target (length; ``AssemblyErrors.inserted_position``): beyond
+        ``tolerance.placement`` an assembled pair is in the wrong place, and fails with cause ``placement``.
     """
     tolerance = problem.tolerance
     violated, overlapped = np.asarray(violated, bool), np.asarray(overlapped, bool)
@@ -236,9 +243,10 @@ def judge(problem: AssemblyProblem, violated, overlapped, position_error, orient
     within = pos_ok & ori_ok
     allowed = PENETRATION_ALLOWANCE * contact_slop(problem)
     deep = (np.asarray(penetration, dtype=float) > allowed) & (problem.contact is not None)
-    success = ~overlapped & ~deep & within
+    placed = np.asarray(placement_error, dtype=float) <= tolerance.placement
+    success = ~overlapped & ~deep & within & placed
     stuck = (contact != NO_CONTACT) & ~within
-    cause = np.select([violated, deep, overlapped, stuck & (contact == OPPOSING_CONTACT), stuck, ~pos_ok, ~ori_ok],
-                      [0, 1, 2, 3, 4, 5, 6], default=-1)
+    cause = np.select([violated, deep, overlapped, stuck & (contact == OPPOSING_CONTACT), stuck, ~pos_ok, ~ori_ok,
+                       ~placed], [0, 1, 2, 3, 4, 5, 6, 7], default=-1)
     pair = np.where(contact == NO_CONTACT, 0, np.where(within, 1, np.where(contact == OPPOSING_CONTACT, 2, 3)))
     return Verdict(success[()], np.where(success, -1, cause)[()], pair[()])

@@ -187,15 +187,26 @@ class Tolerance:
         Allowed final relative angle error (radians).
     overlap : float
         Overlap area, as a fraction of the smaller part's area, that counts as an overlap.
+    placement : float or None
+        Allowed distance of P2's centroid from its target (length): an assembled pair in the wrong place fails.
+        None (default): :data:`PLACEMENT_FACTOR` times ``position``.
     """
 
     position: float = 1e-3
     orientation: float = 1e-3
     overlap: float = 1e-6
+    placement: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("position", "orientation", "overlap"):
             object.__setattr__(self, name, positive(getattr(self, name), f"tolerance.{name}", PlanningError))
+        placement = PLACEMENT_FACTOR * self.position if self.placement is None else \
+            positive(self.placement, "tolerance.placement", PlanningError)
+        object.__setattr__(self, "placement", placement)
+
+
+PLACEMENT_FACTOR = 10.0
+"""The default placement tolerance, in position tolerances."""
 
 
 @dataclass(frozen=True)

@@ -128,6 +128,7 @@ class ToleranceSpec(_Strict):
     position: Positive = 1e-3
     orientation: Annotated[float, Field(ge=RESOLUTION, le=math.pi, allow_inf_nan=False, strict=True)] = 1e-3
     overlap: Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False, strict=True)] = 1e-6
+    placement: Positive | None = None
 
 
 class ContactSpec(_Strict):
@@ -319,7 +320,8 @@ class Scenario(_Strict):
         problem = AssemblyProblem(
             inserting, inserted, self.damping, ws, poses["inserting"], poses["inserted"],
             AssemblySpec(self.assembly.inserted_theta, Pose(*self.assembly.relative_pose)),
-            Tolerance(self.tolerance.position, self.tolerance.orientation, self.tolerance.overlap),
+            Tolerance(self.tolerance.position, self.tolerance.orientation, self.tolerance.overlap,
+                      self.tolerance.placement),
             self.parts.inserting.sensed_theta, self.parts.inserted.sensed_theta, self.name,
             self.contact_settings(),
         )

@@ -304,8 +304,15 @@ class PolicyRun:
                     self.residual_age[r][rows & moved] = 0.0
                 ahead = self.residual[r][rows] * np.exp(-a * self.residual_age[r][rows])[:, None]
             raw = np.asarray(true[r], dtype=float)[rows] + e[:, r.index] + ahead
-            count = self.samples[r][rows] + 1
             old = self.sensed[r][rows]
+            # a part at rest whose new sensing is off its estimate by more than the thresholds was moved (by contact,
+            # say): its estimate starts again from this sensing
+            jump = (np.hypot(*(raw[:, :2] - old[:, :2]).T) > self.thresholds.position) | \
+                (np.abs(wrap_angles(raw[:, 2] - old[:, 2])) > self.thresholds.orientation)
+            samples = self.samples[r][rows]
+            samples[jump] = 0
+            self.samples[r][rows] = samples
+            count = self.samples[r][rows] + 1
             first = (count == 1)[:, None]
             delta = raw - old
             delta[:, 2] = wrap_angles(delta[:, 2])

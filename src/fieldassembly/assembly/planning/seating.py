@@ -184,7 +184,7 @@ def _push_travel(gamma: float, density: float, damping: float, tau: float):
 
 def design_seating(p1: Part, start_polygon, p2_polygon, c_start, c_goal, direction, budget: float,
                    press_depth: float, lateral_pad: float, clearance: float, damping: float,
-                   tau: float) -> SeatingDesign:
+                   tau: float, settle: float = 0.0) -> SeatingDesign:
     """Plan the seating push and its dock (module docstring).
 
     Parameters
@@ -200,7 +200,10 @@ def design_seating(p1: Part, start_polygon, p2_polygon, c_start, c_goal, directi
     budget : float
         ``b`` > 0, the relative gain error the seating tolerates (push and dock gains in ``[1 - b, 1 + b]``).
     press_depth : float
-        ``delta`` > 0.
+        ``delta`` >= 0.
+    settle : float
+        The stage lasts until the slowest case is within ``delta + settle`` of the dock's centre (>= 0; at least
+        one of the two must be > 0).
     lateral_pad : float
         How far the corridor reaches beyond P1's swept area (length), so that a P1 off its line by less
         than that stays wholly inside it and feels a plain radial field (no torque).
@@ -238,13 +241,14 @@ def design_seating(p1: Part, start_polygon, p2_polygon, c_start, c_goal, directi
     low_reach = (1.0 - budget) * _push_travel(gamma, rho, k, tau)(t_dock)[0]
     gap_low = d + press_depth - low_reach
     u_low, _, slow_low = overdamped_approach(gap_low, 0.0, rho, k, beta * (1.0 - budget))
-    t_reach = 0.0 if gap_low <= press_depth else _first_time(lambda t: u_low(t) - press_depth, 1.0 / slow_low)
+    near = press_depth + settle
+    t_reach = 0.0 if gap_low <= near else _first_time(lambda t: u_low(t) - near, 1.0 / slow_low)
     duration = t_dock + t_reach + 1.0 / slow_low
 
     # the nominal case, for the reported arrival speed
     reach, speed = _push_travel(gamma, rho, k, tau)(t_dock)
     u_nom, du_nom, slow_nom = overdamped_approach(d + press_depth - reach, speed, rho, k, beta)
-    t_seat = _first_time(lambda t: u_nom(t) - press_depth, 1.0 / slow_nom)
+    t_seat = _first_time(lambda t: u_nom(t) - near, 1.0 / slow_nom)
     arrival = abs(du_nom(t_seat))
 
     corridor = corridor_pieces(start_polygon, p2_polygon.buffer(clearance, join_style="mitre", mitre_limit=10.0),

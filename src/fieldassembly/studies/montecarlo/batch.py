@@ -339,7 +339,7 @@ class _Sweep:
         final = issued.final_phase
         over = {r: self._check_line(stage, r, samples[r], starts[r], final, samples) for r in ROLES}
         if final and self.contact:
-            self._locate_handover(issued, samples, over)
+            self._locate_handover(stage, samples, over)
         else:
             for r in ROLES:
                 self.violated |= np.any(over[r], axis=1)
@@ -471,10 +471,10 @@ class _Sweep:
         if exits is not None:
             self.needs_exact |= exits[0].any(axis=1)
 
-    def _locate_handover(self, issued: IssuedStage, samples: dict, final_over: dict) -> None:
+    def _locate_handover(self, stage: StagePlan, samples: dict, final_over: dict) -> None:
         """Where each trial not yet handed over hands over to the contact engine in this stage, and its state there
         (with the policy's state for a closed-loop trial)."""
-        hand_index = _handover_index(self.parts, samples, self.margin, issued.stage.acting(Role.INSERTING), self.plan)
+        hand_index = _handover_index(self.parts, samples, self.margin, stage.acting(Role.INSERTING), self.plan)
         new = (hand_index >= 0) & ~self.handover
         cols = np.where(new, hand_index, SAMPLES - 1)
         rows = np.arange(self.n)
@@ -590,7 +590,8 @@ def _finish(sweep: _Sweep, exact_fallback: bool, actuator_pitch: float | None) -
         sweep.violated[row] = sweep.violated[row] or bool(result.violations)
     overlapped = sweep.overlap_area > sweep.tol_overlap
     errors = assembly_errors_batch(problem, final[Role.INSERTING], final[Role.INSERTED])
-    verdict = judge(problem, sweep.violated, overlapped, errors.position, errors.orientation, penetration, code)
+    verdict = judge(problem, sweep.violated, overlapped, errors.position, errors.orientation, penetration, code,
+                    errors.inserted_position)
     success, cause = np.atleast_1d(verdict.success), np.atleast_1d(verdict.cause)
     pair = np.atleast_1d(verdict.pair) * np.ones(n, dtype=int)
     contact = exact | handover if sweep.contact else np.zeros(n, dtype=bool)

@@ -72,6 +72,9 @@ THRESHOLD_TOLERANCE = 0.2
 """...or this fraction of its tolerance, whichever is larger (twice the settle fraction, so that the plan's own
 residual, below ``settle_fraction`` of the tolerance, is never corrected)."""
 
+JUMP_FACTOR = 2.0
+"""A part at rest sensed this many noise thresholds off its estimate has been moved."""
+
 MIN_GAIN_MOTION_SIGMAS = 10.0
 """A stage's measured gain is used only when its commanded motion is this many sensing sigmas or more."""
 
@@ -126,6 +129,11 @@ class Thresholds:
     position: float
     orientation: float
     aim: float
+    noise_orientation: float = 0.0
+    """The orientation threshold without the cap: a part whose own angle is not judged (P2) is turned only
+    beyond the noise of its sensing."""
+    noise_position: float = 0.0
+    """The position threshold without the cap."""
 
 
 @dataclass(frozen=True)
@@ -172,7 +180,9 @@ class FeedbackSettings:
         spread = THRESHOLD_SIGMAS * math.sqrt(2.0)
         return Thresholds(max(min(spread * sp, THRESHOLD_CAP * tol.position), THRESHOLD_TOLERANCE * tol.position),
                           max(min(spread * so, THRESHOLD_CAP * tol.orientation), THRESHOLD_TOLERANCE * tol.orientation),
-                          THRESHOLD_TOLERANCE * tol.position)
+                          THRESHOLD_TOLERANCE * tol.position,
+                          max(spread * so, THRESHOLD_TOLERANCE * tol.orientation),
+                          max(spread * sp, THRESHOLD_TOLERANCE * tol.position))
 
     def sensings(self, plan: AssemblyPlan) -> int:
         """The budget of sensings of one trial: one after each stage and each correction."""
@@ -305,10 +315,11 @@ class PolicyRun:
                 ahead = self.residual[r][rows] * np.exp(-a * self.residual_age[r][rows])[:, None]
             raw = np.asarray(true[r], dtype=float)[rows] + e[:, r.index] + ahead
             old = self.sensed[r][rows]
-            # a part at rest whose new sensing is off its estimate by more than the thresholds was moved (by contact,
-            # say): its estimate starts again from this sensing
-            jump = (np.hypot(*(raw[:, :2] - old[:, :2]).T) > self.thresholds.position) | \
-                (np.abs(wrap_angles(raw[:, 2] - old[:, 2])) > self.thresholds.orientation)
+            # a part at rest whose new sensing is off its estimate by more than twice the noise thresholds (six
+            # standard deviations of a difference of sensings) was moved (by contact, say): its estimate starts again
+            th = self.thresholds
+            jump = (np.hypot(*(raw[:, :2] - old[:, :2]).T) > JUMP_FACTOR * th.noise_position) | \
+                (np.abs(wrap_angles(raw[:, 2] - old[:, 2])) > JUMP_FACTOR * th.noise_orientation)
             samples = self.samples[r][rows]
             samples[jump] = 0
             self.samples[r][rows] = samples

@@ -305,13 +305,9 @@ class PushPlanner(StagePlanner):
     def correct(self, stage, run):
         """After a final push into a free-space target: a push toward the sensed target (relative to P2's sensed
         pose) where the error is above the threshold, confined to P1's approach corridor (P2 outside it). On a
-        seat: the dock again, centred on the seat as P2's sensings now place it (:func:`_redock`)."""
-        if stage.crossing_after is None:
-            return None
-        push = stage.acting(Role.INSERTING)
-        if isinstance(push, PushKind) and push.dock is not None:
-            return _redock(self, stage, run)
-        if _plain_push(push) is None:
+        seat, nothing: P1 pressed on P2's face with friction drags P2 along when pulled across it, and P2, free,
+        turns with the pair, so a second dock walks the pair away (docs/feedback.md)."""
+        if stage.crossing_after is None or _plain_push(stage.acting(Role.INSERTING)) is None:
             return None
         error = run.sensed_inserting_target() - run.sensed[Role.INSERTING][:, :2]
         distance = np.hypot(error[:, 0], error[:, 1])
@@ -427,35 +423,6 @@ def _reaim_final_push(planner, stage, run):
         other = nominal.side_of(Role.INSERTED)
         fields[other] = DockKind(dock).perturbed(run.true_gains)
     return stage.blend(stage.with_fields(fields), moved)
-
-
-def _redock(planner, stage, run):
-    """On a seat, where P1's sensed pose relative to P2's (the estimate of P2's sensings since it last moved) is off
-    the assembly by more than the threshold: the dock once more, centred on the seat where the estimate now puts
-    it, from the start (a push of zero with the dock; critically damped at the gain ``1 + b``), for as long as the
-    slowest gain in the budget takes to close the offset to the push tolerance."""
-    push = stage.acting(Role.INSERTING)
-    p1 = run.problem.inserting
-    target = run.sensed_inserting_target()
-    error = target - run.sensed[Role.INSERTING][:, :2]
-    need = np.hypot(error[:, 0], error[:, 1]) > run.thresholds.position
-    if not need.any():
-        return None
-    planned_target = p1.centroid_world(run.plan.targets[Role.INSERTING])
-    depth = np.asarray(push.dock.center) - planned_target
-    dock = dataclasses.replace(push.dock, center=target + depth, start=0.0)
-    still = PushKind(0.0, push.angle, 0.0, push.tau, dock=dock)
-    b = run.plan.settings.seating_budget
-    tol = run.plan.settings.settle_fraction * run.problem.tolerance.position
-    gap = np.hypot(error[:, 0], error[:, 1]) + float(np.hypot(*depth))
-    settle = np.array([cf.centering_settle_time(g, tol, p1.density, run.problem.damping, float(dock.beta) * (1.0 - b))
-                       if n else 0.0 for g, n in zip(gap, need)])
-    side1, side2 = stage.side_of(Role.INSERTING), stage.side_of(Role.INSERTED)
-    parts = {Role.INSERTING: PartMotion(side1, 0.0), Role.INSERTED: PartMotion(side2, None, NoField())}
-    return StagePlan("dock correction", StageKind.CORRECTION,
-                     {side1: still.perturbed(run.true_gains), side2: DockKind(dock).perturbed(run.true_gains)},
-                     {"beta_dock": dock.beta}, "dock from t = 0", np.where(need, settle, 0.0), {}, parts, stage.line,
-                     planner)
 
 
 def _brake(planner, stage, push: PushKind, before: dict, run):

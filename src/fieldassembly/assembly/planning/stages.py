@@ -490,7 +490,10 @@ class RotationPlanner(StagePlanner):
         # P2 first: P1's assembly angle is relative to where P2 ends up
         for r in (Role.INSERTED, Role.INSERTING):
             error = run.sensed_angle_error(r, turned)
-            need = np.abs(error) > run.thresholds.orientation
+            # P2's own angle is not judged, only P1's relative to it (and P1 follows P2's estimate): turning P2 on a
+            # sensing within the noise would trade a known error for a fresh one, so P2 is turned only beyond it
+            threshold = run.thresholds.orientation if r is Role.INSERTING else run.thresholds.noise_orientation
+            need = np.abs(error) > threshold
             turned = need if r is Role.INSERTED else turned
             any_need |= bool(need.any())
             turn = np.where(need, error / run.gain["curl"][r], 0.0)

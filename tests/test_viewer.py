@@ -272,9 +272,13 @@ def test_fields_the_page_cannot_evaluate_are_refused_with_where_they_are(run):
     problem, plan, result, _ = run
     stage = plan.stages[0]
     array = ActuatedKind(RadialKind(1.0, (-5.0, 0.0)), pitch=0.5, extent=(-10, 0, -5, 5))
-    bad = dataclasses.replace(plan, stages=(stage.with_fields({"left": array}),) + plan.stages[1:])
+    bad_stage = stage.with_fields({"left": array})
+    bad = dataclasses.replace(plan, stages=(bad_stage,) + plan.stages[1:])
+    # the page draws the stages the result ran
+    ran = dataclasses.replace(result, stages=(dataclasses.replace(result.stages[0], stage=bad_stage),)
+                              + result.stages[1:])
     with pytest.raises(ViewerDataError) as info:
-        build_viewer_data(problem, bad, result)
+        build_viewer_data(problem, bad, ran)
     assert "ActuatorArray" in str(info.value) and "stage 'centering', left half plane" in str(info.value)
     with pytest.raises(ViewerDataError, match="UserProfile"):
         describe_field(Push(1.0, profile=UserProfile(lambda t: 1.0, support=(0.0, 1.0))))

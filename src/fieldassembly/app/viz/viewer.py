@@ -432,22 +432,45 @@ def build_viewer_data(problem: AssemblyProblem, plan: AssemblyPlan, result: Exec
     """
     if not isinstance(frames, (int, np.integer)) or isinstance(frames, bool) or frames < 2:
         raise ViewerDataError(f"frames: expected an integer >= 2, got {frames!r}")
-    frames = int(frames)
     plan_names = [s.name for s in plan.stages]
     run_names = [s.name for s in result.stages if not s.correction]
     if plan_names != run_names:
         raise ViewerDataError(f"result: its stages {run_names} are not the plan's stages {plan_names}")
-    executed = _executed_stages(plan, result)
     durations = [float(s.duration) for s in result.stages]
     starts = [0.0]
     for d in durations[:-1]:
         starts.append(starts[-1] + d)
     ends = [s + d for s, d in zip(starts, durations)]
-    total = ends[-1]
-
     events = _execution_events(result, starts) + _contact_events(result, starts) + _feedback_events(result, starts)
-    events += [_extra_event(ev, i, total) for i, ev in enumerate(extra_events or ())]
+    events += [_extra_event(ev, i, ends[-1]) for i, ev in enumerate(extra_events or ())]
+    timeline = _frames(problem, result, starts, ends, durations, events, int(frames))
+    ws = problem.workspace
+    return {
+        "schema": SCHEMA,
+        "name": problem.name,
+        "damping": _num(problem.damping),
+        "workspace": {
+            "width": _num(ws.width),
+            "height": _num(ws.height),
+            "dividing_line_x": 0.0,
+            "origins": {side: _nums(ws.origin(side)) for side in SIDES},
+        },
+        "parts": _parts_data(problem, plan),
+        "targets": {r: _nums(plan.targets[r].as_array()) for r in ROLES},
+        "assembly": {"relative_pose": _nums(problem.assembly.relative_pose.as_array()),
+                     "inserted_theta": _num(problem.assembly.inserted_theta)},
+        "stages": _stages_data(plan, result, timeline),
+        "frames": {"t": timeline["t"], "stage": timeline["display"], "poses": timeline["poses"],
+                   "contacts": _frame_contacts(result, timeline["src"])},
+        "events": events,
+        "plan": _plan_data(plan, ends[-1]),
+        "outcome": _outcome_data(problem, result),
+    }
 
+
+def _frames(problem, result, starts, ends, durations, events, frames: int) -> dict:
+    """The frames (global times, the stage and stage-local time each is taken from, displayed stage, poses); events
+    get their frame and stage."""
     # (global time, stage whose pose is shown, stage-local time) of the frames that must be exact
     fixed = [(0.0, 0, 0.0)] + [(ends[i], i, durations[i]) for i in range(len(durations))]
     for ev in events:
@@ -469,10 +492,7 @@ def build_viewer_data(problem: AssemblyProblem, plan: AssemblyPlan, result: Exec
         frame_t.append(_num(t))
         frame_src.append((i, local))
     starts_r = [_num(s) for s in starts]
-    ends_r = [_num(e) for e in ends]
-    display = [min(int(np.searchsorted(starts_r, t, side="right")) - 1, len(starts_r) - 1) for t in frame_t]
-    display = [max(d, 0) for d in display]
-
+    display = [max(min(int(np.searchsorted(starts_r, t, side="right")) - 1, len(starts_r) - 1), 0) for t in frame_t]
     poses = {r: [None] * len(frame_t) for r in ROLES}
     for i, stage in enumerate(result.stages):
         ks = [k for k, (si, _) in enumerate(frame_src) if si == i]
@@ -480,8 +500,7 @@ def build_viewer_data(problem: AssemblyProblem, plan: AssemblyPlan, result: Exec
             continue
         local = np.array([frame_src[k][1] for k in ks])
         for r, tr in zip(ROLES, stage.trajectory.trajectories):
-            values = tr.pose_at(local)
-            for k, pose in zip(ks, values):
+            for k, pose in zip(ks, tr.pose_at(local)):
                 poses[r][k] = _nums(pose)
     frame_of = {t: k for k, t in enumerate(frame_t)}
     for ev in events:
@@ -489,8 +508,11 @@ def build_viewer_data(problem: AssemblyProblem, plan: AssemblyPlan, result: Exec
         ev["frame"] = frame_of[ev["t"]]
         ev["stage"] = display[ev["frame"]]
     events.sort(key=lambda ev: (ev["t"], ev["kind"]))
+    return {"t": frame_t, "src": frame_src, "display": display, "poses": poses, "frame_of": frame_of,
+            "starts": starts_r, "ends": [_num(e) for e in ends], "durations": durations}
 
-    ws = problem.workspace
+
+def _parts_data(problem: AssemblyProblem, plan: AssemblyPlan) -> dict:
     parts = {}
     for r in ROLES:
         part = problem.part(r)
@@ -506,8 +528,14 @@ def build_viewer_data(problem: AssemblyProblem, plan: AssemblyPlan, result: Exec
             "side": plan.stages[0].side_of(r) if plan.stages else problem.side_of(r),
             "initial_pose": _nums(problem.pose(r).as_array()),
         }
+    return parts
+
+
+def _stages_data(plan: AssemblyPlan, result: ExecutionResult, timeline: dict) -> list:
+    """Each stage run (the plan's, and a closed loop's corrections): its times, frames, fields and end poses."""
     stages = []
-    for i, (sp, sr) in enumerate(zip(executed, result.stages)):
+    frame_of, starts, ends = timeline["frame_of"], timeline["starts"], timeline["ends"]
+    for i, (sp, sr) in enumerate(zip(_executed_stages(plan, result), result.stages)):
         fields = {}
         for side in SIDES:
             kind = sp.fields[side]
@@ -519,62 +547,48 @@ def build_viewer_data(problem: AssemblyProblem, plan: AssemblyPlan, result: Exec
             }
         stages.append({
             "name": sp.name,
-            "start": starts_r[i],
-            "end": ends_r[i],
-            "duration": _num(durations[i]),
-            "start_frame": frame_of[starts_r[i]],
-            "end_frame": frame_of[ends_r[i]],
+            "start": starts[i],
+            "end": ends[i],
+            "duration": _num(timeline["durations"][i]),
+            "start_frame": frame_of[starts[i]],
+            "end_frame": frame_of[ends[i]],
             "profile": sp.profile,
             "magnitudes": to_jsonable(sp.magnitudes),
             "end_poses": {r: _nums(sr.end_poses[r].as_array()) for r in ROLES},
             "fields": fields,
         })
+    return stages
+
+
+def _plan_data(plan: AssemblyPlan, total: float) -> dict:
+    return {
+        "feasible": bool(plan.feasible),
+        "reason": plan.reason,
+        "symmetric": bool(plan.symmetric),
+        "inserting_side": plan.inserting_side,
+        "total_duration": _num(total),
+        "table": plan.table(),
+        "rows": [{"stage": s.name, "left": s.fields["left"].name, "right": s.fields["right"].name,
+                  "profile": s.profile, "parameters": to_jsonable(s.magnitudes), "duration": _num(s.duration)}
+                 for s in plan.stages],
+        "checks": [{"name": c.name, "passed": bool(c.passed), "detail": c.detail, "adjusted": bool(c.adjusted)}
+                   for c in plan.checks],
+    }
+
+
+def _outcome_data(problem: AssemblyProblem, result: ExecutionResult) -> dict:
     tol = problem.tolerance
     return {
-        "schema": SCHEMA,
-        "name": problem.name,
-        "damping": _num(problem.damping),
-        "workspace": {
-            "width": _num(ws.width),
-            "height": _num(ws.height),
-            "dividing_line_x": 0.0,
-            "origins": {side: _nums(ws.origin(side)) for side in SIDES},
-        },
-        "parts": parts,
-        "targets": {r: _nums(plan.targets[r].as_array()) for r in ROLES},
-        "assembly": {"relative_pose": _nums(problem.assembly.relative_pose.as_array()),
-                     "inserted_theta": _num(problem.assembly.inserted_theta)},
-        "stages": stages,
-        "frames": {"t": frame_t, "stage": display, "poses": poses,
-                   "contacts": _frame_contacts(result, frame_src)},
-        "events": events,
-        "plan": {
-            "feasible": bool(plan.feasible),
-            "reason": plan.reason,
-            "symmetric": bool(plan.symmetric),
-            "inserting_side": plan.inserting_side,
-            "total_duration": _num(total),
-            "table": plan.table(),
-            "rows": [{"stage": s.name,
-                      "left": s.fields["left"].name,
-                      "right": s.fields["right"].name,
-                      "profile": s.profile,
-                      "parameters": to_jsonable(s.magnitudes),
-                      "duration": _num(s.duration)} for s in plan.stages],
-            "checks": [{"name": c.name, "passed": bool(c.passed), "detail": c.detail, "adjusted": bool(c.adjusted)}
-                       for c in plan.checks],
-        },
-        "outcome": {
-            "success": bool(result.success),
-            "failure": result.failure,
-            "errors": to_jsonable(result.errors.to_dict()),
-            "tolerance": {"position": _num(tol.position), "orientation": _num(tol.orientation),
-                          "overlap": _num(tol.overlap)},
-            "overlap": None if result.overlap is None else to_jsonable(result.overlap.to_dict()),
-            "violations": [to_jsonable(v.to_dict()) for v in result.violations],
-            "warnings": list(result.warnings),
-            "contact": None if result.contact is None else to_jsonable(result.contact.to_dict()),
-        },
+        "success": bool(result.success),
+        "failure": result.failure,
+        "errors": to_jsonable(result.errors.to_dict()),
+        "tolerance": {"position": _num(tol.position), "orientation": _num(tol.orientation),
+                      "overlap": _num(tol.overlap)},
+        "overlap": None if result.overlap is None else to_jsonable(result.overlap.to_dict()),
+        "violations": [to_jsonable(v.to_dict()) for v in result.violations],
+        "warnings": list(result.warnings),
+        "contact": None if result.contact is None else to_jsonable(result.contact.to_dict()),
+        "feedback": None if result.feedback is None else to_jsonable(result.feedback.to_dict()),
     }
 
 

@@ -453,6 +453,33 @@ def _pocket(obstacle: Polygon, assembled: Polygon) -> Polygon | MultiPolygon:
     return best
 
 
+def _goal(obstacle, assembled, enlarged, cobs, goal_region, tolerance: float):
+    """The goal region (the given one, or the pocket grown by the tolerance and eroded by the enlarged robot), the
+    pocket, and the goal area the size difference rate is taken over."""
+    scale = scene_scale(cobs, assembled)
+    if goal_region is not None:
+        given = check_polygonal(goal_region, "build_cspace.goal_region", UncertaintyError)
+        goal = clean(given.difference(cobs), scale)
+        if goal.is_empty:
+            raise UncertaintyError(
+                f"build_cspace.goal_region: expected a goal in free space, got one inside the C-obstacle "
+                f"(area {given.area:.6g}, none of it collision-free)")
+        return goal, EMPTY, minkowski_sum(goal, enlarged.nominal).area
+    pocket = _pocket(obstacle, assembled)
+    grown = pocket.buffer(tolerance, join_style="round") if tolerance > 0 else pocket
+    return clean(erode(grown, enlarged.region).difference(cobs), scale), pocket, float(pocket.area)
+
+
+def _feasibility(goal, kernel, model: UncertaintyModel, tolerance: float) -> tuple[bool, str]:
+    if goal.is_empty:
+        return False, ("the goal region is empty: no collision-free placement keeps the robot, at every orientation "
+                       f"within ±{model.orientation_uncertainty:.4g} rad, within {tolerance:.4g} of the pocket")
+    if kernel.is_empty:
+        return False, (f"the goal kernel is empty: no point of the goal region is {model.position_uncertainty:.4g} "
+                       "(the position uncertainty r) away from its boundary")
+    return True, "goal region and kernel are non-empty"
+
+
 def build_cspace(inserting: Part, inserted: Part, inserted_pose: Pose | Sequence[float],
                  assembly_relative_pose: Pose | Sequence[float], model: UncertaintyModel, *,
                  goal_region: Polygon | MultiPolygon | None = None, goal_tolerance: float | None = None,
@@ -520,34 +547,10 @@ def build_cspace(inserting: Part, inserted: Part, inserted_pose: Pose | Sequence
     enlarged = enlarge_robot(inserting, theta, model.orientation_uncertainty, arc_tolerance=arc_tolerance)
     box_paper = paper_box(inserting, theta, model.orientation_uncertainty)
     cobs = c_obstacle(obstacle, enlarged.region)
-    scale = scene_scale(cobs, assembled)
-
-    if goal_region is not None:
-        given = check_polygonal(goal_region, "build_cspace.goal_region", UncertaintyError)
-        goal = clean(given.difference(cobs), scale)
-        if goal.is_empty:
-            raise UncertaintyError(
-                f"build_cspace.goal_region: expected a goal in free space, got one inside the C-obstacle "
-                f"(area {given.area:.6g}, none of it collision-free)")
-        pocket: Polygon | MultiPolygon = EMPTY
-        goal_area = minkowski_sum(goal, enlarged.nominal).area
-    else:
-        pocket = _pocket(obstacle, assembled)
-        grown = pocket.buffer(tolerance, join_style="round") if tolerance > 0 else pocket
-        goal = clean(erode(grown, enlarged.region).difference(cobs), scale)
-        goal_area = float(pocket.area)
+    goal, pocket, goal_area = _goal(obstacle, assembled, enlarged, cobs, goal_region, tolerance)
     kernel = goal_kernel(goal, model.position_uncertainty, obstacles=cobs)
     delta = size_difference_rate(goal_area, part_area)
-    if goal.is_empty:
-        feasible, reason = False, (
-            "the goal region is empty: no collision-free placement keeps the robot, at every orientation "
-            f"within ±{model.orientation_uncertainty:.4g} rad, within {tolerance:.4g} of the pocket")
-    elif kernel.is_empty:
-        feasible, reason = False, (
-            f"the goal kernel is empty: no point of the goal region is {model.position_uncertainty:.4g} "
-            "(the position uncertainty r) away from its boundary")
-    else:
-        feasible, reason = True, "goal region and kernel are non-empty"
+    feasible, reason = _feasibility(goal, kernel, model, tolerance)
     return CSpace(
         model=model,
         orientation=theta,

@@ -1,17 +1,7 @@
-"""Parts, poses, exact mass properties and polygon clipping.
+"""The part: a laminar polygon with holes, its density, and its exact mass properties in any pose.
 
-Frames, units and the polygon convention are in ``docs/conventions.md``.
-
-Mass properties come from Green's theorem on each ring, so they are exact for any simple polygon,
-convex or not, with or without holes. Clipping by a half-plane uses Sutherland–Hodgman on each
-ring. For a non-convex ring the clipped ring may contain zero-area "bridges" along the clip line
-where the true intersection has several pieces; their boundary integrals cancel in pairs, so the
-moments of the clipped ring are still exact. :func:`clip_rings_convex` repeats the half-plane clip
-for every edge of a convex cell.
-
-Angles: :func:`wrap_angle` is the one wrap of the package, into ``(-pi, pi]``: the shortest signed
-turn. Polygon operations beyond moments and clipping (decomposition, Minkowski sums, sweeps,
-symmetry, distance integrals) are in :mod:`fieldassembly.geometry.polygons`.
+Conventions: ``docs/conventions.md``; the package's overview of moments and clipping:
+:mod:`fieldassembly.geometry`.
 """
 
 from __future__ import annotations

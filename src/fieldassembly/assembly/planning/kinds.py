@@ -835,23 +835,15 @@ class DockKind(FieldKind):
         return _decay_translation(c0, v0, a, t)
 
 
-@dataclass(frozen=True, eq=False)
-class ActuatedKind(FieldKind):
-    """Another kind realized by a discrete actuator array of pitch ``pitch`` over ``extent`` (xmin, xmax, ymin,
-    ymax) of its half plane (:class:`~fieldassembly.physics.actuators.ActuatorArray`, resultants by its
-    ``method``): each cell applies the continuous field at its centre. Per-cell forces have no closed-form motion, so the batch engine runs such
-    trials on the exact engine."""
+class _WrappedKind(FieldKind):
+    """A kind made of another one (``inner``): everything is the inner kind's unless overridden."""
 
     inner: FieldKind
-    pitch: float
-    extent: tuple
-    method: str = "edges"
     trial_fields: ClassVar[tuple[str, ...]] = ("inner",)
 
-    def __post_init__(self) -> None:
+    def _check_inner(self, what: str) -> None:
         if not isinstance(self.inner, FieldKind):
-            raise PlanningError(f"actuated kind: expected a FieldKind to realize, got {type(self.inner).__name__}")
-        object.__setattr__(self, "pitch", _value(self.pitch, "actuated.pitch", positive=True))
+            raise PlanningError(f"{what}: expected a FieldKind inside, got {type(self.inner).__name__}")
 
     @property
     def name(self) -> str:
@@ -860,15 +852,9 @@ class ActuatedKind(FieldKind):
     def field(self) -> Field | None:
         return self.inner.field()
 
-    def build(self, region: Region) -> Field | None:
-        from fieldassembly.physics.actuators import ActuatorArray
-
-        inner = self.inner.build(region)
-        return None if inner is None else ActuatorArray(inner, self.pitch, self.extent, method=self.method)
-
     @property
     def parameters(self) -> dict:
-        return {**self.inner.parameters, "actuator_pitch": self.pitch}
+        return self.inner.parameters
 
     @property
     def active_end(self) -> float:
@@ -889,8 +875,44 @@ class ActuatedKind(FieldKind):
     def rates(self, density: float) -> dict[str, float]:
         return self.inner.rates(density)
 
-    def perturbed(self, gains: FieldGains) -> "ActuatedKind":
+    def perturbed(self, gains: FieldGains):
         return dataclasses.replace(self, inner=self.inner.perturbed(gains))
+
+    def translation(self, c0, v0, a, rho, t):
+        return self.inner.translation(c0, v0, a, rho, t)
+
+    def angle_response(self, th0, om0, a, rho, t):
+        return self.inner.angle_response(th0, om0, a, rho, t)
+
+    def samples(self, c0, v0, th0, om0, a, rho, duration, count):
+        return self.inner.samples(c0, v0, th0, om0, a, rho, duration, count)
+
+
+@dataclass(frozen=True, eq=False)
+class ActuatedKind(_WrappedKind):
+    """Another kind realized by a discrete actuator array of pitch ``pitch`` over ``extent`` (xmin, xmax, ymin,
+    ymax) of its half plane (:class:`~fieldassembly.physics.actuators.ActuatorArray`, resultants by its
+    ``method``): each cell applies the continuous field at its centre. Per-cell forces have no closed-form motion,
+    so the batch engine runs such trials on the exact engine."""
+
+    inner: FieldKind
+    pitch: float
+    extent: tuple
+    method: str = "edges"
+
+    def __post_init__(self) -> None:
+        self._check_inner("actuated kind")
+        object.__setattr__(self, "pitch", _value(self.pitch, "actuated.pitch", positive=True))
+
+    def build(self, region: Region) -> Field | None:
+        from fieldassembly.physics.actuators import ActuatorArray
+
+        inner = self.inner.build(region)
+        return None if inner is None else ActuatorArray(inner, self.pitch, self.extent, method=self.method)
+
+    @property
+    def parameters(self) -> dict:
+        return {**self.inner.parameters, "actuator_pitch": self.pitch}
 
     def translation(self, c0, v0, a, rho, t):
         return None
@@ -937,13 +959,15 @@ class Corridor:
 
 
 @dataclass(frozen=True, eq=False)
-class CorridorKind(FieldKind):
+class CorridorKind(_WrappedKind):
     """Another kind (a push, a curl) confined to P1's corridor, on both sides of the dividing line: a correction
     of P1 once it has entered P2's half plane, which P2, outside the corridor, does not feel."""
 
     inner: FieldKind
     corridor: Corridor
-    trial_fields: ClassVar[tuple[str, ...]] = ("inner",)
+
+    def __post_init__(self) -> None:
+        self._check_inner("corridor kind")
 
     @property
     def name(self) -> str:
@@ -957,37 +981,9 @@ class CorridorKind(FieldKind):
     def parameters(self) -> dict:
         return {**self.inner.parameters, **self.corridor.parameters}
 
-    @property
-    def active_end(self) -> float:
-        return self.inner.active_end
-
-    def end(self) -> float:
-        return self.inner.end()
-
     def side_dependent(self, t):
         # the corridor's field is the same on both sides of the dividing line
         return np.zeros(np.shape(t), dtype=bool)
-
-    def moves(self):
-        return self.inner.moves()
-
-    def remaining(self, duration, a: float, rho: float):
-        return self.inner.remaining(duration, a, rho)
-
-    def rates(self, density: float) -> dict[str, float]:
-        return self.inner.rates(density)
-
-    def perturbed(self, gains: FieldGains) -> "CorridorKind":
-        return dataclasses.replace(self, inner=self.inner.perturbed(gains))
-
-    def translation(self, c0, v0, a, rho, t):
-        return self.inner.translation(c0, v0, a, rho, t)
-
-    def angle_response(self, th0, om0, a, rho, t):
-        return self.inner.angle_response(th0, om0, a, rho, t)
-
-    def samples(self, c0, v0, th0, om0, a, rho, duration, count):
-        return self.inner.samples(c0, v0, th0, om0, a, rho, duration, count)
 
     def closed_form_exits(self, motion: Motion, other: Motion, context: dict):
         """P1 off the corridor's line by more than half its pad (angle error times radius included) or beyond

@@ -1,19 +1,7 @@
-"""Programmable force fields: spatial laws, time profiles, regions, and exact resultants.
+"""What every field is: the resultant (:class:`Wrench`), the :class:`Field` interface, the exact resultant of an
+affine law on a region (:func:`affine_wrench`, NOTES.md "Resultants of affine fields"), confinement, and sums.
 
-Frames, units and symbols are in ``docs/conventions.md``. A field is a force per unit area
-``f(p, t) = g(t) · s(p)`` on the points ``p`` of a region; it acts on a part through its
-*resultant*: the force ``F = ∫ f`` over the part (world frame) and the torque ``T = ∫ (p - c) × f``
-about the part's centroid ``c``.
-
-Every spatial law here except :class:`FunctionField` is affine, ``s(p) = A p + b``. On a region of
-area ``S_R``, centroid ``c_R`` and second moments ``J_R`` about ``c_R`` its resultant is exact
-(NOTES.md, "Resultants of affine fields")::
-
-    F = S_R (A c_R + b)
-    T = (c_R - c) × F + A_yx J_Rxx - A_xy J_Ryy + (A_yy - A_xx) J_Rxy
-
-A field confined to a convex region acts on the clipped piece of the part, so a part straddling
-the region's boundary gets the exact partial force and torque.
+Conventions: ``docs/conventions.md``; the overview: :mod:`fieldassembly.physics.fields`.
 """
 
 from __future__ import annotations

@@ -163,7 +163,7 @@ class PushPlanner(StagePlanner):
         threshold = tol.overlap * min(p1.area, problem.inserted.area)
         pad = max(CORRIDOR_PAD * p1.radius, 2.0 * budget * abs(dy))
         clearance = corridor_clearance(p1, problem.inserted)
-        seat = design_seating(p1, start_poly, p2_target, c_start, c_goal, direction, budget, PRESS * tol.position,
+        seat = design_seating(p1, start_poly, p2_target, c_start, c_goal, direction, budget, 0.5 * tol.position,
                               pad, clearance, k, tau, settings.settle_fraction * tol.position)
         dock = Dock(seat.dock_beta, seat.dock_center, seat.dock_start, seat.corridor, pad, clearance)
         corridor = shapely.union_all([shapely.Polygon(r) for r in seat.corridor])
@@ -351,9 +351,6 @@ def _push_duration(run, push: PushKind, need: np.ndarray) -> np.ndarray:
                                         run.problem.damping, profile, tol)
     return np.where(need, settle, 0.0)
 
-
-import os as _os
-PRESS = float(_os.environ.get("FA_PRESS", "0.5"))
 
 CORRIDOR_REACH = 1.5
 """The approach corridor of a free-space target reaches this many times the final push's distance (so a push

@@ -12,6 +12,7 @@ layer). Every message says what was expected and what came, for example
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -28,6 +29,8 @@ __all__ = [
     "pair",
     "cone_half_angle",
     "relative_error",
+    "Bound",
+    "check_bounds",
 ]
 
 ErrorType = type[FieldAssemblyError]
@@ -145,3 +148,86 @@ def relative_error(value: Any, where: str, error: ErrorType = InvalidFieldError)
     if out >= 1.0:
         raise error(f"{where}: expected a relative error in [0, 1), got {describe(value)}")
     return out
+
+
+@dataclass(frozen=True)
+class Bound:
+    """The type and range of one setting, written once: the settings dataclass checks its fields with it and the
+    scenario schema (:mod:`fieldassembly.io.scenario`) builds its keys from it, so the two never disagree.
+
+    Parameters
+    ----------
+    kind : {float, int, bool, str}
+        The setting's type (a float accepts an int; a bool is never a number).
+    low, high : float or None
+        The interval's ends (None: unbounded on that side).
+    low_open, high_open : bool
+        Whether an end is excluded.
+    choices : tuple of str
+        The allowed values of a ``str`` setting.
+    optional : bool
+        Whether None is allowed (it then means "derive the value", documented by the setting).
+
+    Examples
+    --------
+    >>> Bound(float, 0.0, 1.0, low_open=True).check(0.5, "planner.settle_fraction")
+    0.5
+    >>> Bound(float, 0.0, 1.0, low_open=True).interval()
+    '(0, 1]'
+    """
+
+    kind: type = float
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+    choices: tuple[str, ...] = ()
+    optional: bool = False
+
+    def interval(self) -> str:
+        """The range as text: ``> 0``, ``>= 1``, ``<= 2``, ``[0, 1)``, or empty when unbounded."""
+        if self.low is None and self.high is None:
+            return ""
+        if self.high is None:
+            return f"{'>' if self.low_open else '>='} {self.low:g}"
+        if self.low is None:
+            return f"{'<' if self.high_open else '<='} {self.high:g}"
+        return f"{'(' if self.low_open else '['}{self.low:g}, {self.high:g}{')' if self.high_open else ']'}"
+
+    def check(self, value: Any, where: str, error: ErrorType = InvalidFieldError) -> Any:
+        """``value`` checked and converted (float, int, bool or str), or the layer's ``error`` naming ``where``."""
+        if value is None and self.optional:
+            return None
+        if self.kind is bool:
+            if not isinstance(value, (bool, np.bool_)):
+                raise error(f"{where}: expected true or false, got {describe(value)}")
+            return bool(value)
+        if self.kind is str:
+            if value not in self.choices:
+                raise error(f"{where}: expected one of {', '.join(repr(c) for c in self.choices)}, got "
+                            f"{describe(value)}")
+            return value
+        if self.kind is int:
+            low = None if self.low is None else int(self.low) + int(self.low_open)
+            high = None if self.high is None else int(self.high) - int(self.high_open)
+            return integer(value, where, low, high, error)
+        text = self.interval()
+        out = _finite_or(value, where, error, text) if text else number(value, where, error)
+        below = self.low is not None and (out <= self.low if self.low_open else out < self.low)
+        above = self.high is not None and (out >= self.high if self.high_open else out > self.high)
+        if below or above:
+            kind = "a finite number " if self.high is None or self.low is None else "a number in "
+            raise error(f"{where}: expected {kind}{text}, got {describe(value)}")
+        return out
+
+
+def check_bounds(settings: Any, prefix: str, error: ErrorType = InvalidFieldError) -> None:
+    """Check and convert, in place, every field of a frozen settings dataclass named in its ``BOUNDS``.
+
+    Messages name the field as ``prefix.field`` (the scenario's key path where the settings come from one).
+    """
+    bounds = type(settings).BOUNDS
+    for item in fields(settings):
+        if item.name in bounds:
+            value = bounds[item.name].check(getattr(settings, item.name), f"{prefix}.{item.name}", error)
+            object.__setattr__(settings, item.name, value)

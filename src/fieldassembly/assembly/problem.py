@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import ClassVar
 from enum import StrEnum
 
 import numpy as np
@@ -25,7 +26,7 @@ from fieldassembly.geometry.polygons import extents
 from fieldassembly.geometry.pose import Pose
 from fieldassembly.physics.contact.settings import ContactSettings
 from fieldassembly.physics.fields.regions import HalfPlane
-from fieldassembly.validators import number, positive
+from fieldassembly.validators import Bound, check_bounds, number, positive
 
 __all__ = [
     "Role",
@@ -175,6 +176,11 @@ class Workspace:
         return shapely.box(-self.width / 2, -self.height / 2, self.width / 2, self.height / 2)
 
 
+RESOLUTION = 1e-9
+"""The finest relative resolution double precision affords a position or angle: a position tolerance must be at
+least this fraction of the workspace's size, an orientation tolerance at least this many radians."""
+
+
 @dataclass(frozen=True)
 class Tolerance:
     """Success tolerances on the final relative pose.
@@ -197,12 +203,18 @@ class Tolerance:
     overlap: float = 1e-6
     placement: float | None = None
 
+    BOUNDS: ClassVar[dict[str, Bound]] = {
+        "position": Bound(float, 0.0, low_open=True),
+        "orientation": Bound(float, RESOLUTION, math.pi),
+        "overlap": Bound(float, 0.0, 1.0, low_open=True, high_open=True),
+        "placement": Bound(float, 0.0, low_open=True, optional=True),
+    }
+    """The range of each tolerance (the scenario's ``tolerance`` section is built from it)."""
+
     def __post_init__(self) -> None:
-        for name in ("position", "orientation", "overlap"):
-            object.__setattr__(self, name, positive(getattr(self, name), f"tolerance.{name}", PlanningError))
-        placement = PLACEMENT_FACTOR * self.position if self.placement is None else \
-            positive(self.placement, "tolerance.placement", PlanningError)
-        object.__setattr__(self, "placement", placement)
+        check_bounds(self, "tolerance", PlanningError)
+        if self.placement is None:
+            object.__setattr__(self, "placement", PLACEMENT_FACTOR * self.position)
 
 
 PLACEMENT_FACTOR = 10.0

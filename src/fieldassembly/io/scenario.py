@@ -11,17 +11,18 @@ rejected. A part may have at most :data:`MAX_VERTICES` vertices, holes included.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model, field_validator, model_validator
 
 from fieldassembly.assembly.planning import PlannerSettings
 from fieldassembly.assembly.planning.policy import FeedbackSettings, SensingModel
-from fieldassembly.assembly.problem import AssemblyProblem, AssemblySpec, Tolerance, Workspace
+from fieldassembly.assembly.problem import RESOLUTION, AssemblyProblem, AssemblySpec, Tolerance, Workspace
 from fieldassembly.errors import FieldAssemblyError, ScenarioError
 from fieldassembly.geometry.part import Part
 from fieldassembly.geometry.pose import Pose
@@ -29,7 +30,8 @@ from fieldassembly.geometry.shapes import make_shape
 from fieldassembly.io.catalog import DEFAULT_EXAMPLE, example_text, list_examples
 from fieldassembly.io.loading import parse_text, parse_yaml, read_text_file
 from fieldassembly.physics.contact.settings import ContactSettings
-from fieldassembly.validators import describe
+from fieldassembly.physics.dynamics import IntegratorSettings
+from fieldassembly.validators import Bound, describe
 
 __all__ = [
     "Scenario",
@@ -46,8 +48,6 @@ MAX_VERTICES = 10_000
 """Most vertices of one part, shell and holes together (``docs/scenario.md``, Limits)."""
 MAX_TRIALS = 10_000_000
 """Most Monte Carlo trials of one run or one sweep point."""
-RESOLUTION = 1e-9
-"""Smallest tolerance accepted, relative to the workspace size (position) or in radians."""
 
 Finite = Annotated[float, Field(allow_inf_nan=False, strict=True)]
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False, strict=True)]
@@ -58,6 +58,35 @@ PoseList = Annotated[list[Finite], Field(min_length=3, max_length=3)]
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+
+
+def spec_type(bound: Bound) -> Any:
+    """The pydantic type of a setting of range ``bound`` (:class:`~fieldassembly.validators.Bound`)."""
+    if bound.kind is bool:
+        kind: Any = bool
+    elif bound.kind is str:
+        kind = Literal[bound.choices]
+    else:
+        limits = {("gt" if bound.low_open else "ge"): bound.low, ("lt" if bound.high_open else "le"): bound.high}
+        extra = {"allow_inf_nan": False} if bound.kind is float else {}
+        kind = Annotated[bound.kind, Field(strict=True, **extra, **{k: v for k, v in limits.items() if v is not None})]
+    return kind | None if bound.optional else kind
+
+
+def spec_key(settings: type, name: str) -> Any:
+    """The annotated pydantic type of one key, with the default of the settings dataclass's field ``name``."""
+    default = next(f.default for f in dataclasses.fields(settings) if f.name == name)
+    return Annotated[spec_type(settings.BOUNDS[name]), Field(default=default)]
+
+
+def settings_spec(name: str, settings: type, keys: tuple[str, ...] | None = None) -> type[BaseModel]:
+    """A scenario section whose keys, types, ranges and defaults are those of a settings dataclass.
+
+    ``keys`` (default: all in its ``BOUNDS``) are the fields the scenario exposes. The dataclass is the one source
+    of truth; the section only reads it.
+    """
+    keys = tuple(settings.BOUNDS) if keys is None else keys
+    return create_model(name, __base__=_Strict, **{key: spec_key(settings, key) for key in keys})
 
 
 class WorkspaceSpec(_Strict):
@@ -124,32 +153,15 @@ class AssemblySpecModel(_Strict):
     relative_pose: PoseList
 
 
-class ToleranceSpec(_Strict):
-    position: Positive = 1e-3
-    orientation: Annotated[float, Field(ge=RESOLUTION, le=math.pi, allow_inf_nan=False, strict=True)] = 1e-3
-    overlap: Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False, strict=True)] = 1e-6
-    placement: Positive | None = None
-
-
+ToleranceSpec = settings_spec("ToleranceSpec", Tolerance)
 class ContactSpec(_Strict):
     enabled: bool = True
     restitution: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False, strict=True)] = 0.0
     friction: NonNegativeFinite = 0.2
 
 
-class PlannerSpec(_Strict):
-    radial_stiffness: Positive = 1.0
-    rotation_tau: Positive = 1.0
-    push_tau: Positive = 1.0
-    settle_fraction: Annotated[float, Field(gt=0, lt=1, strict=True)] = 0.1
-    hold_during_rotation: bool = True
-    adjust: bool = True
-    seating_budget: Annotated[float, Field(gt=0, lt=0.5, allow_inf_nan=False, strict=True)] = 0.1
-
-
-class IntegratorSpec(_Strict):
-    rtol: Annotated[float, Field(ge=1e-13, le=1e-2, allow_inf_nan=False, strict=True)] = 1e-11
-    atol: Annotated[float, Field(gt=0, le=1e-2, allow_inf_nan=False, strict=True)] = 1e-12
+PlannerSpec = settings_spec("PlannerSpec", PlannerSettings)
+IntegratorSpec = settings_spec("IntegratorSpec", IntegratorSettings, ("rtol", "atol"))
 
 
 Distribution = Literal["gaussian", "bounded"]
@@ -195,18 +207,15 @@ class MonteCarloSection(_Strict):
     push_direction_error: AngleErrorSpec = AngleErrorSpec()
 
 
-class SensingErrorSpec(_Strict):
-    distribution: Distribution = "gaussian"
-    position: NonNegative = 0.0
-    orientation: Annotated[float, Field(ge=0, le=math.pi, allow_inf_nan=False, strict=True)] = 0.0
+SensingErrorSpec = settings_spec("SensingErrorSpec", SensingModel)
 
 
 class FeedbackSpec(_Strict):
     sense_after: Annotated[list[Literal["centering", "rotation", "push"]], Field(max_length=3)] = [
         "centering", "rotation", "push"]
     sensing_error: SensingErrorSpec = SensingErrorSpec()
-    max_corrections: Annotated[int, Field(ge=0, le=10, strict=True)] = 3
-    seed: Annotated[int, Field(ge=0, lt=2**63, strict=True)] = 0
+    max_corrections: spec_key(FeedbackSettings, "max_corrections")
+    seed: spec_key(FeedbackSettings, "seed")
 
     @field_validator("sense_after")
     @classmethod
@@ -320,8 +329,7 @@ class Scenario(_Strict):
         problem = AssemblyProblem(
             inserting, inserted, self.damping, ws, poses["inserting"], poses["inserted"],
             AssemblySpec(self.assembly.inserted_theta, Pose(*self.assembly.relative_pose)),
-            Tolerance(self.tolerance.position, self.tolerance.orientation, self.tolerance.overlap,
-                      self.tolerance.placement),
+            Tolerance(**self.tolerance.model_dump()),
             self.parts.inserting.sensed_theta, self.parts.inserted.sensed_theta, self.name,
             self.contact_settings(),
         )
@@ -357,7 +365,7 @@ class Scenario(_Strict):
         if self.feedback is None:
             return None
         f = self.feedback
-        sensing = SensingModel(f.sensing_error.distribution, f.sensing_error.position, f.sensing_error.orientation)
+        sensing = SensingModel(**f.sensing_error.model_dump())
         return FeedbackSettings(tuple(f.sense_after), sensing, f.max_corrections, f.seed)
 
     def echo(self) -> dict:

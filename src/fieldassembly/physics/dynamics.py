@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import ClassVar, Sequence
 
 import numpy as np
 from scipy.integrate import DOP853
@@ -30,7 +30,7 @@ from fieldassembly.errors import InvalidFieldError, InvalidGeometryError, Simula
 from fieldassembly.geometry.part import Part
 from fieldassembly.geometry.pose import Pose, rotation_matrix
 from fieldassembly.physics.fields.base import Field
-from fieldassembly.validators import integer, number, positive
+from fieldassembly.validators import Bound, check_bounds, number, positive
 
 __all__ = [
     "IntegratorSettings",
@@ -88,19 +88,20 @@ class IntegratorSettings:
     max_restarts: int = 100_000
     max_steps: int = 100_000
 
+    BOUNDS: ClassVar[dict[str, Bound]] = {
+        "rtol": Bound(float, MIN_RTOL, MAX_TOL),
+        "atol": Bound(float, 0.0, MAX_TOL, low_open=True),
+        "overlap_tolerance": Bound(float, 0.0, low_open=True),
+        "max_restarts": Bound(int, 1),
+        "max_steps": Bound(int, 1),
+    }
+    """The range of each setting but ``max_step`` (which may be infinite); the scenario's ``integrator`` section is
+    built from it."""
+
     def __post_init__(self) -> None:
-        rtol = positive(self.rtol, "IntegratorSettings.rtol", InvalidFieldError)
-        if not MIN_RTOL <= rtol <= MAX_TOL:
-            raise InvalidFieldError(f"IntegratorSettings.rtol: expected a number in [{MIN_RTOL:g}, {MAX_TOL:g}], "
-                                  f"got {self.rtol!r}")
-        atol = positive(self.atol, "IntegratorSettings.atol", InvalidFieldError)
-        if atol > MAX_TOL:
-            raise InvalidFieldError(f"IntegratorSettings.atol: expected a number in (0, {MAX_TOL:g}], got {self.atol!r}")
-        if not (isinstance(self.max_step, (int, float)) and self.max_step > 0):
+        check_bounds(self, "IntegratorSettings", InvalidFieldError)
+        if isinstance(self.max_step, bool) or not (isinstance(self.max_step, (int, float)) and self.max_step > 0):
             raise InvalidFieldError(f"IntegratorSettings.max_step: expected a number > 0, got {self.max_step!r}")
-        positive(self.overlap_tolerance, "IntegratorSettings.overlap_tolerance", InvalidFieldError)
-        integer(self.max_restarts, "IntegratorSettings.max_restarts", 1, error=InvalidFieldError)
-        integer(self.max_steps, "IntegratorSettings.max_steps", 1, error=InvalidFieldError)
 
 
 @dataclass(frozen=True)

@@ -10,6 +10,7 @@ them from the stage, never from where a part started.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import ClassVar
 from enum import StrEnum
 
 import numpy as np
@@ -19,7 +20,7 @@ from fieldassembly.assembly.problem import PAPER_LINE, ROLES, SIDES, DividingLin
 from fieldassembly.errors import PlanningError
 from fieldassembly.physics.fields.affine import Push
 from fieldassembly.physics.fields.base import Field, FieldSum
-from fieldassembly.validators import in_range, positive
+from fieldassembly.validators import Bound, check_bounds
 
 __all__ = [
     "StageKind",
@@ -75,13 +76,19 @@ class PlannerSettings:
     adjust: bool = True
     seating_budget: float = 0.1
 
+    BOUNDS: ClassVar[dict[str, Bound]] = {
+        "radial_stiffness": Bound(float, 0.0, low_open=True),
+        "rotation_tau": Bound(float, 0.0, low_open=True),
+        "push_tau": Bound(float, 0.0, low_open=True),
+        "settle_fraction": Bound(float, 0.0, 1.0, low_open=True, high_open=True),
+        "hold_during_rotation": Bound(bool),
+        "adjust": Bound(bool),
+        "seating_budget": Bound(float, 0.0, 0.5, low_open=True, high_open=True),
+    }
+    """The range of each setting (the scenario's ``planner`` section is built from it)."""
+
     def __post_init__(self) -> None:
-        for name in ("radial_stiffness", "rotation_tau", "push_tau"):
-            object.__setattr__(self, name, positive(getattr(self, name), f"planner.{name}", PlanningError))
-        object.__setattr__(self, "settle_fraction", in_range(self.settle_fraction, "planner.settle_fraction", 0.0,
-                                                             1.0, PlanningError, low_open=True, high_open=True))
-        object.__setattr__(self, "seating_budget", in_range(self.seating_budget, "planner.seating_budget", 0.0,
-                                                            0.5, PlanningError, low_open=True, high_open=True))
+        check_bounds(self, "planner", PlanningError)
 
 
 @dataclass(frozen=True)

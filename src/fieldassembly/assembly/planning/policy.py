@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import ClassVar
 
 import numpy as np
 
@@ -39,7 +40,7 @@ from fieldassembly.assembly.planning.plan import AssemblyPlan, StageKind, StageP
 from fieldassembly.assembly.problem import ROLES, AssemblyProblem, Role
 from fieldassembly.errors import PlanningError
 from fieldassembly.geometry.pose import wrap_angles
-from fieldassembly.validators import in_range, integer, nonnegative
+from fieldassembly.validators import Bound, check_bounds
 
 __all__ = [
     "SensingModel",
@@ -97,14 +98,15 @@ class SensingModel:
     position: float = 0.0
     orientation: float = 0.0
 
+    BOUNDS: ClassVar[dict[str, Bound]] = {
+        "distribution": Bound(str, choices=("gaussian", "bounded")),
+        "position": Bound(float, 0.0),
+        "orientation": Bound(float, 0.0, math.pi),
+    }
+    """The range of each setting (the scenario's ``feedback.sensing_error`` section is built from it)."""
+
     def __post_init__(self) -> None:
-        if self.distribution not in ("gaussian", "bounded"):
-            raise PlanningError(f"feedback.sensing_error.distribution: expected 'gaussian' or 'bounded', got "
-                                f"{self.distribution!r}")
-        object.__setattr__(self, "position", nonnegative(self.position, "feedback.sensing_error.position",
-                                                         PlanningError))
-        object.__setattr__(self, "orientation", in_range(self.orientation, "feedback.sensing_error.orientation",
-                                                         0.0, math.pi, PlanningError))
+        check_bounds(self, "feedback.sensing_error", PlanningError)
 
     @property
     def sigmas(self) -> tuple[float, float]:
@@ -156,6 +158,12 @@ class FeedbackSettings:
     max_corrections: int = 3
     seed: int = 0
 
+    BOUNDS: ClassVar[dict[str, Bound]] = {
+        "max_corrections": Bound(int, 0, 10),
+        "seed": Bound(int, 0, 2 ** 63, high_open=True),
+    }
+    """The range of the scalar settings (the scenario's ``feedback`` section is built from it)."""
+
     def __post_init__(self) -> None:
         names = tuple(self.sense_after)
         unknown = [n for n in names if n not in SENSE_POINTS]
@@ -165,9 +173,7 @@ class FeedbackSettings:
         object.__setattr__(self, "sense_after", names)
         if not isinstance(self.sensing, SensingModel):
             raise PlanningError(f"feedback.sensing_error: expected a SensingModel, got {type(self.sensing).__name__}")
-        object.__setattr__(self, "max_corrections", integer(self.max_corrections, "feedback.max_corrections", 0, 10,
-                                                            PlanningError))
-        object.__setattr__(self, "seed", integer(self.seed, "feedback.seed", 0, 2 ** 63 - 1, PlanningError))
+        check_bounds(self, "feedback", PlanningError)
 
     def senses_after(self, stage: StagePlan) -> bool:
         return any(stage.kind in SENSE_POINTS[name] for name in self.sense_after)

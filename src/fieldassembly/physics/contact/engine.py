@@ -32,7 +32,7 @@ How a step of length ``h`` is taken
    default solver and iterations.
 4. **Passive contacts.** A step's contact velocity change is scaled down, if ever, so that it adds no
    kinetic energy: pymunk's solver with friction can return a face impact at e = 1 about 4e-4 faster
-   than it came in (:func:`_keep_contacts_passive`).
+   than it came in (:func:`fieldassembly.physics.contact.stepping._keep_contacts_passive`).
 5. **Contacts** are read in a ``post_solve`` callback: for each contact point its world position, normal,
    accumulated normal impulse and penetration depth. pymunk 7 exposes only an arbiter's total impulse;
    the per-point values are read from its contact records (``arbiter._arbiter.contacts[k].jnAcc``, the
@@ -70,96 +70,24 @@ import pymunk
 import shapely
 from shapely.geometry import Polygon
 
-from fieldassembly.errors import InvalidFieldError, InvalidGeometryError, SimulationError
+from fieldassembly.errors import InvalidFieldError, InvalidGeometryError
 from fieldassembly.geometry.part import Part
 from fieldassembly.geometry.pose import Pose
-from fieldassembly.interrupts import SignalLatch, deferred_signals
+from fieldassembly.interrupts import deferred_signals
 from fieldassembly.physics.contact.pieces import _min_width, convex_pieces
-from fieldassembly.physics.contact.records import _CONTACT_COLUMNS, ContactPoint, ContactRun, _contact_points
+from fieldassembly.physics.contact.records import ContactRun
 from fieldassembly.physics.contact.settings import ContactSettings
+from fieldassembly.physics.contact.stepping import run_steps
 from fieldassembly.physics.dynamics import STATE_SIZE
-from fieldassembly.physics.fields.base import Field, FieldSum
-from fieldassembly.physics.fields.profiles import Profile
+from fieldassembly.physics.fields.base import Field
 from fieldassembly.validators import nonnegative, number, positive
 
 __all__ = ["simulate_contact"]
 
 
-# Step rule (see simulate_contact): fractions of the largest per-step vertex displacement.
-_SLOP_FRACTION_PER_STEP = 0.5      # near contact: half the collision slop
-_GAP_FRACTION_PER_STEP = 0.25      # apart: a quarter of the lower bound on the gap
-_WIDTH_FRACTION_PER_STEP = 0.05    # never more than 5% of the thinnest convex piece
-_TUNNEL_FRACTION = 0.25            # a step floor that moves a vertex farther than this is refused
-_CEILING_FRACTION = 0.05           # h <= 5% of the damping time
-_SEGMENT_FRACTION = 0.01           # h <= 1% of the profile segment (the field's own time scale)
-_FLOOR_FRACTION = 1e-4             # h >= 1e-4 of the ceiling
-_GROWTH_FREE = 2.0                 # step growth per step while no contact carries an impulse
-_GROWTH_IMPULSE_SHARE = 0.25       # in contact, growth may inject at most this share of a step's push
-_REMEASURE_SLOPS = 8.0             # re-measure the gap after this many slops of travel at most
-_SEPARATION_STRIDE = 0.05          # near the separation margin, re-measure after 5% of it of travel
-_LANDING_STEPS = 8                 # reach a breakpoint in up to 8 equal steps
-
-
 # ----------------------------------------------------------------------------------------------
 # The engine
 # ----------------------------------------------------------------------------------------------
-
-
-def _field_end(fld: Field) -> float:
-    """A time after which the field is zero everywhere, from its profiles' supports (``inf`` if unknown).
-
-    A :class:`~fieldassembly.physics.fields.Profile` is zero outside its ``support``; a field made of a spatial
-    law times a profile is therefore zero after the support ends, whatever the pose.
-    """
-    if isinstance(fld, FieldSum):
-        return max((_field_end(f) for f in fld.fields), default=-math.inf)
-    profile = getattr(fld, "profile", None)
-    if isinstance(profile, Profile):
-        return float(profile.support[1])
-    return math.inf
-
-
-def _decay_factors(x: float) -> tuple[float, float, float]:
-    """``e^{-x}``, ``phi1 = (1 - e^{-x})/x`` and ``phi2 = (x - 1 + e^{-x})/x²`` for ``x = a h >= 0``.
-
-    Over a step ``h`` with a held acceleration ``A`` and decay rate ``a`` (NOTES.md, "Model"), the exact
-    motion is ``v' = v e^{-x} + A h phi1`` and ``x' = x + h (v phi1 + A h phi2)``.
-    """
-    if x < 1e-3:
-        # series: the closed forms cancel badly for small x
-        phi1 = 1.0 - x / 2.0 + x * x / 6.0 - x ** 3 / 24.0 + x ** 4 / 120.0
-        phi2 = 0.5 - x / 6.0 + x * x / 24.0 - x ** 3 / 120.0 + x ** 4 / 720.0
-        return math.exp(-x), phi1, phi2
-    em1 = math.expm1(-x)
-    return em1 + 1.0, -em1 / x, (x + em1) / (x * x)
-
-
-def _keep_contacts_passive(velocities, free, mass, inertia, bodies) -> None:
-    """Scale down a step's contact velocity change if it would add kinetic energy.
-
-    Contacts with e <= 1 are passive, but pymunk's sequential-impulse solver, with friction, can return
-    a flat face impact at e = 1 with about 4e-4 more speed than it came in with. With ``u_free`` the
-    velocities the solver started from (after the field and damping) and ``du`` its change, the kinetic
-    energy is ``K(l) = K_free + l b + l² c`` along ``u_free + l du``; if ``K(1) > K_free`` and ``b < 0``,
-    ``l = -b / c`` brings it back to ``K_free`` exactly. Nothing changes otherwise.
-    """
-    b = c = 0.0
-    for i in range(len(bodies)):
-        vx_free, vy_free, w_free = free[i][:3]
-        dvx, dvy, dw = velocities[i][0] - vx_free, velocities[i][1] - vy_free, velocities[i][2] - w_free
-        b += mass[i] * (vx_free * dvx + vy_free * dvy) + inertia[i] * w_free * dw
-        c += 0.5 * (mass[i] * (dvx * dvx + dvy * dvy) + inertia[i] * dw * dw)
-    if b + c <= 0.0 or b >= 0.0:
-        return
-    scale = -b / c
-    for i, body in enumerate(bodies):
-        vx_free, vy_free, w_free = free[i][:3]
-        v = velocities[i]
-        v[0] = vx_free + scale * (v[0] - vx_free)
-        v[1] = vy_free + scale * (v[1] - vy_free)
-        v[2] = w_free + scale * (v[2] - w_free)
-        body.velocity = (v[0], v[1])
-        body.angular_velocity = v[2]
 
 
 def _check_inputs(parts, fld, state0, damping, t_start, t_end, static_parts, separation_margin, settle_speed):
@@ -407,229 +335,4 @@ def simulate_contact(parts: Sequence[Part], field: Field, state0, damping: float
     # pymunk calls _record and pair_values through cffi, which swallows an exception raised there:
     # signals are recorded during the run and acted on between two steps (fieldassembly.interrupts)
     with deferred_signals() as latch:
-        return _run(engine, field, y0, t0, t1, margin, settle, settled, latch)
-
-
-def _run(engine: _Engine, fld: Field, y0: np.ndarray, t0: float, t1: float, margin: float | None,
-         settle: float | None, settled, latch: SignalLatch) -> ContactRun:
-    settings = engine.settings
-    count = engine.count
-    bodies = engine.bodies
-    space = engine.space
-    mass, inertia, radius, decay, centroid = engine.mass, engine.inertia, engine.radius, engine.decay, engine.centroid
-    slop = engine.slop
-    width = engine.thinnest
-    field_end = _field_end(fld)
-    stops = sorted({b for b in fld.breakpoints() if t0 < b < t1} | {t1})
-    segment_starts = [t0] + stops[:-1]
-    a_max = max(decay)
-    damping_time = 1.0 / a_max if a_max > 0 else math.inf
-    fixed = settings.step
-    step_scale = settings.step_scale
-    max_steps = settings.max_steps
-    sqrt, hypot, cos, sin = math.sqrt, math.hypot, math.cos, math.sin
-
-    xs = [float(y0[STATE_SIZE * i + 0]) for i in range(count)]
-    ys = [float(y0[STATE_SIZE * i + 1]) for i in range(count)]
-    ths = [float(y0[STATE_SIZE * i + 2]) for i in range(count)]
-    vxs = [float(y0[STATE_SIZE * i + 3]) for i in range(count)]
-    vys = [float(y0[STATE_SIZE * i + 4]) for i in range(count)]
-    ws = [float(y0[STATE_SIZE * i + 5]) for i in range(count)]
-    for i, body in enumerate(bodies):
-        body.position = (xs[i], ys[i])
-        body.angle = ths[i]
-        body.velocity = (vxs[i], vys[i])
-        body.angular_velocity = ws[i]
-
-    times = array("d", [t0])
-    states = array("d")
-    wrench_rows = array("d")
-    for i in range(count):
-        states.extend((xs[i], ys[i], ths[i], vxs[i], vys[i], ws[i]))
-
-    def wrench_at(t: float, px, py, pth) -> list[float]:
-        out = []
-        if t > field_end:
-            return [0.0] * (3 * count)
-        for i, part in enumerate(engine.parts):
-            c, s = cos(pth[i]), sin(pth[i])
-            cx, cy = centroid[i]
-            pose = Pose(px[i] - (c * cx - s * cy), py[i] - (s * cx + c * cy), pth[i])
-            w = fld.wrench(part, pose, t)
-            out.extend((float(w.force_world[0]), float(w.force_world[1]), float(w.torque)))
-        return out
-
-    forces = wrench_at(t0, xs, ys, ths)
-    gap = engine.gap(xs, ys, ths)
-    travelled = 0.0
-    in_contact = False
-    status = "duration"
-    h_prev = 0.0
-    t = t0
-    stop_index = 0
-    n = 0
-    contacts = engine.contacts
-    count_before = 0
-    growth = _GROWTH_FREE
-    if margin is not None and gap > margin:
-        status = "separated"
-
-    while status != "separated":
-        if n >= max_steps:
-            raise SimulationError(
-                f"simulate_contact: reached ContactSettings.max_steps = {max_steps} at t = {t:.6g}, before "
-                f"t_end = {t1:.6g} (last step {h_prev:.3g}); raise max_steps, shorten the run, or stop it earlier "
-                "with separation_margin or settle_speed")
-        while stops[stop_index] <= t:
-            stop_index += 1
-        t_stop = stops[stop_index]
-        # ---- step choice
-        if fixed is not None:
-            h = fixed
-        else:
-            lower = gap - travelled
-            delta = min(max(_SLOP_FRACTION_PER_STEP * slop, _GAP_FRACTION_PER_STEP * lower),
-                        _WIDTH_FRACTION_PER_STEP * width)
-            h = math.inf
-            for i in range(count):
-                vb = hypot(vxs[i], vys[i]) + abs(ws[i]) * radius[i]
-                acc = (hypot(forces[3 * i], forces[3 * i + 1]) / mass[i]
-                       + abs(forces[3 * i + 2]) * radius[i] / inertia[i])
-                denominator = vb + sqrt(vb * vb + 2.0 * acc * delta)
-                if denominator > 0.0:
-                    h = min(h, 2.0 * delta / denominator)
-            h *= step_scale
-            segment = t_stop - segment_starts[stop_index]
-            ceiling = step_scale * min(_CEILING_FRACTION * damping_time, _SEGMENT_FRACTION * segment)
-            h = min(max(h, _FLOOR_FRACTION * ceiling), ceiling)
-            if h_prev > 0.0:
-                h = min(h, growth * h_prev)
-        remaining = t_stop - t
-        if remaining <= h:
-            h = remaining
-        elif remaining < _LANDING_STEPS * h:
-            # reach the stop in equal steps: a sudden short step would upset pymunk's warm start
-            h = remaining / math.ceil(remaining / h)
-        vmax = max(hypot(vxs[i], vys[i]) + abs(ws[i]) * radius[i] for i in range(count))
-        if vmax * h > _TUNNEL_FRACTION * width:
-            raise SimulationError(
-                f"simulate_contact: at t = {t:.6g} a vertex would move {vmax * h:.3g} in one step of {h:.3g}, more "
-                f"than a quarter of the thinnest convex piece ({width:.3g}); the parts are too fast for the "
-                "contact engine (tunnelling risk, CONTACT.md)")
-        # ---- field resultant at the step midpoint, on the pose extrapolated there
-        half = 0.5 * h
-        t_mid = t + half
-        if t_mid > field_end:
-            forces = [0.0] * (3 * count)
-        else:
-            forces = wrench_at(t_mid, [xs[i] + half * vxs[i] for i in range(count)],
-                               [ys[i] + half * vys[i] for i in range(count)],
-                               [ths[i] + half * ws[i] for i in range(count)])
-        wrench_rows.extend(forces)
-        # ---- exact damped motion over the step; the velocity is handed to pymunk as an equivalent force
-        free = []
-        for i, body in enumerate(bodies):
-            d, phi1, phi2 = _decay_factors(decay[i] * h)
-            ax, ay, aw = forces[3 * i] / mass[i], forces[3 * i + 1] / mass[i], forces[3 * i + 2] / inertia[i]
-            vx_new = vxs[i] * d + ax * h * phi1
-            vy_new = vys[i] * d + ay * h * phi1
-            w_new = ws[i] * d + aw * h * phi1
-            # free-flight displacement minus pymunk's h v: the correction added after the step
-            free.append((vx_new, vy_new, w_new,
-                         h * (vxs[i] * (phi1 - 1.0) + ax * h * phi2),
-                         h * (vys[i] * (phi1 - 1.0) + ay * h * phi2),
-                         h * (ws[i] * (phi1 - 1.0) + aw * h * phi2),
-                         h * phi2 / phi1))
-            body.force = (mass[i] * (vx_new - vxs[i]) / h, mass[i] * (vy_new - vys[i]) / h)
-            body.torque = inertia[i] * (w_new - ws[i]) / h
-        engine.step_index = n + 1
-        engine.step_impulse = 0.0
-        space.step(h)
-        latch.deliver()
-        n += 1
-        t = t_stop if h == remaining else t + h
-        h_prev = h
-        # ---- read back
-        velocities = []
-        for body in bodies:
-            v = body.velocity
-            velocities.append([v.x, v.y, body.angular_velocity])
-        count_now = len(contacts)
-        in_contact = count_now > count_before
-        count_before = count_now
-        if in_contact:
-            _keep_contacts_passive(velocities, free, mass, inertia, bodies)
-        # ---- correct the positions: exact free flight, plus the contact impulses' velocity change du
-        # spread over the step like a held force (h phi2/phi1 du, about h/2 du: the trapezoidal rule; in
-        # resting contact it cancels the push's displacement exactly); record
-        step_travel = 0.0
-        for i, body in enumerate(bodies):
-            p = body.position
-            th = body.angle
-            vx, vy, w = velocities[i]
-            vx_free, vy_free, w_free, cx, cy, cth, lag = free[i]
-            dx = cx + lag * (vx - vx_free)
-            dy = cy + lag * (vy - vy_free)
-            dth = cth + lag * (w - w_free)
-            step_travel += h * (hypot(vxs[i], vys[i]) + abs(ws[i]) * radius[i]) + hypot(dx, dy) + abs(dth) * radius[i]
-            x, y, th = p.x + dx, p.y + dy, th + dth
-            if dx != 0.0 or dy != 0.0:
-                body.position = (x, y)
-            if dth != 0.0:
-                body.angle = th
-            xs[i], ys[i], ths[i], vxs[i], vys[i], ws[i] = x, y, th, vx, vy, w
-            states.extend((x, y, th, vx, vy, w))
-        times.append(t)
-        # pymunk warm-starts a contact with its last impulse J times h / h_prev, so growing the step by g
-        # pushes the parts apart with an extra (g - 1) J: allow at most a quarter of the field's impulse
-        # over one step (none during an impact, or with the field off)
-        impulse = engine.step_impulse
-        if impulse > 0.0:
-            push = h * sum(hypot(forces[3 * i], forces[3 * i + 1]) for i in range(count))
-            growth = 1.0 + min(_GROWTH_FREE - 1.0, _GROWTH_IMPULSE_SHARE * push / impulse)
-        else:
-            growth = _GROWTH_FREE
-        # ---- gap bookkeeping
-        if in_contact:
-            gap, travelled = 0.0, 0.0
-        else:
-            travelled += step_travel
-            if (travelled >= max(0.5 * gap, _REMEASURE_SLOPS * slop)
-                    or (margin is not None and gap + travelled > margin
-                        and travelled >= max(_SEPARATION_STRIDE * margin, _REMEASURE_SLOPS * slop))):
-                gap, travelled = engine.gap(xs, ys, ths), 0.0
-            if margin is not None and gap - travelled > margin:
-                status = "separated"
-                break
-        # ---- settled?
-        if settle is not None and all(
-                hypot(vxs[i], vys[i]) < settle and abs(ws[i]) * radius[i] < settle for i in range(count)):
-            if t > field_end or (not any(forces) and not any(wrench_at(t, xs, ys, ths))):
-                status = "settled"
-                break
-        if settled is not None and t < t1 and (t > field_end or (not any(forces) and not any(wrench_at(t, xs, ys, ths)))):
-            if settled(t, np.frombuffer(states, dtype=float)[-STATE_SIZE * count:]):
-                status = "settled"
-                break
-        if t >= t1:
-            break
-
-    wrench_rows.extend(wrench_at(t, xs, ys, ths))
-    times_arr = np.frombuffer(times, dtype=float).copy()
-    states_arr = np.frombuffer(states, dtype=float).reshape(len(times_arr), STATE_SIZE * count).copy()
-    wrench_arr = np.frombuffer(wrench_rows, dtype=float).reshape(len(times_arr), 3 * count).copy()
-    table = np.frombuffer(contacts, dtype=float).reshape(-1, _CONTACT_COLUMNS).copy()
-    first = None
-    max_depth = 0.0
-    final: tuple[ContactPoint, ...] = ()
-    if len(table):
-        first = float(times_arr[int(table[0, 0])])
-        max_depth = max(0.0, float(table[:, 6].max()))
-        last_step = len(times_arr) - 1
-        final = _contact_points(table[table[:, 0] == last_step], times_arr)
-    for arr in (times_arr, states_arr, wrench_arr, table):
-        arr.setflags(write=False)
-    return ContactRun(
-        parts=engine.parts, static_parts=engine.statics, times=times_arr, states=states_arr, wrenches=wrench_arr,
-        first_contact_time=first, max_penetration=max_depth, status=status, final_contact=final,
-        damping=engine.damping, slop=slop, settings=settings, contact_table=table)
+        return run_steps(engine, field, y0, t0, t1, margin, settle, settled, latch)

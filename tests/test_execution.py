@@ -230,19 +230,45 @@ def test_the_judge_names_the_first_cause_in_order():
     assert [c for c in FAILURE_CAUSES if c in paper] == paper
 
 
-def test_the_execution_verdict_is_the_judges():
-    problem = square_problem(Pose(-6.0, 0.0, 0.0))
-    runs = [execute(problem, hand_plan(problem, stage("push", 4.0, gamma=0.3), stage("coast", 6.0))),
-            execute(problem.with_changes(inserting_pose=Pose(-3.0, 0.0, 0.0)),
-                    hand_plan(problem, stage("push", 10.0, gamma=0.5)))]
-    for result in runs:
-        verdict = judge(problem, bool(result.violations), result.overlap is not None, result.errors.position,
-                        result.errors.orientation)
-        assert (result.success, result.failure) == (bool(verdict.success), verdict.failure)
-    # the first run stops far short of where the assembly puts P1 relative to P2 (at (8, 0)): at (7, 0)
-    x_end = runs[0].final_poses["inserting"].x
-    assert runs[0].errors.position == pytest.approx(7.0 - x_end, rel=1e-12)
-    assert runs[0].failure == "position error"
+def test_the_execution_verdict_follows_the_closed_form_end_pose():
+    # P1 at x = -6 gets a short push, then coasts over the line (allowed) towards its assembly pose
+    # at x = 6.9, 0.1 short of P2 at (8, 0) (so that a turned P1 does not overlap it). A push on a
+    # part wholly in its half plane has no torque, so P1 keeps its start angle. Reference: the closed
+    # forms of the module docstring; a push of gamma for T1 moves a part gamma T1 / k in all once it
+    # has coasted to rest (the impulse over the damping), so gamma = 12.9 k / T1 brings it home. With
+    # a = k / rho = 0.5 and T1 = 1, P1's leading edge ends the push at -5.5 + x1 = -2.75: it crosses
+    # the line only while coasting.
+    tol = Tolerance(position=1e-3, orientation=2e-3)
+    gamma = 12.9 * K / 1.0
+    x1, v1 = push_from_rest(gamma, 1.0)
+    assert -5.5 + x1 < 0.0
+
+    def run(coast_time: float, theta: float = 0.0):
+        problem = AssemblyProblem(SQUARE, SQUARE, K, WS, Pose(-6.0, 0.0, theta), Pose(8.0, 0.0, 0.0),
+                                  AssemblySpec(0.0, Pose(-1.1, 0.0, 0.0)), tolerance=tol)
+        plan = hand_plan(problem, stage("push", 1.0, gamma=gamma), stage("coast", coast_time, crossing_after=0.0))
+        x_end = float(coast(-6.0 + x1, v1, coast_time)[0])
+        return execute(problem, plan), 6.9 - x_end  # the position error by hand: short of x = 6.9
+
+    # coasting 40: short by (v1 / a) e^{-20} = 4 gamma (1 - e^{-1/2}) e^{-20} = 2.1e-8, inside the tolerance
+    result, short = run(40.0)
+    assert short == pytest.approx(4.0 * gamma * (1 - math.exp(-0.5)) * math.exp(-20.0), abs=1e-13)
+    assert (result.success, result.failure) == (True, None)
+    assert result.errors.position == pytest.approx(short, abs=1e-9)
+    # coasting 8: short by (v1 / a) e^{-4} = 0.19, far outside the tolerance
+    result, short = run(8.0)
+    assert short > 100 * tol.position
+    assert (result.success, result.failure) == (False, "position error")
+    assert result.errors.position == pytest.approx(short, abs=1e-9)
+    # home, but turned by 0.003 > 2e-3 from the start: the orientation error is the start angle
+    result, short = run(40.0, theta=0.003)
+    assert result.errors.orientation == pytest.approx(0.003, abs=1e-12)
+    assert result.errors.position == pytest.approx(short, abs=1e-9)  # the square's frame is its centroid
+    assert result.overlap is None and not result.violations
+    assert (result.success, result.failure) == (False, "orientation error")
+    # short and turned: the position error is named first (the judge's order, pinned above)
+    result, _ = run(8.0, theta=0.003)
+    assert (result.success, result.failure) == (False, "position error")
 
 
 def test_a_violation_that_still_assembles_is_a_warning():

@@ -107,6 +107,8 @@ STRADDLE_CASES = [
     ("curl", Curl(0.9, center=(-0.4, 0.1)), lambda x, y: (-0.9 * (y - 0.1), 0.9 * (x + 0.4))),
     ("push", Push(1.7, 0.6), lambda x, y: (1.7 * math.cos(0.6) + 0 * x, 1.7 * math.sin(0.6) + 0 * y)),
     ("elliptic", Elliptic(0.5, 2.0, center=(0.2, 0.0)), lambda x, y: (-0.5 * (x - 0.2), -2.0 * y)),
+    ("radial gravity", RadialGravity(1.2, gravity=(0.1, -0.3), center=(0.5, 0.25)),
+     lambda x, y: (-1.2 * (x - 0.5) + 0.1, -1.2 * (y - 0.25) - 0.3)),
     ("affine", Affine(np.array([[0.3, -1.1], [0.7, 0.2]]), np.array([0.4, -0.9])),
      lambda x, y: (0.3 * x - 1.1 * y + 0.4, 0.7 * x + 0.2 * y - 0.9)),
 ]
@@ -164,21 +166,56 @@ def test_squeeze_is_two_confined_constant_fields(unit_square):
     np.testing.assert_allclose(w.force_world, [0.0, -0.4], atol=1e-15)
 
 
-def test_sum_of_fields(l_part):
-    a, b = Radial(1.0), Push(0.5, 1.0, profile=FadeOut())
-    pose = Pose(0.4, 0.1, 0.2)
-    total = (a + b).wrench(l_part, pose, 0.3)
-    np.testing.assert_allclose(total.as_array(), a.wrench(l_part, pose, 0.3).as_array()
-                               + b.wrench(l_part, pose, 0.3).as_array(), rtol=1e-15)
-    assert (a + b).breakpoints() == (0.0, math.pi / 2)
+def test_a_sum_of_fields_matches_quadrature_of_the_summed_densities(l_part):
+    # three fields with their own profiles, one confined to a half plane the L straddles
+    curl = Curl(0.7, center=(0.2, -0.1), profile=FadeOut())
+    push = Push(0.5, 1.0, profile=FadeOut(t0=0.2, tau=2.0)).within(HalfPlane((1.0, 0.25), 0.1))
+    radial = Radial(1.3, center=(0.5, 0.2))
+    total = curl + push + radial
+    t, pose = 0.3, Pose(-1.2, -0.8, 0.5)
+    # reference: the densities written out by hand at t = 0.3, integrated by the independent GEOS +
+    # Gauss quadrature above (the whole L for the curl and the radial field, its clipped piece for the
+    # push); the resultant is linear in the density, so the reference integrals add
+    g_curl, g_push = 1 - math.sin(t), 1 - math.sin((t - 0.2) / 2.0)
+    whole = l_part.polygon_world(pose)
+    clipped = whole.intersection(halfplane_polygon((1.0, 0.25), 0.1))
+    assert 0 < clipped.area < whole.area
+    c = l_part.centroid_world(pose)
+    f1, t1 = reference_wrench(whole, lambda x, y: (-0.7 * g_curl * (y + 0.1) - 1.3 * (x - 0.5),
+                                                   0.7 * g_curl * (x - 0.2) - 1.3 * (y - 0.2)), c)
+    f2, t2 = reference_wrench(clipped, lambda x, y: (0.5 * g_push * math.cos(1.0) + 0 * x,
+                                                     0.5 * g_push * math.sin(1.0) + 0 * y), c)
+    w = total.wrench(l_part, pose, t)
+    scale = np.abs(f1 + f2).max() + abs(t1 + t2)
+    np.testing.assert_allclose(w.force_world, f1 + f2, rtol=1e-6, atol=1e-9 * scale)
+    assert w.torque == pytest.approx(t1 + t2, rel=1e-6, abs=1e-9 * scale)
+    # the density at a point, by hand: inside the half plane (x + 0.25 y <= 0.1, the side its normal
+    # points away from) all three act, outside only the curl and the radial field
+    p_in, p_out = np.array([-1.0, 0.0]), np.array([1.0, 0.0])
+    by_hand = lambda p, pushed: (np.array([-0.7 * g_curl * (p[1] + 0.1), 0.7 * g_curl * (p[0] - 0.2)])
+                                 - 1.3 * (p - [0.5, 0.2])
+                                 + pushed * 0.5 * g_push * np.array([math.cos(1.0), math.sin(1.0)]))
+    np.testing.assert_allclose(total.force_density(np.array([p_in, p_out]), t),
+                               [by_hand(p_in, 1.0), by_hand(p_out, 0.0)], rtol=1e-14, atol=1e-15)
+    # kinks of the time profiles: FadeOut(t0, tau) is on over [t0, t0 + tau pi/2]; Constant has none
+    assert total.breakpoints() == (0.0, 0.2, math.pi / 2, 0.2 + math.pi)
 
 
-def test_radial_gravity_is_radial_plus_push(l_part):
-    pose = Pose(0.4, 0.1, 0.2)
-    rg = RadialGravity(beta=1.2, gravity=(0.0, -0.3))
-    ref = Radial(1.2) + Push(0.3, -math.pi / 2)
-    np.testing.assert_allclose(rg.wrench(l_part, pose, 0).as_array(), ref.wrench(l_part, pose, 0).as_array(),
-                               atol=1e-14)
+def test_radial_gravity_is_a_radial_field_about_its_shifted_equilibrium(l_part):
+    beta, g, o = 1.2, np.array([0.0, -0.3]), np.array([0.5, 0.25])
+    rg = RadialGravity(beta=beta, gravity=tuple(g), center=tuple(o))
+    # hand derivation: -beta (p - o) + g = -beta (p - p*) with p* = o + g / beta, a radial field about
+    # p*; by eq. (7) a part centred on p* feels no force and, wherever it is, no torque
+    equilibrium = o + g / beta
+    w = rg.wrench(l_part, l_part.pose_from_centroid(tuple(equilibrium), 0.7), 0.0)
+    np.testing.assert_allclose(w.as_array(), 0.0, atol=1e-14)
+    # elsewhere F = -beta S (c - p*). The L (conftest): area 3 + 2 = 5, centroid (1.1, 1.1) in its
+    # frame ((3 (1.5, 0.5) + 2 (0.5, 2)) / 5), so at pose (0.4, 0.1, 0.2) it is at (0.4, 0.1) + R(0.2) (1.1, 1.1)
+    cs, sn = math.cos(0.2), math.sin(0.2)
+    c = np.array([0.4 + 1.1 * cs - 1.1 * sn, 0.1 + 1.1 * sn + 1.1 * cs])
+    w = rg.wrench(l_part, Pose(0.4, 0.1, 0.2), 0.0)
+    np.testing.assert_allclose(w.force_world, -beta * 5.0 * (c - equilibrium), rtol=1e-13)
+    assert abs(w.torque) <= 1e-13 * beta * 5.0
 
 
 def test_fadeout_profile_values_and_integral():

@@ -33,11 +33,29 @@ PAPER_K = 0.3
 # ----------------------------------------------------------------------------------------------
 
 
-def test_model_keeps_its_values():
-    model = UncertaintyModel(0.01, 0.02, 0.3, 0.5)
-    assert (model.position_uncertainty, model.orientation_uncertainty, model.velocity_uncertainty,
-            model.friction) == (0.01, 0.02, 0.3, 0.5)
-    assert model.friction_angle == pytest.approx(math.atan(0.5), rel=1e-15)
+def test_model_takes_its_ranges_as_documented_and_its_friction_cone_by_hand():
+    # the docstring's ranges: r >= 0, phi in [0, pi] (closed: any angle at all), eps in [0, pi/2)
+    # (open: a cone of pi/2 has directions that do not advance); the ends inside are taken as given
+    below_half_pi = math.nextafter(math.pi / 2, 0.0)
+    edge = UncertaintyModel(0, math.pi, below_half_pi, 0)
+    assert (edge.position_uncertainty, edge.orientation_uncertainty, edge.velocity_uncertainty) == \
+        (0.0, math.pi, below_half_pi)
+    for name, value in [("orientation_uncertainty", math.nextafter(math.pi, 4.0)),
+                        ("velocity_uncertainty", math.pi / 2)]:
+        with pytest.raises(UncertaintyError, match=name):
+            UncertaintyModel(**{name: value})
+    # numpy and integer values are kept as Python floats: the model goes into report.json
+    model = UncertaintyModel(np.float32(0.25), np.int64(0), 0.125, 1)
+    assert all(type(v) is float for v in (model.position_uncertainty, model.orientation_uncertainty,
+                                          model.velocity_uncertainty, model.friction))
+    assert model.position_uncertainty == 0.25
+    with pytest.raises(AttributeError):  # frozen
+        model.friction = 2.0
+    # the Coulomb cone by hand: at its edge the tangential force is mu times the normal one, so its
+    # half-angle phi has tan(phi) = mu: mu = 1 gives pi/4, mu = sqrt(3) gives pi/3, mu = 0 no cone
+    assert model.friction_angle == pytest.approx(math.pi / 4, rel=1e-15)
+    assert UncertaintyModel(friction=math.sqrt(3.0)).friction_angle == pytest.approx(math.pi / 3, rel=1e-15)
+    assert UncertaintyModel().friction_angle == 0.0
 
 
 @pytest.mark.parametrize(

@@ -89,11 +89,6 @@ class SqueezeFunction:
         j = int(np.searchsorted(np.asarray(self.unstable), x, side="right")) - 1
         return self.stable[max(j, 0)] + k * self.period
 
-    @property
-    def basin_widths(self) -> tuple[float, ...]:
-        u = list(self.unstable) + [self.unstable[0] + self.period]
-        return tuple(u[j + 1] - u[j] for j in range(len(self.unstable)))
-
 
 def _period_of(stable: np.ndarray, unstable: np.ndarray, half_turn: float) -> float:
     """The smallest pi/j under which both sets of angles (mod pi) are invariant."""

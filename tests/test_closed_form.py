@@ -153,6 +153,11 @@ def test_active_phase_threshold_of_notes():
         (lambda: cf.curl_beta_for_angle(1.0, 0.3, Constant()), "finite, non-zero integral G"),
         (lambda: cf.centering(1.0, 1.0, -1.0, 0.3), "density: expected a finite number > 0"),
         (lambda: cf.centering_settle_time(1.0, 0.0, 1.0, 0.3), "tolerance: expected a finite number > 0"),
+        (lambda: cf.rotation_angle("fast", 0.3), "beta: expected a number, got 'fast'"),
+        (lambda: cf.curl_beta_for_angle(None, 0.3), "theta: expected a number, got None"),
+        (lambda: cf.push_distance("x", 0.3), "gamma: expected a number, got 'x'"),
+        (lambda: cf.push_gamma_for_distance(float("inf"), 0.3), "distance: expected a finite number, got inf"),
+        (lambda: cf.slowest_decay_rate("a", 1.0), "damping_rate: expected a number, got 'a'"),
     ],
 )
 def test_bad_closed_form_input(call, words):

@@ -281,6 +281,14 @@ def test_force_density_is_masked_by_region():
         (lambda: FunctionField(lambda x, y, t: (x, y), order=0), "order: expected an integer in [1, 30]"),
         (lambda: UserProfile(lambda t: 1.0, support=(2.0, 1.0)), "expected lo < hi"),
         (lambda: Push(1.0).within("left"), "within: expected a Region"),
+        (lambda: ConvexRegion("abc"), "ConvexRegion.vertices: expected >= 3 finite [x, y] pairs, got 'abc'"),
+        (lambda: UserProfile(lambda t: 1.0, support=("a", 1.0)), "UserProfile.support: expected two times"),
+        (lambda: UserProfile(lambda t: 1.0, support=(0.0, 1.0), breakpoints=("b",)),
+         "UserProfile.breakpoints: expected times, got"),
+        (lambda: UserProfile(lambda t: "high", support=(0.0, 1.0))(0.5),
+         "UserProfile.func: expected a number from func(0.5), got 'high'"),
+        (lambda: squeeze(angle="up"), "squeeze.angle: expected a number, got 'up'"),
+        (lambda: squeeze(angle=0.0, through=(1.0,)), "squeeze.through: expected a pair"),
     ],
 )
 def test_bad_field_input_is_rejected(build, words):

@@ -152,3 +152,10 @@ def test_bad_pose_is_rejected():
         Pose(0.0, 0.0, float("inf"))
     with pytest.raises(InvalidGeometryError, match=r"expected \(x, y, theta\), got 2"):
         Pose.coerce([1.0, 2.0])
+    with pytest.raises(InvalidGeometryError, match=r"pose: expected a Pose or \(x, y, theta\) numbers, got 'abc'"):
+        Pose.coerce("abc")
+    with pytest.raises(InvalidGeometryError, match=r"points_local: expected an array of shape \(\.\.\., 2\), got "
+                                                   r"shape \(3, 3\)"):
+        Pose(0.0, 0.0, 0.0).to_world(np.zeros((3, 3)))
+    with pytest.raises(InvalidGeometryError, match=r"points_world: expected \(\.\.\., 2\) numbers, got 'ab'"):
+        Pose(0.0, 0.0, 0.0).to_local("ab")

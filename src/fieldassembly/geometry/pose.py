@@ -11,7 +11,7 @@ from typing import Sequence
 import numpy as np
 
 from fieldassembly.errors import InvalidGeometryError
-from fieldassembly.validators import number
+from fieldassembly.validators import describe, number
 
 __all__ = ["Pose", "to_world", "to_local", "rotation_matrix", "wrap_angle", "wrap_angles", "angle_in_period"]
 
@@ -55,6 +55,17 @@ def rotation_matrix(theta: float) -> np.ndarray:
     return np.array([[c, -s], [s, c]])
 
 
+def _points(points, where: str) -> np.ndarray:
+    """Points as a float array of shape (..., 2), or InvalidGeometryError naming what came."""
+    try:
+        pts = np.asarray(points, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidGeometryError(f"{where}: expected (..., 2) numbers, got {describe(points)}") from None
+    if pts.ndim == 0 or pts.shape[-1] != 2:
+        raise InvalidGeometryError(f"{where}: expected an array of shape (..., 2), got shape {pts.shape}")
+    return pts
+
+
 @dataclass(frozen=True)
 class Pose:
     """Placement of a part's own frame in the world: ``(x, y, theta)``.
@@ -78,7 +89,11 @@ class Pose:
         """Accept a :class:`Pose` or any ``(x, y, theta)`` sequence."""
         if isinstance(pose, Pose):
             return pose
-        values = list(np.asarray(pose, dtype=float).ravel())
+        try:
+            values = list(np.asarray(pose, dtype=float).ravel())
+        except (TypeError, ValueError):
+            raise InvalidGeometryError(f"pose: expected a Pose or (x, y, theta) numbers, "
+                                       f"got {describe(pose)}") from None
         if len(values) != 3:
             raise InvalidGeometryError(f"pose: expected (x, y, theta), got {len(values)} numbers")
         return cls(*values)
@@ -88,12 +103,12 @@ class Pose:
 
     def to_world(self, points_local: np.ndarray | Sequence[Sequence[float]]) -> np.ndarray:
         """Map points given in the part's frame to world coordinates."""
-        pts = np.asarray(points_local, dtype=float)
+        pts = _points(points_local, "points_local")
         return pts @ rotation_matrix(self.theta).T + np.array([self.x, self.y])
 
     def to_local(self, points_world: np.ndarray | Sequence[Sequence[float]]) -> np.ndarray:
         """Map world points into the part's frame."""
-        pts = np.asarray(points_world, dtype=float)
+        pts = _points(points_world, "points_world")
         return (pts - np.array([self.x, self.y])) @ rotation_matrix(self.theta)
 
     def compose(self, other: "Pose") -> "Pose":

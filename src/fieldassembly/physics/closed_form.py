@@ -29,7 +29,7 @@ from scipy import integrate, optimize
 
 from fieldassembly.errors import InvalidFieldError
 from fieldassembly.physics.fields.profiles import Constant, FadeOut, Profile
-from fieldassembly.validators import positive
+from fieldassembly.validators import number, positive
 
 __all__ = [
     "PAPER_PROFILE",
@@ -82,7 +82,7 @@ def rotation_angle(beta: float, damping: float, profile: Profile = PAPER_PROFILE
     >>> round(rotation_angle(1.651163, 0.3), 6)
     3.141593
     """
-    return float(beta) * damping_reciprocal(damping, profile)
+    return number(beta, "beta") * damping_reciprocal(damping, profile)
 
 
 def curl_beta_for_angle(theta: float, damping: float, profile: Profile = PAPER_PROFILE) -> float:
@@ -91,17 +91,17 @@ def curl_beta_for_angle(theta: float, damping: float, profile: Profile = PAPER_P
     >>> round(curl_beta_for_angle(math.pi, 0.3), 6)
     1.651163
     """
-    return float(theta) / damping_reciprocal(damping, profile)
+    return number(theta, "theta") / damping_reciprocal(damping, profile)
 
 
 def push_distance(gamma: float, damping: float, profile: Profile = PAPER_PROFILE) -> float:
     """Total slide under a push of magnitude ``gamma``: gamma G / k (eq. 17)."""
-    return float(gamma) * damping_reciprocal(damping, profile)
+    return number(gamma, "gamma") * damping_reciprocal(damping, profile)
 
 
 def push_gamma_for_distance(distance: float, damping: float, profile: Profile = PAPER_PROFILE) -> float:
     """The push magnitude that slides a part by ``distance`` (inverse of eq. 17)."""
-    return float(distance) / damping_reciprocal(damping, profile)
+    return number(distance, "distance") / damping_reciprocal(damping, profile)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -488,8 +488,8 @@ def slowest_decay_rate(damping_rate: float, natural_frequency_sq: float) -> floa
     >>> slowest_decay_rate(0.3, 1.0)
     0.15
     """
-    a = float(damping_rate)
-    w0_sq = float(natural_frequency_sq)
+    a = number(damping_rate, "damping_rate")
+    w0_sq = number(natural_frequency_sq, "natural_frequency_sq")
     half = 0.5 * a
     disc = half * half - w0_sq
     if disc <= 0.0:

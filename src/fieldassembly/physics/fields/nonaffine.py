@@ -96,8 +96,9 @@ def squeeze(angle: float, magnitude: float = 1.0, through=(0.0, 0.0), profile: P
     It is two constant (push) fields, each confined to its own side of the line.
     """
     profile = Constant() if profile is None else profile
+    angle = number(angle, "squeeze.angle")
     n = np.array([-math.sin(angle), math.cos(angle)])
-    offset = float(n @ np.asarray(through, dtype=float))
+    offset = float(n @ pair(through, "squeeze.through"))
     toward_minus = Push(magnitude, angle - math.pi / 2.0, profile=profile).within(HalfPlane(-n, -offset))
     toward_plus = Push(magnitude, angle + math.pi / 2.0, profile=profile).within(HalfPlane(n, offset))
     return FieldSum((toward_minus, toward_plus))

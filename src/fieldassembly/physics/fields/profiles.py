@@ -13,7 +13,7 @@ import numpy as np
 from scipy import integrate
 
 from fieldassembly.errors import InvalidFieldError
-from fieldassembly.validators import number
+from fieldassembly.validators import describe, number
 
 __all__ = ["Profile", "Constant", "FadeOut", "UserProfile"]
 
@@ -167,15 +167,32 @@ class UserProfile(Profile):
     def __post_init__(self) -> None:
         if not callable(self.func):
             raise InvalidFieldError(f"UserProfile.func: expected a callable, got {self.func!r}")
-        lo, hi = (float(v) for v in self.support)
+        try:
+            lo, hi = (float(v) for v in self.support)
+        except (TypeError, ValueError):
+            raise InvalidFieldError(f"UserProfile.support: expected two times (lo, hi), got "
+                                    f"{describe(self.support)}") from None
         if math.isnan(lo) or math.isnan(hi) or not lo < hi:
             raise InvalidFieldError(f"UserProfile.support: expected lo < hi, got {self.support!r}")
         object.__setattr__(self, "support", (lo, hi))
-        pts = tuple(sorted({float(p) for p in (*self.breakpoints, lo, hi) if math.isfinite(p)}))
+        try:
+            breaks = [float(p) for p in self.breakpoints]
+        except (TypeError, ValueError):
+            raise InvalidFieldError(f"UserProfile.breakpoints: expected times, "
+                                    f"got {describe(self.breakpoints)}") from None
+        pts = tuple(sorted({p for p in (*breaks, lo, hi) if math.isfinite(p)}))
         object.__setattr__(self, "breakpoints", pts)
 
     def __call__(self, t):
         t_arr = np.asarray(t, dtype=float)
         lo, hi = self.support
-        values = np.vectorize(lambda s: float(self.func(s)) if lo <= s <= hi else 0.0, otypes=[float])(t_arr)
+        values = np.vectorize(lambda s: self._value(s) if lo <= s <= hi else 0.0, otypes=[float])(t_arr)
         return values[()]
+
+    def _value(self, t: float) -> float:
+        value = self.func(t)
+        try:
+            return float(value)
+        except (TypeError, ValueError):
+            raise InvalidFieldError(f"UserProfile.func: expected a number from func({t!r}), got "
+                                    f"{describe(value)}") from None

@@ -16,7 +16,7 @@ from shapely.geometry import Polygon
 from fieldassembly.errors import InvalidFieldError
 from fieldassembly.geometry.clipping import clip_rings_halfplane, convex_halfplanes
 from fieldassembly.geometry.moments import signed_area
-from fieldassembly.validators import number
+from fieldassembly.validators import describe, number
 
 __all__ = ["Region", "HalfPlane", "Box", "ConvexRegion", "Intersection"]
 
@@ -163,9 +163,13 @@ class ConvexRegion(Region):
     vertices: np.ndarray
 
     def __post_init__(self) -> None:
-        v = np.asarray(self.vertices, dtype=float)
+        try:
+            v = np.asarray(self.vertices, dtype=float)
+        except (TypeError, ValueError):
+            v = np.empty((0,))  # not numbers: refused below with the others
         if v.ndim != 2 or v.shape[1] != 2 or len(v) < 3 or not np.all(np.isfinite(v)):
-            raise InvalidFieldError(f"ConvexRegion.vertices: expected >= 3 finite [x, y] pairs, got {self.vertices!r}")
+            raise InvalidFieldError(f"ConvexRegion.vertices: expected >= 3 finite [x, y] pairs, "
+                                    f"got {describe(self.vertices)}")
         if signed_area(v) < 0:
             v = v[::-1].copy()
         poly = Polygon(v)

@@ -192,9 +192,11 @@ def test_a_sum_of_fields_matches_quadrature_of_the_summed_densities(l_part):
     # the density at a point, by hand: inside the half plane (x + 0.25 y <= 0.1, the side its normal
     # points away from) all three act, outside only the curl and the radial field
     p_in, p_out = np.array([-1.0, 0.0]), np.array([1.0, 0.0])
-    by_hand = lambda p, pushed: (np.array([-0.7 * g_curl * (p[1] + 0.1), 0.7 * g_curl * (p[0] - 0.2)])
-                                 - 1.3 * (p - [0.5, 0.2])
-                                 + pushed * 0.5 * g_push * np.array([math.cos(1.0), math.sin(1.0)]))
+
+    def by_hand(p, pushed):
+        return (np.array([-0.7 * g_curl * (p[1] + 0.1), 0.7 * g_curl * (p[0] - 0.2)]) - 1.3 * (p - [0.5, 0.2])
+                + pushed * 0.5 * g_push * np.array([math.cos(1.0), math.sin(1.0)]))
+
     np.testing.assert_allclose(total.force_density(np.array([p_in, p_out]), t),
                                [by_hand(p_in, 1.0), by_hand(p_out, 0.0)], rtol=1e-14, atol=1e-15)
     # kinks of the time profiles: FadeOut(t0, tau) is on over [t0, t0 + tau pi/2]; Constant has none
@@ -289,6 +291,13 @@ def test_force_density_is_masked_by_region():
          "UserProfile.func: expected a number from func(0.5), got 'high'"),
         (lambda: squeeze(angle="up"), "squeeze.angle: expected a number, got 'up'"),
         (lambda: squeeze(angle=0.0, through=(1.0,)), "squeeze.through: expected a pair"),
+        (lambda: Push(1.0).force_density("ab", 0.0), "points_world: expected (..., 2) numbers, got 'ab'"),
+        (lambda: Radial(1.0).force_density(np.zeros((4, 3)), 0.0),
+         "expected an array of shape (..., 2), got shape (4, 3)"),
+        (lambda: FunctionField(lambda x, y, t: (x,)).wrench(Part([[0, 0], [1, 0], [0, 1]]), (0, 0, 0), 0.0),
+         "FunctionField.func: expected (fx, fy)"),
+        (lambda: FunctionField(lambda x, y, t: (x[:2], y)).force_density(np.zeros((5, 2)), 0.0),
+         "of the points' shape (5,), got"),
     ],
 )
 def test_bad_field_input_is_rejected(build, words):

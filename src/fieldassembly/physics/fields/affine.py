@@ -14,7 +14,15 @@ from fieldassembly.errors import InvalidFieldError
 from fieldassembly.geometry.moments import Moments
 from fieldassembly.geometry.part import Part
 from fieldassembly.geometry.pose import Pose
-from fieldassembly.physics.fields.base import Field, Wrench, _Confinable, _profile, _region, affine_wrench
+from fieldassembly.physics.fields.base import (
+    Field,
+    Wrench,
+    _Confinable,
+    _points_world,
+    _profile,
+    _region,
+    affine_wrench,
+)
 from fieldassembly.physics.fields.profiles import Constant, Profile
 from fieldassembly.physics.fields.regions import Region
 from fieldassembly.validators import number, pair
@@ -53,7 +61,7 @@ class AffineField(_Confinable, Field):
         return affine_wrench(a, b, self.region_moments(part, pose), part.centroid_world(pose)).scaled(gain)
 
     def force_density(self, points_world, time: float) -> np.ndarray:
-        pts = np.asarray(points_world, dtype=float)
+        pts = _points_world(points_world)
         a, b = self.affine()
         values = (pts @ a.T + b) * float(self.profile(time))
         return np.where(self._mask(pts)[..., None], values, 0.0)

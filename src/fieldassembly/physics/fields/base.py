@@ -31,8 +31,20 @@ from fieldassembly.geometry.part import Part
 from fieldassembly.geometry.pose import Pose
 from fieldassembly.physics.fields.profiles import Profile
 from fieldassembly.physics.fields.regions import Region, _intersect
+from fieldassembly.validators import describe
 
 __all__ = ["Wrench", "Field", "FieldSum", "affine_wrench"]
+
+
+def _points_world(points) -> np.ndarray:
+    """World points as a float array of shape (..., 2), or InvalidFieldError naming what came."""
+    try:
+        pts = np.asarray(points, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidFieldError(f"points_world: expected (..., 2) numbers, got {describe(points)}") from None
+    if pts.ndim == 0 or pts.shape[-1] != 2:
+        raise InvalidFieldError(f"points_world: expected an array of shape (..., 2), got shape {pts.shape}")
+    return pts
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> float:
@@ -186,7 +198,7 @@ class FieldSum(Field):
         return total
 
     def force_density(self, points_world, time: float) -> np.ndarray:
-        pts = np.asarray(points_world, dtype=float)
+        pts = _points_world(points_world)
         return sum((f.force_density(pts, time) for f in self.fields), np.zeros(pts.shape))
 
     def within(self, region: Region) -> "FieldSum":

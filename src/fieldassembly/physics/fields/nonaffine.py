@@ -19,10 +19,19 @@ from fieldassembly.geometry.part import Part
 from fieldassembly.geometry.polygons import radial_integrals
 from fieldassembly.geometry.pose import Pose
 from fieldassembly.physics.fields.affine import Push
-from fieldassembly.physics.fields.base import Field, FieldSum, Wrench, _Confinable, _cross, _profile, _region
+from fieldassembly.physics.fields.base import (
+    Field,
+    FieldSum,
+    Wrench,
+    _Confinable,
+    _cross,
+    _points_world,
+    _profile,
+    _region,
+)
 from fieldassembly.physics.fields.profiles import Constant, Profile
 from fieldassembly.physics.fields.regions import HalfPlane, Region
-from fieldassembly.validators import number, pair
+from fieldassembly.validators import describe, number, pair
 
 __all__ = ["FunctionField", "squeeze", "UnitRadial"]
 
@@ -80,7 +89,7 @@ class UnitRadial(_Confinable, Field):
         return Wrench(force, torque)
 
     def force_density(self, points_world, time: float) -> np.ndarray:
-        pts = np.asarray(points_world, dtype=float)
+        pts = _points_world(points_world)
         rel = pts - np.asarray(self.center)
         dist = np.hypot(rel[..., 0], rel[..., 1])
         unit = np.where(dist[..., None] > 0.0, rel / np.where(dist > 0.0, dist, 1.0)[..., None], 0.0)
@@ -172,6 +181,17 @@ class FunctionField(_Confinable, Field):
             pieces.extend(self.region.clip([tri]))
         return pieces
 
+    def _values(self, x: np.ndarray, y: np.ndarray, time: float, shape: tuple) -> tuple[np.ndarray, np.ndarray]:
+        """``func(x, y, t)`` as two float arrays of ``shape``, or InvalidFieldError saying what came."""
+        out = self.func(x, y, time)
+        try:
+            fx, fy = out
+            return (np.broadcast_to(np.asarray(fx, dtype=float), shape),
+                    np.broadcast_to(np.asarray(fy, dtype=float), shape))
+        except (TypeError, ValueError):
+            raise InvalidFieldError(f"FunctionField.func: expected (fx, fy), each a number or an array of the "
+                                    f"points' shape {shape}, got {describe(out)}") from None
+
     def wrench(self, part: Part, pose, time: float) -> Wrench:
         gain = float(self.profile(time))
         if gain == 0.0:
@@ -192,17 +212,15 @@ class FunctionField(_Confinable, Field):
             return Wrench.zero()
         pts = np.concatenate(pts_all)
         w = np.concatenate(w_all)
-        fx, fy = self.func(pts[:, 0], pts[:, 1], time)
-        fx = np.broadcast_to(np.asarray(fx, dtype=float), w.shape)
-        fy = np.broadcast_to(np.asarray(fy, dtype=float), w.shape)
+        fx, fy = self._values(pts[:, 0], pts[:, 1], time, w.shape)
         force = np.array([w @ fx, w @ fy])
         r = pts - centroid
         torque = float(w @ (r[:, 0] * fy - r[:, 1] * fx))
         return Wrench(force, torque).scaled(gain)
 
     def force_density(self, points_world, time: float) -> np.ndarray:
-        pts = np.asarray(points_world, dtype=float)
-        fx, fy = self.func(pts[..., 0], pts[..., 1], time)
-        values = np.stack(np.broadcast_arrays(np.asarray(fx, float), np.asarray(fy, float)), axis=-1)
+        pts = _points_world(points_world)
+        fx, fy = self._values(pts[..., 0], pts[..., 1], time, pts.shape[:-1])
+        values = np.stack((fx, fy), axis=-1)
         values = values * float(self.profile(time))
         return np.where(self._mask(pts)[..., None], values, 0.0)

@@ -153,6 +153,7 @@ def observed_order(hs, errors) -> float:
     return float(np.polyfit(np.log(hs), np.log(errors), 1)[0])
 
 
+@pytest.mark.slow
 def test_curl_rotation_on_an_array_converges_to_the_continuous_law():
     part = SHAPES["triangle"]
     k, beta = 0.3, 1.0
@@ -190,6 +191,7 @@ def test_centering_residual_on_an_array_converges():
     assert observed_order(hs, residuals) > 1.8
 
 
+@pytest.mark.slow
 def test_centering_on_an_array_settles_where_the_exact_wrench_vanishes():
     # the continuous radial field exerts no torque (eq. 10); the array does, and picks an orientation
     part = SHAPES["L"]

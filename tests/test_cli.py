@@ -34,6 +34,7 @@ def with_change(path: list[str], value):
     return data
 
 
+@pytest.mark.slow
 def test_run_default_writes_all_outputs(tmp_path, capsys):
     out = tmp_path / "out"
     code = main(["run", "--out", str(out)])
@@ -173,6 +174,7 @@ def test_missing_file(tmp_path, capsys):
     assert "cannot read the scenario file" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_failed_run_keeps_no_partial_directory(tmp_path, monkeypatch, capsys):
     import fieldassembly.app.viz.assembly as viz
 
@@ -192,6 +194,7 @@ def test_failed_run_keeps_no_partial_directory(tmp_path, monkeypatch, capsys):
     assert "Traceback" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_orient_command(tmp_path, capsys):
     out = tmp_path / "orient"
     assert main(["orient", "--shape", "rectangle:width=2,height=1", "--target", "0.5", "--out", str(out),
@@ -250,6 +253,7 @@ def copy_of(folder: Path, to: Path) -> Path:
     return to
 
 
+@pytest.mark.slow
 def test_no_viewer_leaves_the_page_out_and_view_rebuilds_it(quiet_run, tmp_path, capsys):
     out = copy_of(quiet_run, tmp_path / "out")
     assert not (out / "viewer.html").exists() and "viewer.html" not in manifest_files(out)
@@ -321,6 +325,7 @@ def _gain_error_scenario(tmp_path: Path, guarantee: bool) -> Path:
     return write(tmp_path, data, f"gain_{guarantee}.yaml")
 
 
+@pytest.mark.slow
 def test_montecarlo_writes_viewer_pages_of_failed_trials(tmp_path, capsys):
     from collections import Counter
 
@@ -361,6 +366,7 @@ def test_montecarlo_writes_viewer_pages_of_failed_trials(tmp_path, capsys):
     assert not list((tmp_path / "bare").rglob("*.html"))
 
 
+@pytest.mark.slow
 def test_montecarlo_writes_a_viewer_page_beside_each_counterexample(tmp_path):
     mc = tmp_path / "mc"
     assert main(["montecarlo", str(_gain_error_scenario(tmp_path, True)), "--trials", "3", "--out", str(mc)]) == 0

@@ -196,6 +196,7 @@ def test_restitution_matches_request(e, k):
     assert rebound / approach == pytest.approx(e, rel=0.01)
 
 
+@pytest.mark.slow
 def test_no_contact_gains_energy():
     # with the field off and no damping, kinetic energy changes only at contacts, and contacts with
     # e <= 1 and Coulomb friction are passive: K after a step <= K before it, to 1e-9 relative

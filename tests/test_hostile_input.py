@@ -208,7 +208,13 @@ def _guard(signum, frame):
     raise TimeoutError(f"a case ran longer than its {HANG_GUARD_S} s liveness guard")
 
 
-@pytest.mark.parametrize("label, files, argv, code, words", CASES, ids=[c[0] for c in CASES])
+SLOW_CASES = {"too many vertices", "--out an unwritable path", "--out below a file"}
+"""Cases of the table that take seconds (they build parts or plan before the refusal): make test only."""
+
+
+@pytest.mark.parametrize("label, files, argv, code, words",
+                         [pytest.param(*c, marks=pytest.mark.slow) if c[0] in SLOW_CASES else c for c in CASES],
+                         ids=[c[0] for c in CASES])
 def test_hostile_input(scratch, capsys, label, files, argv, code, words):
     for name, content in files.items():
         if content == "FIFO":
@@ -334,6 +340,7 @@ def test_a_merged_scenario_validates(scratch, capsys):
 # ---- outputs: overwrite only our own, clean partials ------------------------------------------------
 
 
+@pytest.mark.slow
 def test_overwrite_replaces_only_this_commands_outputs(scratch, capsys):
     out = scratch / "mine"
     assert main(["run", "--out", "mine", "--no-gif"]) == 0
@@ -357,6 +364,7 @@ def test_overwrite_replaces_only_this_commands_outputs(scratch, capsys):
     assert snapshot(scratch) == before
 
 
+@pytest.mark.slow
 def test_a_symlink_inside_our_outputs_is_replaced_not_followed(scratch):
     assert main(["run", "--out", "mine", "--no-gif"]) == 0
     target = scratch / "thesis.tex"
@@ -368,6 +376,7 @@ def test_a_symlink_inside_our_outputs_is_replaced_not_followed(scratch):
     assert not (scratch / "mine" / "report.json").is_symlink()
 
 
+@pytest.mark.slow
 def test_a_stale_partial_folder_is_cleaned_and_a_users_is_not(scratch):
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
                           text=True).stdout.strip()
@@ -393,31 +402,43 @@ def test_montecarlo_backend_error_leaves_nothing(scratch, capsys):
 # ---- exit codes of every command ---------------------------------------------------------------
 
 
-def test_exit_codes_of_every_command(scratch, capsys):
+def _exit_code_files(scratch) -> None:
     failing = changed(["parts", "inserting", "sensed_theta"], 0.95)  # the planner turns by the wrong angle
     write(scratch, "fail.yaml", failing)
     # trials sense without error but the push gain is off by 2%: almost every trial misses (issue 11)
     write(scratch, "gain.yaml", changed(["monte_carlo", "field_error"], {"push": 0.02}))
-    infeasible = changed(["planner"], {"adjust": False, "radial_stiffness": 1.0})
-    infeasible["damping"] = 2.0
-    infeasible["parts"]["inserting"]["pose"] = [-8.0, 2.0, 0.9]
     write(scratch, "bad.yaml", {"damping": "x"})
-    cases = [
-        (["plan"], 0), (["validate", "fail.yaml"], 0), (["examples"], 0), (["run", "--out", "r", "--no-gif"], 0),
-        (["run", "fail.yaml", "--out", "f", "--no-gif"], 1),
-        (["preimage", "--out", "p"], 0), (["orient", "--shape", "rectangle", "--target", "1"], 0),
-        (["montecarlo", "--trials", "20", "--out", "m"], 0),
-        (["montecarlo", "gain.yaml", "--trials", "20", "--out", "m2", "--min-success", "0.5"], 1),
-        (["sweep", "-g", "damping=0.3", "--trials", "10", "--out", "s"], 0),
-    ]
-    for args, code in cases:
-        assert main(args) == code, (args, capsys.readouterr().err)
-    capsys.readouterr()
-    for command in ("run", "plan", "validate", "preimage", "montecarlo", "sweep", "orient"):
-        extra = {"montecarlo": ["--out", "x"], "sweep": ["-g", "damping=0.3", "--out", "x"],
-                 "orient": ["--target", "1"]}.get(command, [])
-        assert main([command, "bad.yaml", *extra]) == 2, command
-        assert capsys.readouterr().err.count("\n") == 1
+
+
+_slow = pytest.mark.slow
+EXIT_CODES = [  # (argv, exit code); the commands that simulate run in make test only
+    (["plan"], 0), (["validate", "fail.yaml"], 0), (["examples"], 0),
+    pytest.param(["run", "--out", "r", "--no-gif"], 0, marks=_slow),
+    pytest.param(["run", "fail.yaml", "--out", "f", "--no-gif"], 1, marks=_slow),
+    pytest.param(["preimage", "--out", "p"], 0, marks=_slow),
+    pytest.param(["orient", "--shape", "rectangle", "--target", "1"], 0, marks=_slow),
+    pytest.param(["montecarlo", "--trials", "20", "--out", "m"], 0, marks=_slow),
+    pytest.param(["montecarlo", "gain.yaml", "--trials", "20", "--out", "m2", "--min-success", "0.5"], 1, marks=_slow),
+    pytest.param(["sweep", "-g", "damping=0.3", "--trials", "10", "--out", "s"], 0, marks=_slow),
+]
+
+
+@pytest.mark.parametrize("args, code", EXIT_CODES, ids=lambda v: " ".join(v) if isinstance(v, list) else str(v))
+def test_exit_codes_of_every_command(scratch, capsys, args, code):
+    _exit_code_files(scratch)
+    assert main(args) == code, (args, capsys.readouterr().err)
+
+
+@pytest.mark.parametrize("command", ["run", "plan", "validate", "preimage", "montecarlo", "sweep", "orient"])
+def test_every_command_refuses_a_bad_file_in_one_line_with_exit_2(scratch, capsys, command):
+    _exit_code_files(scratch)
+    extra = {"montecarlo": ["--out", "x"], "sweep": ["-g", "damping=0.3", "--out", "x"],
+             "orient": ["--target", "1"]}.get(command, [])
+    assert main([command, "bad.yaml", *extra]) == 2, command
+    assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_exporting_an_unknown_example_exits_2(scratch):
     assert main(["examples", "--export", "nope"]) == 2
 
 
@@ -494,7 +515,8 @@ def test_sigint_stops_two_workers_and_resume_completes_the_table(tmp_path):
     assert _rows(db) == _rows(tmp_path / "full" / "results.sqlite")
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("sig", [signal.SIGINT, pytest.param(signal.SIGTERM, marks=pytest.mark.slow)],
+                         ids=["SIGINT", "SIGTERM"])
 def test_an_interrupted_run_leaves_nothing(tmp_path, sig):
     (tmp_path / "keep.txt").write_text("mine\n")
     before = snapshot(tmp_path)
@@ -538,8 +560,11 @@ def scaled(data: dict, s: float) -> dict:
     return d
 
 
-@pytest.mark.parametrize("factor", [1e7, 1e-6, 1e6])
-@pytest.mark.parametrize("example", ["rectangle_in_slot", "l_in_notch"])
+@pytest.mark.parametrize("example, factor", [  # one scale in make check, every scale and l_in_notch in make test
+    ("rectangle_in_slot", 1e-6),
+    *(pytest.param(e, f, marks=pytest.mark.slow) for e, f in [("rectangle_in_slot", 1e7), ("rectangle_in_slot", 1e6),
+                                                              ("l_in_notch", 1e7), ("l_in_notch", 1e-6),
+                                                              ("l_in_notch", 1e6)])])
 def test_a_scaled_scenario_plans_and_runs_like_the_original(example, factor):
     from fieldassembly.assembly.execution import execute
     from fieldassembly.assembly.planning import plan_assembly
@@ -601,6 +626,7 @@ def log_uniform(low: float, high: float):
     return st.floats(math.log10(low), math.log10(high)).map(lambda e: float(10.0 ** e))
 
 
+@pytest.mark.slow
 @settings(max_examples=25, deadline=None, derandomize=True, database=None, suppress_health_check=list(HealthCheck))
 @given(damping=log_uniform(1e-4, 1e4), density1=log_uniform(1e-3, 1e3), density2=log_uniform(1e-3, 1e3),
        stiffness=log_uniform(1e-3, 1e3), rotation_tau=log_uniform(1e-3, 1e3), push_tau=log_uniform(1e-3, 1e3),

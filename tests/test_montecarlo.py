@@ -37,10 +37,16 @@ NOISY = MonteCarloSpec(trials=25, seed=11, sensing_error=ErrorModel(0.01), curl_
                        timing_jitter=ErrorModel(0.05, "bounded"))
 
 
-@pytest.mark.parametrize("example, first", [("rectangle_in_slot", 0), ("rectangle_in_slot", 13),
-                                            ("asymmetric_pair", 0), ("asymmetric_pair", 13)])
+@pytest.mark.parametrize("example, first", [
+    pytest.param("rectangle_in_slot", 0, marks=pytest.mark.slow),
+    pytest.param("rectangle_in_slot", 13, marks=pytest.mark.slow),
+    pytest.param("asymmetric_pair", 0, marks=pytest.mark.slow),
+    pytest.param("asymmetric_pair", 13, marks=pytest.mark.slow),
+    ("asymmetric_pair", 22)])  # make check: a block of the last 3 trials, of the two-push plan
 def test_batch_engine_equals_per_trial_engine(example, first):
     """25 trials per example (50 in all, in blocks of 13 and 12) with every source of variation on.
+
+    make check runs a block of 3 of them (trials 22-24 of the asymmetric pair).
 
     Without the contact model, so that both engines run every trial in closed form or exactly; the
     trials that reach the contact engine are compared below.
@@ -59,7 +65,8 @@ def test_batch_engine_equals_per_trial_engine(example, first):
         assert batch.overlapped[row] == (ref.overlap is not None)
 
 
-@pytest.mark.parametrize("example, push_error, trials", [("figure1", 0.02, 2), ("rectangle_in_slot", 0.1, 40)])
+@pytest.mark.parametrize("example, push_error, trials", [pytest.param("figure1", 0.02, 2, marks=pytest.mark.slow),
+                                                         ("rectangle_in_slot", 0.1, 40)])
 def test_batch_engine_hands_contact_trials_to_the_contact_engine_and_agrees(example, push_error, trials):
     """Trials that come near P2 are finished by the hybrid engine from the batch engine's state.
 
@@ -139,6 +146,7 @@ def test_wilson_interval_reference_values():
     assert lo == 0.0 and hi == pytest.approx(0.1611, abs=1e-4)
 
 
+@pytest.mark.slow
 def test_run_writes_summary_store_and_histograms(tmp_path):
     sc = load_example("rectangle_in_slot")
     spec = MonteCarloSpec(trials=300, seed=1, chunk_size=100, sensing_error=ErrorModel(0.0004))
@@ -179,6 +187,7 @@ def _table(path):
     return rows
 
 
+@pytest.mark.slow
 def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
     scenario_args = [str(contact_free_example(tmp_path, "asymmetric_pair")), "--seed", "4", "--chunk-size", "50"]
     full = tmp_path / "full"
@@ -210,6 +219,7 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
     assert _table(killed / "results.sqlite") == _table(full / "results.sqlite")
 
 
+@pytest.mark.slow
 def test_dask_backend_equals_local_even_after_a_killed_worker(tmp_path):
     from dask.distributed import Client, LocalCluster
 
@@ -267,6 +277,7 @@ def test_bad_grid(text, words):
     assert words in str(info.value)
 
 
+@pytest.mark.slow
 def test_guaranteed_starts_all_succeed(tmp_path):
     # the default example has an uncertainty section whose guarantee holds (gross assembly);
     # its disk (r 5e-4, phi 5e-4, eps 2e-5) fits the tolerance: the one judge counts these runs as successes.

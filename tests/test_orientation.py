@@ -59,6 +59,7 @@ def test_goldberg_plan_brings_every_orientation_to_the_target(name):
         assert angle_gap(plan.apply(sf, theta0), 0.4, sf.period) < 1e-9
 
 
+@pytest.mark.slow
 def test_two_squeeze_plan_holds_in_simulation():
     part = SHAPES["T"]
     sf = squeeze_function(part)
@@ -111,7 +112,12 @@ def quasi_static_ends(part, strategy, target: float):
     return end
 
 
-@pytest.mark.parametrize("name", sorted(SHAPES))
+FAST_COVERAGE = {"rectangle", "square"}
+"""Shapes whose coverage sweep runs in make check; every shape's runs in make test."""
+
+
+@pytest.mark.parametrize("name", [n if n in FAST_COVERAGE else pytest.param(n, marks=pytest.mark.slow)
+                                  for n in sorted(SHAPES)])
 def test_strategy_coverage_is_the_share_of_a_brute_force_sweep_of_starts(name):
     """The starts a strategy brings to the target, counted on a fine grid of initial orientations.
 
@@ -172,6 +178,7 @@ def sampled_start(strategy, margin: float = 0.05) -> float:
     return 0.5 * (lo + hi)
 
 
+@pytest.mark.slow
 def test_strategy_durations_are_the_settle_times_of_re_simulated_starts():
     """Each strategy's duration against an independent simulation of its sampled start.
 

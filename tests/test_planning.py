@@ -13,11 +13,12 @@ from fieldassembly.assembly.planning import PlannerSettings, plan_assembly
 from fieldassembly.assembly.problem import AssemblyProblem, AssemblySpec, Tolerance, Workspace, allowed_centroids
 from fieldassembly.geometry.pose import wrap_angle
 from fieldassembly.geometry.shapes import make_shape
-from fieldassembly.io.scenario import list_examples, load_example
+from fieldassembly.io.scenario import DEFAULT_EXAMPLE, list_examples, load_example
 from fieldassembly.physics import closed_form as cf
 
 
-@pytest.mark.parametrize("name", sorted(list_examples()))
+@pytest.mark.parametrize("name", [  # the default example in make check; the flush ones (with contact) in make test
+    n if n == DEFAULT_EXAMPLE else pytest.param(n, marks=pytest.mark.slow) for n in sorted(list_examples())])
 def test_every_example_plans_executes_and_succeeds(name):
     sc = load_example(name)
     problem = sc.to_problem()

@@ -132,7 +132,8 @@ def test_overdamped_approach_matches_an_ode_solver(beta_fraction, speed):
     assert slow == pytest.approx((k - math.sqrt(k * k - 4 * rho * beta)) / (2 * rho), rel=1e-9)
 
 
-@pytest.mark.parametrize("gain", [0.94, 1.0, 1.06])
+@pytest.mark.parametrize("gain", [pytest.param(0.94, marks=pytest.mark.slow), 1.0,  # the ends in make test
+                                  pytest.param(1.06, marks=pytest.mark.slow)])
 def test_the_seat_is_reached_for_push_gains_within_the_budget(gain):
     # push gains of +-6 % (3 standard deviations of a 2 % gain error) on both pushes: seated within tolerance,
     # P2 pressed away by about the dock's depth (half the tolerance), penetration within the slop
@@ -164,6 +165,7 @@ def test_a_push_planned_past_the_seat_shoves_an_off_axis_pair_apart():
     assert result.errors.position > problem.tolerance.position
 
 
+@pytest.mark.slow
 def test_halving_the_contact_step_changes_the_final_pose_by_less_than_a_tenth_of_the_tolerance():
     # acceptance 2 of issue 11
     problem, plan = _plan("asymmetric_pair")

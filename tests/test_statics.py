@@ -58,11 +58,11 @@ def test_elliptic_rectangle_has_two_stable_orientations_long_axis_along_weak_axi
     assert sum(e.stability == "unstable" for e in eqs) == 2
 
 
-@pytest.mark.parametrize("field, damping, duration", [
+@pytest.mark.parametrize("field, damping, duration", [  # the elliptic field in make check, all in make test
     (Elliptic(1.0, 2.0), 0.5, 100.0),
-    (squeeze(0.0), 1.0, 60.0),
+    pytest.param(squeeze(0.0), 1.0, 60.0, marks=pytest.mark.slow),
     # the pendulum mode is slow (stiffness ~0.012): damp it near critically
-    (UnitRadial(1.0) + Push(0.1, -math.pi / 2), 0.25, 300.0),
+    pytest.param(UnitRadial(1.0) + Push(0.1, -math.pi / 2), 0.25, 300.0, marks=pytest.mark.slow),
 ], ids=["elliptic", "squeeze", "radial+gravity"])
 def test_every_equilibrium_is_checked_by_a_long_simulation(field, damping, duration):
     part = SHAPES["L"]
@@ -167,6 +167,7 @@ def test_triangle_squeeze_equilibria_repeat_every_pi_over_3():
             assert angle_gap(t, thetas[0], math.pi / 3) < 1e-9
 
 
+@pytest.mark.slow
 def test_squeeze_stable_equilibrium_holds_in_a_long_simulation():
     tri = SHAPES["triangle"]
     eq = next(e for e in equilibria(tri, squeeze(0.0)) if e.stability == "stable")

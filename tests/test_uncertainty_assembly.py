@@ -123,6 +123,7 @@ def test_starts_outside_a_failed_guarantee_do_fail_in_physics():
     assert sum(counts["causes"].values()) == 8 - counts["succeeded"] == len(counts["failed"])
 
 
+@pytest.mark.slow
 def test_propagated_bounds_hold_in_simulation():
     """Trials with errors inside the source bounds start the final push inside (r, phi)."""
     sc = load_example("peg_in_hole")
@@ -176,6 +177,7 @@ def test_preimage_bad_input(tmp_path, capsys, args, words):
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_run_report_has_an_uncertainty_section(tmp_path):
     out = tmp_path / "run"
     assert main(["run", "--example", "dovetail", "--out", str(out), "--no-gif"]) == 0

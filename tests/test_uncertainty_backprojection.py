@@ -307,6 +307,7 @@ def peg_cspace(model: UncertaintyModel):
     return build_cspace(PEG, SLOT, Pose(3.0, 0.0, 0.0), Pose(-2.0, 0.5, 0.0), model)
 
 
+@pytest.mark.slow
 def test_point_robot_agrees_with_the_preimage_of_a_peg_in_a_slot():
     model = UncertaintyModel(0.01, 0.01, 0.2)
     cs = peg_cspace(model)

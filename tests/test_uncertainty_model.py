@@ -251,6 +251,7 @@ def _simulated_offset(beta: float, stiffness_factor: float, damping: float) -> f
     return float(np.hypot(*rotated.centroids[-1]))
 
 
+@pytest.mark.slow
 def test_propagated_model_is_the_worst_case_of_simulated_runs_over_the_error_box():
     """Brute force over the corners of the error box, each run simulated.
 
@@ -291,6 +292,7 @@ def test_propagated_model_is_the_worst_case_of_simulated_runs_over_the_error_box
     assert r <= model.position_uncertainty <= 1.15 * r
 
 
+@pytest.mark.slow
 def test_propagated_offset_covers_a_simulated_centering_and_rotation():
     sources = _sources(initial_offset_inserting=1.0, centering_duration=20.0, rotation_duration=8.0,
                        beta_relative_error=0.0, damping_relative_error=0.0)

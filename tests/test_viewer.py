@@ -381,6 +381,7 @@ def test_a_dock_switched_on_mid_stage_is_drawn_from_its_start(contact_run):
     assert evaluate_terms(terms, p, 0.5 * dock_start) == pytest.approx([0.0, 0.0], abs=0)
 
 
+@pytest.mark.slow
 def test_a_straddling_start_is_reported_as_a_violation_event():
     sc = load_example()
     problem = sc.to_problem().with_changes(inserted_pose=Pose(0.6, -1.0, 0.3))  # P2 over x = 0

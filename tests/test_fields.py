@@ -292,6 +292,8 @@ def test_force_density_is_masked_by_region():
         (lambda: squeeze(angle="up"), "squeeze.angle: expected a number, got 'up'"),
         (lambda: squeeze(angle=0.0, through=(1.0,)), "squeeze.through: expected a pair"),
         (lambda: Push(1.0).force_density("ab", 0.0), "points_world: expected (..., 2) numbers, got 'ab'"),
+        (lambda: Push(1.0, profile=FadeOut()).wrench(Part([[0, 0], [1, 0], [0, 1]]), (0, 0, 0), "t"),
+         "time: expected a number or an array of numbers, got 't'"),
         (lambda: Radial(1.0).force_density(np.zeros((4, 3)), 0.0),
          "expected an array of shape (..., 2), got shape (4, 3)"),
         (lambda: FunctionField(lambda x, y, t: (x,)).wrench(Part([[0, 0], [1, 0], [0, 1]]), (0, 0, 0), 0.0),

@@ -159,3 +159,9 @@ def test_bad_pose_is_rejected():
         Pose(0.0, 0.0, 0.0).to_world(np.zeros((3, 3)))
     with pytest.raises(InvalidGeometryError, match=r"points_world: expected \(\.\.\., 2\) numbers, got 'ab'"):
         Pose(0.0, 0.0, 0.0).to_local("ab")
+    # a centroid is a pair: one number is not broadcast to both coordinates
+    square = Part([[0, 0], [1, 0], [1, 1], [0, 1]])
+    with pytest.raises(InvalidGeometryError, match=r"centroid_world: expected a pair \(x, y\), got a list of 1 item"):
+        square.pose_from_centroid((1,), 0.0)
+    with pytest.raises(InvalidGeometryError, match="theta: expected a number, got 'up'"):
+        square.pose_from_centroid((1, 2), "up")

@@ -307,3 +307,8 @@ def test_bad_inputs_name_what_was_expected():
         equilibria(SHAPES["square"], Radial(1.0), samples=3)
     with pytest.raises(InvalidFieldError, match="UnitRadial.center"):
         UnitRadial(1.0, center=(0.0, math.nan))
+    # a field without a potential is evaluated at a given centroid and time: both are checked
+    with pytest.raises(InvalidGeometryError, match=r"centroid: expected a pair \(x, y\), got 'ab'"):
+        orientation_landscape(SHAPES["square"], Curl(1.0), centroid="ab")
+    with pytest.raises(InvalidFieldError, match="time: expected a number, got 't'"):
+        orientation_landscape(SHAPES["square"], Curl(1.0), time="t")

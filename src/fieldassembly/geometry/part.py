@@ -28,7 +28,7 @@ from shapely.geometry import Polygon
 from fieldassembly.errors import InvalidGeometryError
 from fieldassembly.geometry.moments import Moments, rings_moments, signed_area
 from fieldassembly.geometry.pose import Pose, rotation_matrix
-from fieldassembly.validators import positive
+from fieldassembly.validators import number, pair, positive
 
 __all__ = ["Part"]
 
@@ -186,7 +186,8 @@ class Part:
 
     def pose_from_centroid(self, centroid_world, theta: float) -> Pose:
         """The frame pose that puts the centroid at ``centroid_world`` with angle ``theta``."""
-        c = np.asarray(centroid_world, dtype=float) - rotation_matrix(theta) @ self.centroid
+        theta = number(theta, "theta", InvalidGeometryError)
+        c = pair(centroid_world, "centroid_world", InvalidGeometryError) - rotation_matrix(theta) @ self.centroid
         return Pose(c[0], c[1], theta)
 
     def second_moments_world(self, theta: float) -> np.ndarray:

@@ -56,6 +56,7 @@ from fieldassembly.physics.fields.affine import Affine, AffineField, Curl, Push
 from fieldassembly.physics.fields.base import Field, FieldSum
 from fieldassembly.physics.fields.nonaffine import UnitRadial, squeeze
 from fieldassembly.physics.fields.profiles import Constant, Profile
+from fieldassembly.validators import number, pair
 
 __all__ = [
     "Equilibrium",
@@ -735,7 +736,8 @@ def orientation_landscape(part: Part, field: Field, *, name: str | None = None, 
     if terms is None:
         if not isinstance(field, Field):
             raise InvalidFieldError(f"field: expected a Field, got {type(field).__name__}")
-        c = np.asarray(centroid, dtype=float)
+        c = pair(centroid, "centroid", InvalidGeometryError)
+        time = number(time, "time")
         torque = np.array([field.wrench(part, part.pose_from_centroid(c, t), time).torque for t in thetas])
         return OrientationLandscape(label, thetas, torque, None, ())
     model = PotentialModel(part, terms)

@@ -18,6 +18,14 @@ from fieldassembly.validators import describe, number
 __all__ = ["Profile", "Constant", "FadeOut", "UserProfile"]
 
 
+def _times(t) -> np.ndarray:
+    """Times as a float array (any shape), or InvalidFieldError naming what came."""
+    try:
+        return np.asarray(t, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidFieldError(f"time: expected a number or an array of numbers, got {describe(t)}") from None
+
+
 # ----------------------------------------------------------------------------------------------
 # Time profiles
 # ----------------------------------------------------------------------------------------------
@@ -89,7 +97,7 @@ class Constant(Profile):
         return (self.start, math.inf)
 
     def __call__(self, t):
-        t = np.asarray(t, dtype=float)
+        t = _times(t)
         return np.where(t >= self.start, self.value, 0.0)[()]
 
     @property
@@ -136,7 +144,7 @@ class FadeOut(Profile):
         return (self.t0, self.t0 + self.duration)
 
     def __call__(self, t):
-        t = np.asarray(t, dtype=float)
+        t = _times(t)
         s = (t - self.t0) / self.tau
         active = (s >= 0.0) & (s <= math.pi / 2.0)
         return np.where(active, 1.0 - np.sin(np.clip(s, 0.0, math.pi / 2.0)), 0.0)[()]
@@ -184,7 +192,7 @@ class UserProfile(Profile):
         object.__setattr__(self, "breakpoints", pts)
 
     def __call__(self, t):
-        t_arr = np.asarray(t, dtype=float)
+        t_arr = _times(t)
         lo, hi = self.support
         values = np.vectorize(lambda s: self._value(s) if lo <= s <= hi else 0.0, otypes=[float])(t_arr)
         return values[()]

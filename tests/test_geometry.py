@@ -152,3 +152,16 @@ def test_bad_pose_is_rejected():
         Pose(0.0, 0.0, float("inf"))
     with pytest.raises(InvalidGeometryError, match=r"expected \(x, y, theta\), got 2"):
         Pose.coerce([1.0, 2.0])
+    with pytest.raises(InvalidGeometryError, match=r"pose: expected a Pose or \(x, y, theta\) numbers, got 'abc'"):
+        Pose.coerce("abc")
+    with pytest.raises(InvalidGeometryError, match=r"points_local: expected an array of shape \(\.\.\., 2\), got "
+                                                   r"shape \(3, 3\)"):
+        Pose(0.0, 0.0, 0.0).to_world(np.zeros((3, 3)))
+    with pytest.raises(InvalidGeometryError, match=r"points_world: expected \(\.\.\., 2\) numbers, got 'ab'"):
+        Pose(0.0, 0.0, 0.0).to_local("ab")
+    # a centroid is a pair: one number is not broadcast to both coordinates
+    square = Part([[0, 0], [1, 0], [1, 1], [0, 1]])
+    with pytest.raises(InvalidGeometryError, match=r"centroid_world: expected a pair \(x, y\), got a list of 1 item"):
+        square.pose_from_centroid((1,), 0.0)
+    with pytest.raises(InvalidGeometryError, match="theta: expected a number, got 'up'"):
+        square.pose_from_centroid((1, 2), "up")

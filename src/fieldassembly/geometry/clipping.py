@@ -11,7 +11,8 @@ import numpy as np
 
 from fieldassembly.geometry.moments import signed_area
 
-__all__ = ["clip_ring_halfplane", "clip_rings_halfplane", "clip_rings_convex", "convex_halfplanes"]
+__all__ = ["clip_ring_halfplane", "clip_points_halfplane", "clip_rings_halfplane", "clip_rings_convex",
+           "convex_halfplanes"]
 
 
 def clip_ring_halfplane(ring: np.ndarray, normal: np.ndarray, offset: float) -> np.ndarray:
@@ -27,21 +28,58 @@ def clip_ring_halfplane(ring: np.ndarray, normal: np.ndarray, offset: float) -> 
         return ring
     if not inside.any():
         return np.empty((0, 2))
-    out: list[np.ndarray] = []
-    n = len(ring)
-    for i in range(n):
-        j = (i + 1) % n
-        pi, pj = ring[i], ring[j]
-        di, dj = dist[i], dist[j]
-        if inside[i]:
-            out.append(pi)
-            if not inside[j]:
-                out.append(pi + (pj - pi) * (di / (di - dj)))
-        elif inside[j]:
-            out.append(pi + (pj - pi) * (di / (di - dj)))
+    out = _sutherland_hodgman(ring.tolist(), dist.tolist())
     if len(out) < 3:
         return np.empty((0, 2))
     return np.asarray(out)
+
+
+def clip_points_halfplane(points: list, nx: float, ny: float, offset: float, dist: list | None = None) -> list:
+    """:func:`clip_ring_halfplane` on a ring given as a list of ``(x, y)`` floats (the resultant's fast path).
+
+    Parameters
+    ----------
+    points : list of (float, float)
+        An open ring.
+    nx, ny, offset : float
+        The half-plane ``nx x + ny y <= offset``.
+    dist : list of float, optional
+        ``nx x + ny y - offset`` at each point, when the caller has it already.
+
+    Returns
+    -------
+    list of (float, float)
+        ``points`` itself when no point is beyond the line, an empty list when fewer than 3 points
+        remain, else the clipped ring.
+    """
+    if dist is None:
+        dist = [nx * x + ny * y - offset for x, y in points]
+    if max(dist) <= 0.0:
+        return points
+    if min(dist) > 0.0:
+        return []
+    out = _sutherland_hodgman(points, dist)
+    return out if len(out) >= 3 else []
+
+
+def _sutherland_hodgman(points: list, dist: list) -> list:
+    """One Sutherland–Hodgman pass over a ring given as ``(x, y)`` floats and their distances to the line.
+
+    Edge i runs from point i to point i + 1; it gives its start when that is inside (``dist <= 0``),
+    then the crossing ``p_i + (p_j - p_i) d_i / (d_i - d_j)`` when its ends are on different sides.
+    """
+    out: list = []
+    append = out.append
+    for p, di, q, dj in zip(points, dist, points[1:] + points[:1], dist[1:] + dist[:1]):
+        if di <= 0.0:
+            append(p)
+            if dj <= 0.0:
+                continue
+        elif dj > 0.0:
+            continue
+        t = di / (di - dj)
+        append((p[0] + (q[0] - p[0]) * t, p[1] + (q[1] - p[1]) * t))
+    return out
 
 
 def clip_rings_halfplane(rings: Sequence[np.ndarray], normal, offset: float) -> list[np.ndarray]:

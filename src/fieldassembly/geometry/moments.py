@@ -5,11 +5,11 @@ Conventions: ``docs/conventions.md``."""
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterable
+from typing import Iterable, Sequence
 
 import numpy as np
 
-__all__ = ["Moments", "ring_moments", "rings_moments", "signed_area"]
+__all__ = ["Moments", "ring_moments", "rings_moments", "points_moments", "central_moments", "signed_area"]
 
 
 def signed_area(ring: np.ndarray) -> float:
@@ -32,18 +32,26 @@ def ring_moments(ring: np.ndarray) -> np.ndarray:
     (..., 6) array
         ``[A, ∫x, ∫y, ∫x², ∫y², ∫xy]`` about the coordinate origin.
     """
-    x0 = ring[..., :, 0]
-    y0 = ring[..., :, 1]
-    x1 = np.roll(x0, -1, axis=-1)
-    y1 = np.roll(y0, -1, axis=-1)
+    # each edge (p_i, p_i+1) of the ring closed once: the same sums as with np.roll, in fewer operations
+    closed = np.concatenate((ring, ring[..., :1, :]), axis=-2)
+    x0 = closed[..., :-1, 0]
+    y0 = closed[..., :-1, 1]
+    x1 = closed[..., 1:, 0]
+    y1 = closed[..., 1:, 1]
     cross = x0 * y1 - x1 * y0
-    area = cross.sum(-1) / 2.0
-    sx = ((x0 + x1) * cross).sum(-1) / 6.0
-    sy = ((y0 + y1) * cross).sum(-1) / 6.0
-    sxx = ((x0 * x0 + x0 * x1 + x1 * x1) * cross).sum(-1) / 12.0
-    syy = ((y0 * y0 + y0 * y1 + y1 * y1) * cross).sum(-1) / 12.0
-    sxy = ((x0 * y1 + 2.0 * x0 * y0 + 2.0 * x1 * y1 + x1 * y0) * cross).sum(-1) / 24.0
-    return np.stack([area, sx, sy, sxx, syy, sxy], axis=-1)
+    terms = np.stack([
+        cross,
+        (x0 + x1) * cross,
+        (y0 + y1) * cross,
+        (x0 * x0 + x0 * x1 + x1 * x1) * cross,
+        (y0 * y0 + y0 * y1 + y1 * y1) * cross,
+        (x0 * y1 + 2.0 * x0 * y0 + 2.0 * x1 * y1 + x1 * y0) * cross,
+    ], axis=-2)
+    # summed along the contiguous last axis: numpy's pairwise sum, as in the one-sum-per-moment form
+    return terms.sum(-1) / _GREEN_DENOMINATORS
+
+
+_GREEN_DENOMINATORS = np.array([2.0, 6.0, 6.0, 12.0, 12.0, 24.0])
 
 
 @dataclass(frozen=True)
@@ -91,3 +99,59 @@ def rings_moments(rings: Iterable[np.ndarray], origin: np.ndarray | None = None)
     origin = rings[0][0].copy() if origin is None else np.asarray(origin, dtype=float)
     raw = sum(ring_moments(r - origin) for r in rings)
     return Moments.from_raw(raw, origin)
+
+
+def points_moments(points: list, origin_x: float, origin_y: float) -> tuple[float, ...]:
+    """:func:`ring_moments` of a ring given as a list of ``(x, y)`` floats, about ``(origin_x, origin_y)``.
+
+    The same Green's-theorem sums, in floats (the resultant's fast path on small rings, where an array
+    operation costs more than the arithmetic it does).
+    """
+    a = sx = sy = sxx = syy = sxy = 0.0
+    x0, y0 = points[-1]
+    x0 -= origin_x
+    y0 -= origin_y
+    for x1, y1 in points:
+        x1 -= origin_x
+        y1 -= origin_y
+        cross = x0 * y1 - x1 * y0
+        a += cross
+        sx += (x0 + x1) * cross
+        sy += (y0 + y1) * cross
+        sxx += (x0 * x0 + x0 * x1 + x1 * x1) * cross
+        syy += (y0 * y0 + y0 * y1 + y1 * y1) * cross
+        sxy += (x0 * y1 + 2.0 * x0 * y0 + 2.0 * x1 * y1 + x1 * y0) * cross
+        x0, y0 = x1, y1
+    return (a / 2.0, sx / 6.0, sy / 6.0, sxx / 12.0, syy / 12.0, sxy / 24.0)
+
+
+def central_moments(rings: Sequence[list], origin_x: float, origin_y: float) -> tuple[float, ...]:
+    """Area, centroid and second moments of the region bounded by oriented rings, as floats.
+
+    Parameters
+    ----------
+    rings : sequence of lists of (float, float)
+        Oriented rings (shell CCW, holes CW); rings of fewer than 3 points are skipped.
+    origin_x, origin_y : float
+        The point the coordinates are taken from (a part's centroid, for accuracy).
+
+    Returns
+    -------
+    tuple of 6 floats
+        ``(S, cx, cy, Jxx, Jyy, Jxy)``: the area, the centroid *relative to the origin*, and the
+        second moments about the centroid (as :meth:`Moments.from_raw`); all zero for a zero area.
+    """
+    area = sx = sy = sxx = syy = sxy = 0.0
+    for ring in rings:
+        if len(ring) >= 3:
+            ra, rx, ry, rxx, ryy, rxy = points_moments(ring, origin_x, origin_y)
+            area += ra
+            sx += rx
+            sy += ry
+            sxx += rxx
+            syy += ryy
+            sxy += rxy
+    if area == 0.0:
+        return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    cx, cy = sx / area, sy / area
+    return (area, cx, cy, sxx - area * cx * cx, syy - area * cy * cy, sxy - area * cx * cy)

@@ -19,18 +19,19 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 import shapely
 from shapely.geometry import Polygon
 
 from fieldassembly.errors import InvalidGeometryError
-from fieldassembly.geometry.moments import Moments, rings_moments, signed_area
+from fieldassembly.geometry.clipping import clip_points_halfplane
+from fieldassembly.geometry.moments import Moments, central_moments, rings_moments, signed_area
 from fieldassembly.geometry.pose import Pose, rotation_matrix
 from fieldassembly.validators import positive
 
-__all__ = ["Part"]
+__all__ = ["Part", "PartAtPose"]
 
 
 def _as_ring(points, where: str) -> np.ndarray:
@@ -207,6 +208,155 @@ class Part:
 
     def with_density(self, density: float) -> "Part":
         return Part(self.vertices_local, density=density, holes=self.holes_local, name=self.name)
+
+    @cached_property
+    def _floats(self) -> "_PartFloats":
+        """The part's constants as floats, for :class:`PartAtPose` (computed once per part)."""
+        j = self.second_moments
+        rings = tuple([(float(x), float(y)) for x, y in r.tolist()] for r in self.rings_local)
+        extent = float(np.abs(self.vertices_local).sum(axis=1).max())
+        return _PartFloats(float(self.centroid[0]), float(self.centroid[1]), float(j[0, 0]), float(j[1, 1]),
+                           float(j[0, 1]), float(self.area), self.radius, extent, rings)
+
+
+class _PartFloats(NamedTuple):
+    centroid_x: float
+    centroid_y: float
+    jxx: float
+    jyy: float
+    jxy: float
+    area: float
+    radius: float
+    extent: float         # the largest |x| + |y| of a shell vertex, part frame
+    rings: tuple          # oriented rings (shell CCW, holes CW), each a list of (x, y) floats, part frame
+
+
+class PartAtPose:
+    """A part placed at a pose, with what the field resultant needs, each piece computed once, in floats.
+
+    One is made per resultant evaluation and shared by every field of a sum, so that the world
+    centroid, the rotated second moments ``R J Rᵀ``, the world rings, the signed distances of the
+    vertices to a line and the moments of a clipped piece are computed at most once per call. It is
+    a scratch object for one evaluation, not a value: its caches grow as it is asked.
+
+    Parameters
+    ----------
+    part : Part
+    x, y, theta : float
+        The pose of the part's frame (length units, radians); finite (not checked here).
+    pose : Pose, optional
+        The same pose as a :class:`Pose`, when the caller has one; built on first use otherwise.
+
+    Attributes
+    ----------
+    centroid_x, centroid_y : float
+        The part's centroid in the world frame.
+    area, radius : float
+        The part's area S and the largest distance from its centroid to a shell vertex.
+    scale : float
+        A bound on ``|x| + |y|`` of the world vertices: what their rounding errors are relative to.
+
+    Notes
+    -----
+    Half-planes are named by the caller's keys (any hashable, one per distinct line within the life of
+    the object) so that distances and clipped moments can be shared between fields.
+    """
+
+    __slots__ = ("part", "x", "y", "theta", "cos", "sin", "centroid_x", "centroid_y", "area", "radius", "scale",
+                 "_pose", "_floats", "_second", "_rings", "_distances", "_clipped", "_moments")
+
+    def __init__(self, part: Part, x: float, y: float, theta: float, pose: Pose | None = None):
+        data = part._floats
+        self.part = part
+        self.x, self.y, self.theta = x, y, theta
+        self._pose = pose
+        self.cos = c = math.cos(theta)
+        self.sin = s = math.sin(theta)
+        self.centroid_x = c * data.centroid_x - s * data.centroid_y + x
+        self.centroid_y = s * data.centroid_x + c * data.centroid_y + y
+        self.area = data.area
+        self.radius = data.radius
+        self.scale = abs(x) + abs(y) + data.extent
+        self._floats = data
+        self._second = None
+        self._rings = None
+        self._distances = {}
+        self._clipped = {}
+        self._moments = {}
+
+    @property
+    def pose(self) -> Pose:
+        """The pose as a :class:`Pose` (for fields evaluated through their own ``wrench``)."""
+        if self._pose is None:
+            self._pose = Pose(self.x, self.y, self.theta)
+        return self._pose
+
+    def second_moments_world(self) -> tuple[float, float, float]:
+        """``(Jxx, Jyy, Jxy)`` about the centroid in world axes: the entries of ``R J Rᵀ``."""
+        if self._second is None:
+            d, c, s = self._floats, self.cos, self.sin
+            cc, ss, cs = c * c, s * s, c * s
+            self._second = (cc * d.jxx - 2.0 * cs * d.jxy + ss * d.jyy,
+                            ss * d.jxx + 2.0 * cs * d.jxy + cc * d.jyy,
+                            cs * (d.jxx - d.jyy) + (cc - ss) * d.jxy)
+        return self._second
+
+    def rings_world(self) -> list:
+        """The oriented rings (shell first) in the world frame, each a list of ``(x, y)`` floats."""
+        if self._rings is None:
+            c, s, x, y = self.cos, self.sin, self.x, self.y
+            self._rings = [[(c * u - s * v + x, s * u + c * v + y) for u, v in ring] for ring in self._floats.rings]
+        return self._rings
+
+    def distances(self, key, nx: float, ny: float, offset: float) -> list:
+        """``nx x + ny y - offset`` at every vertex, one list per ring (shell first); cached by ``key``."""
+        out = self._distances.get(key)
+        if out is None:
+            out = [[nx * x + ny * y - offset for x, y in ring] for ring in self.rings_world()]
+            self._distances[key] = out
+        return out
+
+    def clipped_moments(self, cuts: tuple, lines) -> tuple[float, ...]:
+        """Moments of the piece of the part where ``nx x + ny y <= offset`` for every line in ``cuts``.
+
+        Parameters
+        ----------
+        cuts : tuple of keys
+            The lines, in the order they are applied; ``lines[key]`` is ``(nx, ny, offset)``.
+        lines : mapping or sequence
+            The lines by key.
+
+        Returns
+        -------
+        tuple of 6 floats
+            ``(S, cx, cy, Jxx, Jyy, Jxy)`` as :func:`~fieldassembly.geometry.moments.central_moments`,
+            the centroid relative to the part's. Pieces clipped by a prefix of ``cuts`` are reused.
+        """
+        out = self._moments.get(cuts)
+        if out is None:
+            rings = self._clip(cuts, lines)
+            out = central_moments(rings, self.centroid_x, self.centroid_y)
+            self._moments[cuts] = out
+        return out
+
+    def _clip(self, cuts: tuple, lines) -> list:
+        """The rings clipped by ``cuts`` in order, from the longest prefix already clipped."""
+        done = len(cuts)
+        while done and cuts[:done] not in self._clipped:
+            done -= 1
+        rings = self._clipped[cuts[:done]] if done else self.rings_world()
+        for k in range(done, len(cuts)):
+            if not rings:
+                break
+            nx, ny, offset = lines[cuts[k]]
+            if k == 0:
+                pairs = zip(rings, self.distances(cuts[k], nx, ny, offset))
+            else:
+                pairs = ((ring, [nx * x + ny * y - offset for x, y in ring]) for ring in rings)
+            rings = [clipped for clipped in (clip_points_halfplane(ring, nx, ny, offset, d) for ring, d in pairs)
+                     if clipped]
+            self._clipped[cuts[:k + 1]] = rings
+        return rings
 
 
 def _describe_invalidity(reason: str) -> str:

@@ -12,12 +12,13 @@ from hypothesis import strategies as st
 from scipy import integrate
 from shapely.geometry import Polygon
 
-from fieldassembly import InvalidFieldError, Part, Pose
+from fieldassembly import InvalidFieldError, InvalidGeometryError, Part, Pose
 from fieldassembly.physics.fields.affine import Affine, Curl, Elliptic, Push, Radial, RadialGravity
+from fieldassembly.physics.fields.base import FieldSum, resultant_floats
 from fieldassembly.physics.fields.nonaffine import FunctionField, squeeze
 from fieldassembly.physics.fields.profiles import Constant, FadeOut, UserProfile
-from fieldassembly.physics.fields.regions import Box, ConvexRegion, HalfPlane
-from tests.conftest import random_star
+from fieldassembly.physics.fields.regions import Box, ConvexRegion, HalfPlane, Intersection
+from tests.conftest import random_star, star_polygon
 
 poses = st.builds(Pose, st.floats(-6, 6), st.floats(-6, 6), st.floats(-math.pi, math.pi))
 
@@ -250,3 +251,164 @@ def test_bad_field_input_is_rejected(build, words):
     with pytest.raises(InvalidFieldError) as info:
         build()
     assert words in str(info.value)
+
+
+# ----------------------------------------------------------------------------------------------
+# The float fast path of the resultant against an independent reference
+# ----------------------------------------------------------------------------------------------
+
+def midpoint_rule_wrench(shape, density, centroid):
+    """Independent reference: GEOS pieces, constrained Delaunay triangles, the edge-midpoint rule.
+
+    The midpoint rule is exact on a triangle for integrands of degree 2; an affine field's force
+    (degree 1) and torque ``r × f`` (degree 2) are, so the only error left is rounding.
+    """
+    force, torque = np.zeros(2), 0.0
+    for piece in shapely.get_parts(shape):
+        if not isinstance(piece, Polygon) or piece.area == 0.0:
+            continue
+        for tri in shapely.get_parts(shapely.constrained_delaunay_triangles(piece)):
+            p = np.asarray(tri.exterior.coords)[:3]
+            area = abs((p[1, 0] - p[0, 0]) * (p[2, 1] - p[0, 1]) - (p[2, 0] - p[0, 0]) * (p[1, 1] - p[0, 1])) / 2
+            mids = (p + np.roll(p, -1, axis=0)) / 2
+            f = np.array([density(q) for q in mids])
+            r = mids - centroid
+            force += area / 3 * f.sum(axis=0)
+            torque += area / 3 * float(np.sum(r[:, 0] * f[:, 1] - r[:, 1] * f[:, 0]))
+    return force, torque
+
+
+# (field without a region, its force density written out, the time); the curl's FadeOut is 1 - sin(0.3)
+LAWS = [
+    (Radial(1.3, center=(0.5, 0.2)), lambda q: -1.3 * (q - [0.5, 0.2])),
+    (Curl(0.9, center=(-0.4, 0.1), profile=FadeOut()),
+     lambda q: (1 - math.sin(0.3)) * 0.9 * np.array([-(q[1] - 0.1), q[0] + 0.4])),
+    (Push(1.7, 0.6), lambda q: 1.7 * np.array([math.cos(0.6), math.sin(0.6)])),
+    (Radial(0.4, center=(1.0, -0.5)) + Push(1.1, -2.0),
+     lambda q: -0.4 * (q - [1.0, -0.5]) + 1.1 * np.array([math.cos(-2.0), math.sin(-2.0)])),
+    (Affine(np.array([[0.3, -1.1], [0.7, 0.2]]), np.array([0.4, -0.9])),
+     lambda q: np.array([[0.3, -1.1], [0.7, 0.2]]) @ q + [0.4, -0.9]),
+]
+# a corridor cut into convex pieces and split by the dividing line x = 0, as the planner builds a dock
+CORRIDOR = [np.array([[-4.0, -1.2], [1.5, -1.2], [1.5, 1.2], [-4.0, 1.2]]),
+            np.array([[1.5, -0.6], [2.8, -0.6], [2.8, 0.6], [1.5, 0.6]])]
+SIDES = [(HalfPlane((1.0, 0.0), 0.0), shapely.box(-50, -50, 0, 50)),
+         (HalfPlane((-1.0, 0.0), 0.0), shapely.box(0, -50, 50, 50))]
+
+
+def confined(kind: int, field, anchor, normal):
+    """A region of the given kind through ``anchor``, as (field confined to it, the region in GEOS)."""
+    offset = float(normal @ anchor)
+    if kind == 0:
+        return field.within(HalfPlane(tuple(normal), offset)), halfplane_polygon(normal, offset)
+    if kind == 1:
+        box = Box(xmin=anchor[0] - 1.0, xmax=anchor[0] + 0.6, ymin=anchor[1] - 0.7, ymax=anchor[1] + 1.3)
+        return field.within(box), shapely.box(box.xmin, box.ymin, box.xmax, box.ymax)
+    cell = star_polygon([1.8] * 6, phase=0.4) * [1.0, 0.6] + anchor
+    if kind == 2:
+        return field.within(ConvexRegion(cell)), Polygon(cell)
+    region = Intersection((ConvexRegion(cell), HalfPlane(tuple(normal), offset)))
+    return field.within(region), Polygon(cell).intersection(halfplane_polygon(normal, offset))
+
+
+PARTS = st.one_of(random_star.map(Part), st.sampled_from([
+    Part([[0, 0], [3, 0], [3, 1], [1, 1], [1, 3], [0, 3]], name="L"),
+    Part([[0, 0], [4, 0], [4, 4], [0, 4]], holes=[[[1, 1], [3, 1], [3, 3], [1, 3]]], name="holed")]))
+
+
+@settings(max_examples=150, deadline=None)
+@given(PARTS, st.sampled_from(range(len(LAWS))), st.sampled_from(range(5)),
+       st.tuples(st.floats(-3, 3), st.floats(-2, 2)), st.floats(-math.pi, math.pi),
+       st.tuples(st.floats(-1.5, 1.5), st.floats(-1.5, 1.5)), st.floats(-math.pi, math.pi))
+def test_fast_resultant_matches_geos_pieces_and_midpoint_rule(part, law, kind, anchor, angle, offset, theta):
+    """Whole, straddling and outside parts; half planes, boxes, convex cells, their intersections, and docks.
+
+    Tolerance 1e-10 of the wrench the same laws exert on the whole part: both sides are exact up to
+    rounding (observed ~1e-14), and a piece lost or counted twice would be off by its share of the
+    part, far above 1e-10. A wrench error of 1e-10 moves a trial's final pose by ~1e-10 of its travel,
+    far below a tenth of the 1e-3 assembly tolerance it protects.
+    """
+    field, density = LAWS[law]
+    anchor = np.asarray(anchor)
+    normal = np.array([math.cos(angle), math.sin(angle)])
+    if kind < 4:
+        fld, shape = confined(kind, field, anchor, normal)
+        pieces = [(shape, density)]
+    else:       # the dock: the law on every corridor piece, on both sides of the dividing line
+        fld = FieldSum(tuple(field.within(Intersection((ConvexRegion(cell), side)))
+                             for side, _ in SIDES for cell in CORRIDOR))
+        pieces = [(Polygon(cell).intersection(box), density) for _, box in SIDES for cell in CORRIDOR]
+    pose = part.pose_from_centroid(anchor + np.asarray(offset) * part.radius, theta)
+    polygon = part.polygon_world(pose)
+    c = part.centroid_world(pose)
+    f_ref, t_ref = np.zeros(2), 0.0
+    for shape, dens in pieces:
+        f, t = midpoint_rule_wrench(polygon.intersection(shape), dens, c)
+        f_ref, t_ref = f_ref + f, t_ref + t
+    f_whole, t_whole = midpoint_rule_wrench(polygon, density, c)
+    scale = np.abs(f_whole).max() + abs(t_whole) / part.radius + 1e-300
+    w = fld.wrench(part, pose, 0.3)
+    floats = resultant_floats(fld, part, pose.x, pose.y, pose.theta, 0.3)
+    for force, torque in ((w.force_world, w.torque), (floats[:2], floats[2])):
+        assert np.abs(np.asarray(force) - f_ref).max() <= 1e-10 * scale
+        assert abs(torque - t_ref) <= 1e-10 * scale * part.radius
+
+
+def test_dock_on_both_sides_of_the_line_is_the_dock_on_the_corridor(l_part):
+    # the two sides' pieces tile the corridor piece (the line has no area): one law, one region
+    dock = Radial(0.5, center=(1.0, 0.0), profile=Constant(1.0, start=2.0))
+    both = FieldSum(tuple(dock.within(Intersection((ConvexRegion(CORRIDOR[0]), side))) for side, _ in SIDES))
+    pose = l_part.pose_from_centroid((0.1, 0.0), 0.2)        # straddles x = 0 inside the first piece
+    one = dock.within(ConvexRegion(CORRIDOR[0]))
+    np.testing.assert_allclose(both.wrench(l_part, pose, 3.0).as_array(), one.wrench(l_part, pose, 3.0).as_array(),
+                               rtol=1e-13, atol=1e-13)
+    assert both.wrench(l_part, pose, 1.0).as_array().tolist() == [0.0, 0.0, 0.0]   # before the profile starts
+    # and as the planner nests them, one FieldSum per side
+    nested = FieldSum(tuple(FieldSum((dock.within(Intersection((ConvexRegion(CORRIDOR[0]), side))),))
+                            for side, _ in SIDES))
+    np.testing.assert_allclose(nested.wrench(l_part, pose, 3.0).as_array(), one.wrench(l_part, pose, 3.0).as_array(),
+                               rtol=1e-13, atol=1e-13)
+
+
+def test_opposite_sides_of_two_lines_are_not_one_region(unit_square):
+    # x <= 0 and x >= 0.25 leave a gap: the unit square on [-0.5, 0.5] is pushed on 0.5 + 0.25 of its area
+    gap = FieldSum((Push(1.0, 0.0).within(HalfPlane((1.0, 0.0), 0.0)), Push(1.0, 0.0).within(HalfPlane((-1.0, 0.0), -0.25))))
+    np.testing.assert_allclose(gap.wrench(unit_square, (-0.5, 0.0, 0.0), 0.0).force_world, [0.75, 0.0], atol=1e-15)
+
+
+def test_sum_keeps_a_subclass_resultant_and_a_quadrature_field(l_part):
+    class Doubled(Push):
+        def wrench(self, part, pose, time):
+            return super().wrench(part, pose, time).scaled(2.0)
+
+    generic = FunctionField(lambda x, y, t: (0 * x + 1.0, 0 * y), order=1)
+    total = FieldSum((Doubled(1.0, 0.0), generic))
+    pose = Pose(0.3, -0.2, 0.4)
+    # Push 1 along x doubled, plus a unit field along x: 3 S along x, no torque (hand derivation)
+    np.testing.assert_allclose(total.wrench(l_part, pose, 0.0).force_world, [3 * l_part.area, 0.0], atol=1e-12)
+    np.testing.assert_allclose(resultant_floats(total, l_part, 0.3, -0.2, 0.4, 0.0)[:2], [3 * l_part.area, 0.0],
+                               atol=1e-12)
+
+
+def test_resultant_floats_rejects_a_non_finite_pose(l_part):
+    with pytest.raises(InvalidGeometryError) as info:
+        resultant_floats(Radial(1.0), l_part, float("nan"), 0.0, 0.0, 0.0)
+    assert "pose.x" in str(info.value)
+
+
+def test_fields_with_their_plans_survive_pickling(l_part):
+    import pickle
+
+    dock = FieldSum(tuple(Radial(0.5).within(Intersection((ConvexRegion(cell), side)))
+                          for side, _ in SIDES for cell in CORRIDOR))
+    pose = l_part.pose_from_centroid((0.1, 0.0), 0.2)
+    before = dock.wrench(l_part, pose, 0.0).as_array()       # builds and caches the evaluation plan
+    again = pickle.loads(pickle.dumps(dock))
+    assert again.wrench(l_part, pose, 0.0).as_array().tolist() == before.tolist()
+
+
+@pytest.mark.parametrize("profile", [Constant(2.0, start=1.0), FadeOut(t0=0.5, tau=2.0),
+                                     UserProfile(lambda t: t * (2 - t), support=(0.0, 2.0))])
+def test_profile_value_at_is_its_value(profile):
+    times = np.concatenate([np.linspace(-1.0, 5.0, 601), list(profile.breakpoints)])
+    assert [profile.value_at(float(t)) for t in times] == [float(profile(t)) for t in times]

@@ -14,6 +14,17 @@ area ``S_R``, centroid ``c_R`` and second moments ``J_R`` about ``c_R`` its resu
 
 A field confined to a convex region acts on the clipped piece of the part, so a part straddling
 the region's boundary gets the exact partial force and torque.
+
+How a resultant is evaluated (the fast path): a field builds, once, its *evaluation plan*: its
+leaves, sums flattened, each affine law as six floats with the keys of its region's lines (every
+distinct line of the whole sum gets one key), and two pieces of one law on the two sides of a line
+merged into one. Each call places the part once (a :class:`~fieldassembly.geometry.part.PartAtPose`:
+world centroid, ``R J Rᵀ``, world rings, vertex distances to a line, clipped moments, each computed at
+most once) and adds the leaves' resultants in floats. A leaf whose region holds the whole part takes
+the closed form of the part's world moments, with no clipping; a straddling leaf clips the part's
+rings by the lines that cut it (leaves cut by the same lines share the piece); the containment test
+is a float test on the centroid's disk, then on the vertices. Fields without a fast path are evaluated
+through their own ``wrench``; :func:`resultant_floats` is the entry point of the engines' inner loops.
 """
 
 from __future__ import annotations
@@ -21,18 +32,19 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, replace
+from functools import cached_property
 from typing import Sequence
 
 import numpy as np
 
 from fieldassembly.errors import InvalidFieldError
 from fieldassembly.geometry.moments import Moments
-from fieldassembly.geometry.part import Part
+from fieldassembly.geometry.part import Part, PartAtPose
 from fieldassembly.geometry.pose import Pose
 from fieldassembly.physics.fields.profiles import Profile
 from fieldassembly.physics.fields.regions import Region, _intersect
 
-__all__ = ["Wrench", "Field", "FieldSum", "affine_wrench"]
+__all__ = ["Wrench", "Field", "FieldSum", "affine_wrench", "resultant_floats"]
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> float:
@@ -99,6 +111,132 @@ class Field(ABC):
         if other == 0:
             return self
         return NotImplemented
+
+    def _plan_leaves(self, lines: "_Lines") -> list:
+        """This field's leaves in an evaluation plan (module docstring); by default, its own ``wrench``."""
+        return [_FieldNode(self)]
+
+    @cached_property
+    def _evaluation_plan(self):
+        """The root node of this field's evaluation plan: ``evaluate(at, time) -> (Fx, Fy, T)``."""
+        return _build_plan(self)
+
+
+class _Lines:
+    """The distinct half-planes of the regions in one evaluation plan; a line's key is its index."""
+
+    def __init__(self) -> None:
+        self.lines: list[tuple[float, float, float]] = []
+        self._keys: dict[tuple[float, float, float], int] = {}
+
+    def keys_of(self, region: Region) -> tuple[int, ...]:
+        """The keys of a region's lines, in the region's order."""
+        out = []
+        for line in region.lines:
+            key = self._keys.get(line)
+            if key is None:
+                key = self._keys[line] = len(self.lines)
+                self.lines.append(line)
+            out.append(key)
+        return tuple(out)
+
+    def complementary(self, a: int, b: int) -> bool:
+        """Whether lines ``a`` and ``b`` bound the two closed sides of one line (``n p <= o``, ``-n p <= -o``)."""
+        (ax, ay, ao), (bx, by, bo) = self.lines[a], self.lines[b]
+        return ax == -bx and ay == -by and ao == -bo
+
+
+def _build_plan(field: Field):
+    """The evaluation plan of a field, as its root node: its leaves, flattened, complementary pieces merged.
+
+    Two leaves of one law and profile on ``R ∩ H`` and ``R ∩ H'``, H and H' the two sides of one line,
+    act as one leaf on R (their pieces tile R's piece; the line has no area). A dock confined to both
+    sides of a stage's dividing line then costs one leaf, and a part straddling that line inside one
+    corridor piece takes the closed form instead of two clips.
+    """
+    lines = _Lines()
+    leaves = list(field._plan_leaves(lines))
+    merged = True
+    while merged:
+        merged = False
+        for i in range(len(leaves)):
+            for j in range(i + 1, len(leaves)):
+                union = leaves[i].merged_with(leaves[j], lines)
+                if union is not None:
+                    leaves[i] = union
+                    del leaves[j]
+                    merged = True
+                    break
+            if merged:
+                break
+    return leaves[0] if len(leaves) == 1 else _SumNode(tuple(leaves))
+
+
+def resultant_floats(field: Field, part: Part, x: float, y: float, theta: float,
+                     time: float) -> tuple[float, float, float]:
+    """``field.wrench(part, Pose(x, y, theta), time)`` as three floats: the engines' inner loops.
+
+    Parameters
+    ----------
+    field : Field
+    part : Part
+    x, y, theta : float
+        The pose of the part's frame (length units, radians).
+    time : float
+        On the field's clock.
+
+    Returns
+    -------
+    (Fx, Fy, T) : floats
+        The force (world frame) and the torque about the part's centroid, as :meth:`Field.wrench`; no
+        :class:`Pose` or :class:`Wrench` is built on the fast path.
+
+    Raises
+    ------
+    InvalidGeometryError
+        For a non-finite pose, as :class:`Pose` does.
+    """
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(theta)):
+        Pose(x, y, theta)
+    try:
+        root = field._evaluation_plan
+    except TypeError:        # a Field subclass without an instance dictionary cannot cache its plan
+        root = _build_plan(field)
+    return root.evaluate(PartAtPose(part, x, y, theta), time)
+
+
+class _FieldNode:
+    """A leaf evaluated through its field's own ``wrench`` (a law without a fast path)."""
+
+    __slots__ = ("field",)
+
+    def __init__(self, field: Field):
+        self.field = field
+
+    def evaluate(self, at: PartAtPose, time: float) -> tuple[float, float, float]:
+        w = self.field.wrench(at.part, at.pose, time)
+        return float(w.force_world[0]), float(w.force_world[1]), float(w.torque)
+
+    def merged_with(self, other, lines: _Lines):
+        return None
+
+
+class _SumNode:
+    """A sum: its leaves' resultants added in order."""
+
+    __slots__ = ("children",)
+
+    def __init__(self, children: tuple):
+        self.children = children
+
+    def evaluate(self, at: PartAtPose, time: float) -> tuple[float, float, float]:
+        fx = fy = torque = 0.0
+        for child in self.children:
+            x, y, t = child.evaluate(at, time)
+            fx += x
+            fy += y
+            torque += t
+        return fx, fy, torque
 
 
 def affine_wrench(matrix: np.ndarray, offset: np.ndarray, region: Moments, centroid: np.ndarray) -> Wrench:
@@ -180,10 +318,11 @@ class FieldSum(Field):
 
     def wrench(self, part: Part, pose, time: float) -> Wrench:
         pose = Pose.coerce(pose)
-        total = Wrench.zero()
-        for f in self.fields:
-            total = total + f.wrench(part, pose, time)
-        return total
+        fx, fy, torque = self._evaluation_plan.evaluate(PartAtPose(part, pose.x, pose.y, pose.theta, pose), time)
+        return Wrench(np.array([fx, fy]), torque)
+
+    def _plan_leaves(self, lines: _Lines) -> list:
+        return [leaf for f in self.fields for leaf in f._plan_leaves(lines)]
 
     def force_density(self, points_world, time: float) -> np.ndarray:
         pts = np.asarray(points_world, dtype=float)

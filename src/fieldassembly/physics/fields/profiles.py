@@ -41,6 +41,10 @@ class Profile(ABC):
     def __call__(self, t):
         """g at time ``t`` (scalar or array)."""
 
+    def value_at(self, time: float) -> float:
+        """g at one time, as a float: the scalar path of the field resultant (the same value as ``self(time)``)."""
+        return float(self(time))
+
     @property
     def integral(self) -> float:
         """G = ∫ g dt over the support (``inf`` when it does not converge)."""
@@ -92,6 +96,9 @@ class Constant(Profile):
         t = np.asarray(t, dtype=float)
         return np.where(t >= self.start, self.value, 0.0)[()]
 
+    def value_at(self, time: float) -> float:
+        return self.value if time >= self.start else 0.0
+
     @property
     def integral(self) -> float:
         return math.inf if self.value != 0.0 else 0.0
@@ -140,6 +147,10 @@ class FadeOut(Profile):
         s = (t - self.t0) / self.tau
         active = (s >= 0.0) & (s <= math.pi / 2.0)
         return np.where(active, 1.0 - np.sin(np.clip(s, 0.0, math.pi / 2.0)), 0.0)[()]
+
+    def value_at(self, time: float) -> float:
+        s = (time - self.t0) / self.tau
+        return 1.0 - math.sin(s) if 0.0 <= s <= math.pi / 2.0 else 0.0
 
     @property
     def integral(self) -> float:

@@ -42,6 +42,11 @@ class Region(ABC):
         return np.array([n for n, _ in planes], dtype=float), np.array([o for _, o in planes], dtype=float), planes
 
     @cached_property
+    def lines(self) -> tuple[tuple[float, float, float], ...]:
+        """The bounding half-planes as floats ``(nx, ny, offset)``, in the order of :meth:`halfplanes`."""
+        return tuple((float(n[0]), float(n[1]), float(o)) for n, o in self._matrix[2])
+
+    @cached_property
     def bounds(self) -> tuple[float, float, float, float]:
         """A box ``(xmin, ymin, xmax, ymax)`` holding the region (infinite sides where it is unbounded)."""
         normals, offsets, _ = self._matrix

@@ -29,7 +29,7 @@ from scipy.optimize import brentq
 from fieldassembly.errors import InvalidFieldError, InvalidGeometryError, SimulationError
 from fieldassembly.geometry.part import Part
 from fieldassembly.geometry.pose import Pose, rotation_matrix
-from fieldassembly.physics.fields.base import Field
+from fieldassembly.physics.fields.base import Field, resultant_floats
 from fieldassembly.validators import integer, number, positive
 
 __all__ = [
@@ -289,19 +289,20 @@ class _System:
         self.inv_inertia = np.array([1.0 / p.inertia for p in self.parts])
         self.decay = np.array([damping / p.density for p in self.parts])
         self.length_scale = max(p.radius for p in self.parts)
+        self._constants = [(float(p.centroid[0]), float(p.centroid[1]), 1.0 / p.mass, 1.0 / p.inertia,
+                            damping / p.density) for p in self.parts]
 
     def rhs(self, t: float, y: np.ndarray) -> np.ndarray:
         out = np.empty_like(y)
+        state = y.tolist()
         for i, part in enumerate(self.parts):
-            s = y[STATE_SIZE * i:STATE_SIZE * (i + 1)]
-            pose = part.pose_from_centroid(s[:2], s[2])
-            w = self.field.wrench(part, pose, t)
-            k_rho = self.decay[i]
-            block = out[STATE_SIZE * i:STATE_SIZE * (i + 1)]
-            block[0:3] = s[3:6]
-            block[3] = w.force_world[0] * self.inv_mass[i] - k_rho * s[3]
-            block[4] = w.force_world[1] * self.inv_mass[i] - k_rho * s[4]
-            block[5] = w.torque * self.inv_inertia[i] - k_rho * s[5]
+            cx, cy, theta, vx, vy, omega = state[STATE_SIZE * i:STATE_SIZE * (i + 1)]
+            lx, ly, inv_mass, inv_inertia, k_rho = self._constants[i]
+            c, s = math.cos(theta), math.sin(theta)
+            # the frame pose that puts the centroid at (cx, cy): Part.pose_from_centroid, in floats
+            fx, fy, torque = resultant_floats(self.field, part, cx - (c * lx - s * ly), cy - (s * lx + c * ly), theta, t)
+            out[STATE_SIZE * i:STATE_SIZE * (i + 1)] = (vx, vy, omega, fx * inv_mass - k_rho * vx,
+                                                        fy * inv_mass - k_rho * vy, torque * inv_inertia - k_rho * omega)
         return out
 
     def distances(self, y: np.ndarray) -> np.ndarray:

@@ -78,7 +78,7 @@ from fieldassembly.physics.contact.pieces import _min_width, convex_pieces
 from fieldassembly.physics.contact.records import _CONTACT_COLUMNS, ContactPoint, ContactRun, _contact_points
 from fieldassembly.physics.contact.settings import ContactSettings
 from fieldassembly.physics.dynamics import STATE_SIZE
-from fieldassembly.physics.fields.base import Field, FieldSum
+from fieldassembly.physics.fields.base import Field, FieldSum, resultant_floats
 from fieldassembly.physics.fields.profiles import Profile
 from fieldassembly.validators import nonnegative, number, positive
 
@@ -454,9 +454,7 @@ def _run(engine: _Engine, fld: Field, y0: np.ndarray, t0: float, t1: float, marg
         for i, part in enumerate(engine.parts):
             c, s = cos(pth[i]), sin(pth[i])
             cx, cy = centroid[i]
-            pose = Pose(px[i] - (c * cx - s * cy), py[i] - (s * cx + c * cy), pth[i])
-            w = fld.wrench(part, pose, t)
-            out.extend((float(w.force_world[0]), float(w.force_world[1]), float(w.torque)))
+            out.extend(resultant_floats(fld, part, px[i] - (c * cx - s * cy), py[i] - (s * cx + c * cy), pth[i], t))
         return out
 
     forces = wrench_at(t0, xs, ys, ths)

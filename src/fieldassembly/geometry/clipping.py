@@ -49,15 +49,10 @@ def clip_points_halfplane(points: list, nx: float, ny: float, offset: float, dis
     Returns
     -------
     list of (float, float)
-        ``points`` itself when no point is beyond the line, an empty list when fewer than 3 points
-        remain, else the clipped ring.
+        The clipped ring in the input's orientation, or an empty list when fewer than 3 points remain.
     """
     if dist is None:
         dist = [nx * x + ny * y - offset for x, y in points]
-    if max(dist) <= 0.0:
-        return points
-    if min(dist) > 0.0:
-        return []
     out = _sutherland_hodgman(points, dist)
     return out if len(out) >= 3 else []
 
@@ -67,18 +62,27 @@ def _sutherland_hodgman(points: list, dist: list) -> list:
 
     Edge i runs from point i to point i + 1; it gives its start when that is inside (``dist <= 0``),
     then the crossing ``p_i + (p_j - p_i) d_i / (d_i - d_j)`` when its ends are on different sides.
+    The loop walks the edges from the last one (n - 1, 0) on and rotates that edge's crossing to the
+    end, so the output is the textbook order, point for point.
     """
     out: list = []
     append = out.append
-    for p, di, q, dj in zip(points, dist, points[1:] + points[:1], dist[1:] + dist[:1]):
-        if di <= 0.0:
-            append(p)
-            if dj <= 0.0:
+    p, dp = points[-1], dist[-1]
+    for q, dq in zip(points, dist):
+        if dp <= 0.0:
+            if dq <= 0.0:
+                append(q)
+                p, dp = q, dq
                 continue
-        elif dj > 0.0:
-            continue
-        t = di / (di - dj)
-        append((p[0] + (q[0] - p[0]) * t, p[1] + (q[1] - p[1]) * t))
+            t = dp / (dp - dq)
+            append((p[0] + (q[0] - p[0]) * t, p[1] + (q[1] - p[1]) * t))
+        elif dq <= 0.0:
+            t = dp / (dp - dq)
+            append((p[0] + (q[0] - p[0]) * t, p[1] + (q[1] - p[1]) * t))
+            append(q)
+        p, dp = q, dq
+    if (dist[-1] <= 0.0) != (dist[0] <= 0.0):
+        out.append(out.pop(0))
     return out
 
 

@@ -527,7 +527,6 @@ def test_two_point_contact_of_a_peg_in_a_slot():
         # start 1e-3 back along -x: B opens by 1e-3 sin(theta), A slides along its wall
         start = Pose(pose.x - 1e-3, pose.y, pose.theta)
         for mu in frictions:
-            prediction = _two_point_prediction(peg, theta, mu, push)
             jams = _jams(peg, theta, mu, push)
             run = simulate_contact([peg], Push(1.0, 0.0), state_from_pose(peg, start), 0.3, 0.0, 1.5,
                                    settings=ContactSettings(friction=mu), static_parts=[(block, Pose(0, 0, 0))])

@@ -14,11 +14,10 @@ from array import array
 import numpy as np
 
 from fieldassembly.errors import SimulationError
-from fieldassembly.geometry.pose import Pose
 from fieldassembly.interrupts import SignalLatch
 from fieldassembly.physics.contact.records import _CONTACT_COLUMNS, ContactPoint, ContactRun, _contact_points
 from fieldassembly.physics.dynamics import STATE_SIZE
-from fieldassembly.physics.fields.base import Field, FieldSum
+from fieldassembly.physics.fields.base import Field, FieldSum, resultant_floats
 from fieldassembly.physics.fields.profiles import Profile
 
 __all__ = ["run_steps"]
@@ -154,9 +153,7 @@ class _Stepper:
         for i, part in enumerate(self.engine.parts):
             c, s = cos(pth[i]), sin(pth[i])
             cx, cy = self.engine.centroid[i]
-            pose = Pose(px[i] - (c * cx - s * cy), py[i] - (s * cx + c * cy), pth[i])
-            w = self.fld.wrench(part, pose, t)
-            out.extend((float(w.force_world[0]), float(w.force_world[1]), float(w.torque)))
+            out.extend(resultant_floats(self.fld, part, px[i] - (c * cx - s * cy), py[i] - (s * cx + c * cy), pth[i], t))
         return out
 
     def field_is_off(self, t: float) -> bool:

@@ -255,7 +255,8 @@ def test_the_execution_verdict_follows_the_closed_form_end_pose():
     # has coasted to rest (the impulse over the damping), so gamma = 12.9 k / T1 brings it home. With
     # a = k / rho = 0.5 and T1 = 1, P1's leading edge ends the push at -5.5 + x1 = -2.75: it crosses
     # the line only while coasting.
-    tol = Tolerance(position=1e-3, orientation=2e-3)
+    # P2 rests at (8, 0), 3 from the centre of its half plane: its placement is not what this test judges
+    tol = Tolerance(position=1e-3, orientation=2e-3, placement=10.0)
     gamma = 12.9 * K / 1.0
     x1, v1 = push_from_rest(gamma, 1.0)
     assert -5.5 + x1 < 0.0

@@ -136,7 +136,7 @@ def test_the_viewer_draws_the_new_kind(nudged):
 
 
 def test_an_unknown_kind_is_a_planning_error():
-    with pytest.raises(PlanningError, match=r"expected one of curl, .*radial.*, got 'spiral'"):
+    with pytest.raises(PlanningError, match=r"expected one of .*\bcurl\b.*\bradial\b.*, got 'spiral'"):
         FieldKind.from_parameters("spiral", {})
     with pytest.raises(PlanningError, match="expected a FieldKind, got 'radial'"):
         StagePlan("s", "s", {"left": "radial"}, {}, "constant", 1.0, {}, {})

@@ -119,7 +119,7 @@ def test_the_new_stage_sits_between_the_others_which_keep_their_closed_forms(pro
     assert rotation.duration == pytest.approx(max(map(first_order_settle_time, betas)), rel=1e-9)
     # the dwell as its planner wrote it: 5 time units of radial holds about both origins
     assert dwell.duration == 5.0
-    assert {str(side): (str(f.kind), f.parameters) for side, f in dwell.fields.items()} == {
+    assert {str(side): (str(f), f.parameters) for side, f in dwell.fields.items()} == {
         "left": ("radial hold", {"beta_r": 1.0, "center": [-5.0, 0.0]}),
         "right": ("radial hold", {"beta_r": 1.0, "center": [5.0, 0.0]})}
     # the push, eq. (17) inverted: gamma = d k / G. P2 (a 4 x 3 block less a 1.5 x 1.2 slot at its

@@ -16,7 +16,7 @@ from fieldassembly.geometry.moments import Moments
 from fieldassembly.geometry.part import Part, PartAtPose
 from fieldassembly.geometry.pose import Pose
 from fieldassembly.physics.fields.base import Field, Wrench, _Confinable, _Lines, _points_world, _profile, _region
-from fieldassembly.physics.fields.profiles import Constant, Profile
+from fieldassembly.physics.fields.profiles import Constant, Profile, _time
 from fieldassembly.physics.fields.regions import Region
 from fieldassembly.validators import number, pair
 
@@ -46,7 +46,7 @@ class AffineField(_Confinable, Field):
         return part.clipped_moments(pose, self.region)
 
     def wrench(self, part: Part, pose, time: float) -> Wrench:
-        gain = self.profile.value_at(time)
+        gain = self.profile.value_at(_time(time))
         if gain == 0.0:
             return Wrench.zero()
         pose = Pose.coerce(pose)

@@ -29,7 +29,7 @@ from fieldassembly.errors import InvalidFieldError
 from fieldassembly.geometry.moments import Moments
 from fieldassembly.geometry.part import Part, PartAtPose
 from fieldassembly.geometry.pose import Pose
-from fieldassembly.physics.fields.profiles import Profile
+from fieldassembly.physics.fields.profiles import Profile, _time
 from fieldassembly.physics.fields.regions import Region, _intersect
 from fieldassembly.validators import describe
 
@@ -318,7 +318,7 @@ class FieldSum(Field):
 
     def wrench(self, part: Part, pose, time: float) -> Wrench:
         pose = Pose.coerce(pose)
-        fx, fy, torque = self._evaluation_plan.evaluate(PartAtPose(part, pose.x, pose.y, pose.theta, pose), time)
+        fx, fy, torque = self._evaluation_plan.evaluate(PartAtPose(part, pose.x, pose.y, pose.theta, pose), _time(time))
         return Wrench(np.array([fx, fy]), torque)
 
     def _plan_leaves(self, lines: _Lines) -> list:

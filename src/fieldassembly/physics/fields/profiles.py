@@ -26,6 +26,18 @@ def _times(t) -> np.ndarray:
         raise InvalidFieldError(f"time: expected a number or an array of numbers, got {describe(t)}") from None
 
 
+def _time(t) -> float:
+    """One time as a float, or InvalidFieldError naming what came (the resultants' entry check)."""
+    if type(t) is float:
+        return t
+    if not isinstance(t, (str, bytes)):
+        try:
+            return float(t)
+        except (TypeError, ValueError):
+            pass
+    raise InvalidFieldError(f"time: expected a number or an array of numbers, got {describe(t)}")
+
+
 # ----------------------------------------------------------------------------------------------
 # Time profiles
 # ----------------------------------------------------------------------------------------------

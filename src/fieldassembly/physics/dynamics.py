@@ -327,38 +327,45 @@ def _event_flags(event) -> tuple[bool, float]:
     return bool(getattr(event, "terminal", False)), float(getattr(event, "direction", 0.0))
 
 
-def _integrate(system: _System, y0: np.ndarray, t0: float, t1: float, settings: IntegratorSettings,
-               on_step=None, user_events=()):
-    """Integrate from t0 to t1 restarting at breakpoints and boundary crossings.
+class _Integration:
+    """One run of :func:`_integrate`: DOP853 stretches between breakpoints and boundary crossings.
 
-    Returns ``(times, states, dense, restarts, status, t_events, y_events)``: status 0 when t1 was
-    reached, 1 when a terminal user event stopped the run.
+    The run's record (times, states, dense pieces, events, user-event roots) grows as it goes;
+    :meth:`run` returns it.
     """
-    stops = sorted({t for t in system.field.breakpoints() if t0 < t < t1} | {t1})
-    times = [t0]
-    states = [y0.copy()]
-    dense: list = []
-    events: list[IntegrationEvent] = []
-    scale = system.length_scale
-    touch = 1e-9 * scale
-    atol = settings.atol * np.tile([scale, scale, 1.0, scale, scale, 1.0], len(system.parts))
-    t, y = t0, y0.copy()
-    restarts = 0
-    steps = 0
-    flags = [_event_flags(ev) for ev in user_events]
-    values = [float(ev(t0, y0)) for ev in user_events]
-    t_events: list[list[float]] = [[] for _ in user_events]
-    y_events: list[list[np.ndarray]] = [[] for _ in user_events]
 
-    def advance(solver) -> None:
+    def __init__(self, system: _System, y0: np.ndarray, t0: float, t1: float, settings: IntegratorSettings,
+                 on_step, user_events) -> None:
+        self.system, self.settings, self.t1 = system, settings, t1
+        self.on_step, self.user_events = on_step, tuple(user_events)
+        self.stops = sorted({t for t in system.field.breakpoints() if t0 < t < t1} | {t1})
+        self.times = [t0]
+        self.states = [y0.copy()]
+        self.dense: list = []
+        self.events: list[IntegrationEvent] = []
+        scale = system.length_scale
+        self.touch = 1e-9 * scale
+        self.atol = settings.atol * np.tile([scale, scale, 1.0, scale, scale, 1.0], len(system.parts))
+        self.t, self.y = t0, y0.copy()
+        self.restarts = 0
+        self.steps = 0
+        self.flags = [_event_flags(ev) for ev in self.user_events]
+        self.values = [float(ev(t0, y0)) for ev in self.user_events]
+        self.t_events: list[list[float]] = [[] for _ in self.user_events]
+        self.y_events: list[list[np.ndarray]] = [[] for _ in self.user_events]
+
+    def solver(self, t_a: float, y_a: np.ndarray, t_b: float) -> DOP853:
+        settings = self.settings
+        return DOP853(self.system.rhs, t_a, y_a, t_b, rtol=settings.rtol, atol=self.atol, max_step=settings.max_step)
+
+    def advance(self, solver) -> None:
         """One DOP853 step, within the step budget, with a failure turned into a SimulationError."""
-        nonlocal steps
-        steps += 1
-        if steps > settings.max_steps:
+        self.steps += 1
+        if self.steps > self.settings.max_steps:
             raise SimulationError(
-                f"the integrator used its budget of {settings.max_steps} steps and reached only t = {solver.t:.6g} "
-                f"of {t1:.6g}; the time scales of the fields, damping and durations are too far apart "
-                "(IntegratorSettings.max_steps)")
+                f"the integrator used its budget of {self.settings.max_steps} steps and reached only "
+                f"t = {solver.t:.6g} of {self.t1:.6g}; the time scales of the fields, damping and durations are too "
+                "far apart (IntegratorSettings.max_steps)")
         message = solver.step()
         if solver.status == "failed":
             raise SimulationError(f"integration failed at t = {solver.t:.6g}: {message or 'step size too small'}")
@@ -366,98 +373,121 @@ def _integrate(system: _System, y0: np.ndarray, t0: float, t1: float, settings: 
             raise SimulationError(f"integration failed at t = {solver.t:.6g}: the state is no longer finite "
                                   "(a pose or velocity overflowed)")
 
-    def record(t_prev, y_prev, t_new, y_new, interp) -> None:
-        """Record one step; locate user events on its dense output; stop at a terminal one."""
+    def user_roots(self, t_prev, t_new, y_new, interp) -> list[tuple[float, int, bool]]:
+        """The user events that changed sign over a step, located on its dense output."""
         found = []
-        for i, ev in enumerate(user_events):
+        for i, ev in enumerate(self.user_events):
             g1 = float(ev(t_new, y_new))
-            g0 = values[i]
-            terminal, direction = flags[i]
+            g0 = self.values[i]
+            terminal, direction = self.flags[i]
             rising, falling = g0 < 0.0 <= g1, g0 > 0.0 >= g1
             if (rising and direction >= 0) or (falling and direction <= 0):
                 root = brentq(lambda s, ev=ev: float(ev(s, interp(s))), t_prev, t_new, xtol=1e-14,
                               rtol=4 * np.finfo(float).eps) if g1 != 0.0 else t_new
                 found.append((root, i, terminal))
-            values[i] = g1
+            self.values[i] = g1
+        return found
+
+    def record(self, t_prev, y_prev, t_new, y_new, interp) -> None:
+        """Record one step; locate user events on its dense output; stop at a terminal one."""
+        found = self.user_roots(t_prev, t_new, y_new, interp)
         stop = min((root for root, _, terminal in found if terminal), default=None)
         for root, i, _ in sorted(found):
             if stop is None or root <= stop:
-                t_events[i].append(root)
-                y_events[i].append(np.asarray(interp(root), dtype=float))
+                self.t_events[i].append(root)
+                self.y_events[i].append(np.asarray(interp(root), dtype=float))
         if stop is not None:
             t_new, y_new = stop, np.asarray(interp(stop), dtype=float)
-        dense.append((t_prev, t_new, interp))
-        times.append(t_new)
-        states.append(np.array(y_new, dtype=float))
-        if on_step is not None:
-            on_step(t_prev, y_prev, t_new, y_new, interp)
+        self.dense.append((t_prev, t_new, interp))
+        self.times.append(t_new)
+        self.states.append(np.array(y_new, dtype=float))
+        if self.on_step is not None:
+            self.on_step(t_prev, y_prev, t_new, y_new, interp)
         if stop is not None:
             raise _Terminal
 
-    def run_plain(t_a, y_a, t_b):
+    def run_plain(self, t_a, y_a, t_b):
         """Integrate a stretch known to be free of crossings; record its steps."""
-        solver = DOP853(system.rhs, t_a, y_a, t_b, rtol=settings.rtol, atol=atol,
-                        max_step=settings.max_step)
+        solver = self.solver(t_a, y_a, t_b)
         while solver.status == "running":
             t_prev, y_prev = solver.t, solver.y.copy()
-            advance(solver)
-            record(t_prev, y_prev, solver.t, solver.y.copy(), solver.dense_output())
+            self.advance(solver)
+            self.record(t_prev, y_prev, solver.t, solver.y.copy(), solver.dense_output())
         return solver.y.copy()
 
-    status = 0
-    try:
-        for t_stop in stops:
-            signs = np.sign(system.distances(y))
-            while t < t_stop:
-                solver = DOP853(system.rhs, t, y, t_stop, rtol=settings.rtol, atol=atol,
-                                max_step=settings.max_step)
-                crossed = False
-                while solver.status == "running":
-                    t_prev, y_prev = solver.t, solver.y.copy()
-                    advance(solver)
-                    new_d = system.distances(solver.y)
-                    new_signs = np.sign(new_d)
-                    changed = np.flatnonzero((new_signs != signs) & (new_signs != 0))
-                    if changed.size == 0:
-                        record(t_prev, y_prev, solver.t, solver.y.copy(), solver.dense_output())
-                        signs = np.where(new_signs != 0, new_signs, signs)
-                        continue
-                    interp = solver.dense_output()
-                    t_cross = solver.t
-                    for idx in changed:
-                        f = lambda s, idx=idx: system.distances(interp(s))[idx]
-                        fa, fb = f(t_prev), f(solver.t)
-                        if fa == 0.0 or fa * fb > 0:
-                            continue
-                        root = brentq(f, t_prev, solver.t, xtol=1e-14, rtol=4 * np.finfo(float).eps)
-                        t_cross = min(t_cross, root)
-                    restarts += 1
-                    if restarts > settings.max_restarts:
-                        raise SimulationError(
-                            f"more than {settings.max_restarts} boundary restarts before t = {t_cross:.6g}; "
-                            "a part is chattering on a region boundary"
-                        )
-                    if t_cross > t_prev:
-                        y = run_plain(t_prev, y_prev, t_cross)
-                    else:
-                        y = y_prev
-                    t = t_cross
-                    at_cross = system.distances(y)
-                    near = np.abs(at_cross) <= touch
-                    signs = np.where(near & (new_signs != 0), new_signs, np.sign(at_cross))
-                    signs = np.where(signs == 0, new_signs, signs)
-                    events.append(IntegrationEvent(t, "boundary", "a vertex crossed a region boundary"))
-                    crossed = True
-                    break
-                if not crossed:
-                    t, y = solver.t, solver.y.copy()
-            if t_stop < t1:
-                events.append(IntegrationEvent(t_stop, "breakpoint", "field profile kink"))
-    except _Terminal:
-        status = 1
-    return (np.asarray(times), np.asarray(states), tuple(dense), tuple(events), status,
-            tuple(np.asarray(v, dtype=float) for v in t_events),
-            tuple(np.asarray(v, dtype=float).reshape(len(v), len(y0)) for v in y_events))
+    def first_crossing(self, solver, t_prev: float, changed) -> float:
+        """The earliest time in the last step at which a boundary distance in ``changed`` is zero."""
+        interp = solver.dense_output()
+        t_cross = solver.t
+        for idx in changed:
+            f = lambda s, idx=idx: self.system.distances(interp(s))[idx]
+            fa, fb = f(t_prev), f(solver.t)
+            if fa == 0.0 or fa * fb > 0:
+                continue
+            root = brentq(f, t_prev, solver.t, xtol=1e-14, rtol=4 * np.finfo(float).eps)
+            t_cross = min(t_cross, root)
+        return t_cross
+
+    def restart_at(self, t_prev, y_prev, t_cross: float, new_signs) -> np.ndarray:
+        """Integrate up to a crossing and restart there; the boundary signs to watch from then on."""
+        self.restarts += 1
+        if self.restarts > self.settings.max_restarts:
+            raise SimulationError(
+                f"more than {self.settings.max_restarts} boundary restarts before t = {t_cross:.6g}; "
+                "a part is chattering on a region boundary"
+            )
+        self.y = self.run_plain(t_prev, y_prev, t_cross) if t_cross > t_prev else y_prev
+        self.t = t_cross
+        at_cross = self.system.distances(self.y)
+        near = np.abs(at_cross) <= self.touch
+        signs = np.where(near & (new_signs != 0), new_signs, np.sign(at_cross))
+        self.events.append(IntegrationEvent(self.t, "boundary", "a vertex crossed a region boundary"))
+        return np.where(signs == 0, new_signs, signs)
+
+    def to_stop(self, t_stop: float) -> None:
+        """Integrate up to a breakpoint (or the end), restarting at every boundary crossing."""
+        signs = np.sign(self.system.distances(self.y))
+        while self.t < t_stop:
+            solver = self.solver(self.t, self.y, t_stop)
+            crossed = False
+            while solver.status == "running":
+                t_prev, y_prev = solver.t, solver.y.copy()
+                self.advance(solver)
+                new_signs = np.sign(self.system.distances(solver.y))
+                changed = np.flatnonzero((new_signs != signs) & (new_signs != 0))
+                if changed.size == 0:
+                    self.record(t_prev, y_prev, solver.t, solver.y.copy(), solver.dense_output())
+                    signs = np.where(new_signs != 0, new_signs, signs)
+                    continue
+                signs = self.restart_at(t_prev, y_prev, self.first_crossing(solver, t_prev, changed), new_signs)
+                crossed = True
+                break
+            if not crossed:
+                self.t, self.y = solver.t, solver.y.copy()
+
+    def run(self):
+        status = 0
+        try:
+            for t_stop in self.stops:
+                self.to_stop(t_stop)
+                if t_stop < self.t1:
+                    self.events.append(IntegrationEvent(t_stop, "breakpoint", "field profile kink"))
+        except _Terminal:
+            status = 1
+        size = len(self.states[0])
+        return (np.asarray(self.times), np.asarray(self.states), tuple(self.dense), tuple(self.events), status,
+                tuple(np.asarray(v, dtype=float) for v in self.t_events),
+                tuple(np.asarray(v, dtype=float).reshape(len(v), size) for v in self.y_events))
+
+
+def _integrate(system: _System, y0: np.ndarray, t0: float, t1: float, settings: IntegratorSettings,
+               on_step=None, user_events=()):
+    """Integrate from t0 to t1 restarting at breakpoints and boundary crossings.
+
+    Returns ``(times, states, dense, restarts, status, t_events, y_events)``: status 0 when t1 was
+    reached, 1 when a terminal user event stopped the run.
+    """
+    return _Integration(system, y0, t0, t1, settings, on_step, user_events).run()
 
 
 def simulate(part: Part, field: Field, pose, damping: float, duration: float,

@@ -35,7 +35,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from fieldassembly.assembly.planning.kinds import FieldGains, _take
+from fieldassembly.assembly.planning.kinds.base import FieldGains, _take
 from fieldassembly.assembly.planning.plan import AssemblyPlan, StageKind, StagePlan
 from fieldassembly.assembly.problem import ROLES, AssemblyProblem, Role
 from fieldassembly.errors import PlanningError

@@ -25,7 +25,7 @@ from fieldassembly.app.cli import main
 from fieldassembly.errors import InvalidFieldError, ScenarioError, SimulationError
 from fieldassembly.io.loading import MAX_NODES, parse_yaml
 from fieldassembly.io.outputs import MANIFEST, PARTIAL_MARKER
-from fieldassembly.io.scenario import example_text
+from fieldassembly.io.scenario import MAX_VERTICES, example_text
 from tests.conftest import contact_free_example, snapshot
 
 BASE = yaml.safe_load(example_text("rectangle_in_slot"))
@@ -97,10 +97,12 @@ CASES = [
      "nested"),
     ("a recursive alias", {"rec.yaml": "damping: &a [*a]\n"}, ["validate", "rec.yaml"], 2, "recursive YAML alias"),
     ("too many vertices", {"many.yaml": changed(["parts", "inserting", "vertices"],
-                                                np.round(np.c_[np.cos(np.linspace(0, 6.28, 10_001, endpoint=False)),
-                                                               np.sin(np.linspace(0, 6.28, 10_001, endpoint=False))],
+                                                np.round(np.c_[np.cos(np.linspace(0, 6.28, MAX_VERTICES + 1,
+                                                                                  endpoint=False)),
+                                                               np.sin(np.linspace(0, 6.28, MAX_VERTICES + 1,
+                                                                                  endpoint=False))],
                                                          6).tolist())},
-     ["validate", "many.yaml"], 2, "at most 10000 are allowed"),
+     ["validate", "many.yaml"], 2, f"at most {MAX_VERTICES} are allowed"),
     ("--workers above the CPU count", {}, ["montecarlo", "--trials", "5", "--out", "mc", "--workers", "4096"], 2,
      "add --oversubscribe"),
     ("a sweep of 1e10 grid points", {}, ["sweep", "-g", "damping=0.1:1:1e10", "--out", "sw"], 2,
@@ -113,9 +115,10 @@ CASES = [
      "integrator.rtol"),
     ("rtol and atol 1e300", {"s.yaml": changed(["integrator"], {"rtol": 1e300, "atol": 1e300})}, ["run", "s.yaml"],
      2, "integrator.rtol"),
-    ("rotation_tau 1e300 (plan)", {"s.yaml": changed(["planner"], {"rotation_tau": 1e300})}, ["plan", "s.yaml"], 2,
+    # the planner's time scales are limited to [1e-100, 1e100] (issue 21); at the edge the stage budget refuses
+    ("rotation_tau 1e100 (plan)", {"s.yaml": changed(["planner"], {"rotation_tau": 1e100})}, ["plan", "s.yaml"], 2,
      "stage 'rotation': it would last"),
-    ("rotation_tau 1e300 (validate)", {"s.yaml": changed(["planner"], {"rotation_tau": 1e300})},
+    ("rotation_tau 1e100 (validate)", {"s.yaml": changed(["planner"], {"rotation_tau": 1e100})},
      ["validate", "s.yaml"], 2, "the budget is 10000"),
     ("damping 1e10", {"s.yaml": changed(["damping"], 1e10)}, ["plan", "s.yaml"], 2, "stage 'centering'"),
     ("damping 1e-300", {"s.yaml": changed(["damping"], 1e-300)}, ["validate", "s.yaml"], 2,

@@ -17,6 +17,7 @@ from fieldassembly.assembly.planning import plan_assembly
 from fieldassembly.errors import FieldAssemblyError, ScenarioError
 from fieldassembly.io.scenario import (
     DEFAULT_EXAMPLE,
+    MAX_VERTICES,
     example_text,
     list_examples,
     load_example,
@@ -144,8 +145,8 @@ SCHEMA_CASES = [
     (dict(tolerance__orientation=4.0), "tolerance.orientation: input should be less than or equal to 3.14159"),
     (dict(tolerance__overlap=1.0), "tolerance.overlap: input should be less than 1"),
     (dict(parts__inserting__pose=[0.0, 1.0]), "parts.inserting.pose: list should have at least 3 items"),
-    (dict(parts__inserting__vertices=[[math.cos(t), math.sin(t)] for t in np.linspace(0, 6.28, 10_001)]),
-     "parts.inserting: the part has 10001 vertices (holes included); at most 10000 are allowed"),
+    (dict(parts__inserting__vertices=[[math.cos(t), math.sin(t)] for t in np.linspace(0, 6.28, MAX_VERTICES + 1)]),
+     f"parts.inserting: the part has {MAX_VERTICES + 1} vertices (holes included); at most {MAX_VERTICES} are allowed"),
 ]
 
 CHECK_CASES = [

@@ -14,12 +14,13 @@
     ├── UncertaintyError (ValueError)       studies: bad uncertainty bounds, goals or starts
     ├── MonteCarloError (ValueError)        studies: a bad Monte Carlo model, grid or backend
     │   └── StoreError                      a result store that does not belong to the run being
-    │                                       resumed (the message names the settings that differ)
+    │                                       resumed (the message names the settings that differ), was
+    │                                       edited (a chunk's checksum), is a link, or cannot be written
     ├── ScenarioError (ValueError)          file format: a scenario file that is unreadable, malformed
     │                                       or inconsistent; the message starts with the key path
     └── OutputError (ValueError)            jobs: an output path that is refused (it holds a user's
-        │                                   files, is a file, a link, '.', '..', home or root) or that
-        │                                   cannot be written
+        │                                   files, is a file, a link, '.', '..', home or root, another
+        │                                   command is writing there) or that cannot be written
         └── ViewerDataError                 an interactive viewer page that cannot be built: a field
                                             it cannot draw exactly, a malformed event, or a run report
                                             that is unreadable or disagrees with its re-execution
@@ -77,8 +78,8 @@ class MonteCarloError(FieldAssemblyError, ValueError):
 
 
 class StoreError(MonteCarloError):
-    """A Monte Carlo result store that cannot be resumed by this run: the message names the setting
-    that differs."""
+    """A Monte Carlo result store that cannot be resumed or written by this run: the message names the
+    setting that differs, the chunk that was edited, the link, or the write that failed."""
 
 
 class ScenarioError(FieldAssemblyError, ValueError):

@@ -11,7 +11,10 @@ Exit codes (the contract, also in the README and tested for every command):
 * 130 — interrupted (Ctrl-C, SIGTERM or SIGHUP); one line, saying how to resume where that applies.
 
 No traceback reaches the user unless ``--debug`` is given. Progress goes to stderr, so ``--json``
-output on stdout stays machine-readable.
+output on stdout stays machine-readable. What reaches the terminal from user input (a part's name,
+a path) has its control characters removed, and never passes through rich's markup. Numerical
+warnings (overflow, invalid values) are collected and reported once, in one line: after the output,
+or at the end of the error line.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from __future__ import annotations
 import functools
 import json
 import math
+import re
 import signal
 import sys
 import traceback
@@ -28,6 +32,7 @@ from typing import Optional
 
 import typer
 from rich.console import Console
+from rich.text import Text
 from typer.exceptions import TyperException
 
 from fieldassembly.app import jobs
@@ -41,8 +46,29 @@ app = typer.Typer(
     no_args_is_help=True,
     pretty_exceptions_enable=False,
 )
-err = Console(stderr=True, highlight=False, soft_wrap=True)
-out = Console(highlight=False, soft_wrap=True)
+_CONTROL = re.compile("[\x00-\x08\x0b-\x1f\x7f-\x9f\u200e\u200f\u2028\u2029\u202a-\u202e\u2066-\u2069]")
+"""Characters that move the cursor, recolour or reorder the terminal: C0 and C1 controls (tab and newline
+excepted), DEL, and the bidirectional overrides."""
+
+
+def clean(text: str) -> str:
+    """``text`` without terminal control characters (:data:`_CONTROL`): user strings reach the terminal inert.
+
+    >>> clean("peg\x1b[31m\r")
+    'peg[31m'
+    """
+    return _CONTROL.sub("", text)
+
+
+class _Console(Console):
+    """A console whose printed text never carries control characters."""
+
+    def print(self, *objects, **kwargs):  # type: ignore[override]
+        super().print(*(clean(o) if isinstance(o, str) else o for o in objects), **kwargs)
+
+
+err = _Console(stderr=True, highlight=False, soft_wrap=True)
+out = _Console(highlight=False, soft_wrap=True)
 
 EXIT_OK = 0
 EXIT_FAILED = 1
@@ -81,7 +107,12 @@ def _options(debug: bool = typer.Option(False, "--debug", help="Show the traceba
 
 
 def _status(message: str):
-    return err.status(message, spinner="dots")
+    return err.status(Text(clean(message)), spinner="dots")
+
+
+def _show(status):
+    """A progress callback that shows a job's message as plain text (never as rich markup)."""
+    return lambda message: status.update(Text(clean(str(message))))
 
 
 ScenarioArg = typer.Argument(None, help="Scenario file (.yaml, .yml or .toml). Omit to use the default example.",
@@ -94,7 +125,7 @@ ViewerOpt = typer.Option(True, "--viewer/--no-viewer", help="Write the interacti
 
 
 def _print_json(data) -> None:
-    out.print_json(json.dumps(jobs.to_jsonable(data)))
+    out.print_json(json.dumps(jobs.to_jsonable(data)), ensure_ascii=True)
 
 
 @_command
@@ -108,7 +139,7 @@ def run(scenario: Optional[Path] = ScenarioArg, example: Optional[str] = Example
     sc = jobs.load(scenario, example)
     claim = jobs.claim_output_directory(out_dir, "run", overwrite=overwrite)
     with _status("starting") as status:
-        outcome = jobs.run_assembly(sc, claim, gif=gif, progress=lambda m: status.update(m), viewer=viewer)
+        outcome = jobs.run_assembly(sc, claim, gif=gif, progress=_show(status), viewer=viewer)
     if as_json:
         _print_json(outcome.report)
     else:
@@ -132,7 +163,7 @@ def view(source: Path = typer.Argument(..., help="A folder written by 'fieldasse
          overwrite: bool = typer.Option(False, "--overwrite", help="Replace the run folder's own viewer.html.")) -> None:
     """Rebuild viewer.html from a run's outputs: re-executes the report's scenario and checks it matches."""
     with _status("starting") as status:
-        outcome = jobs.rebuild_viewer(source, out_file, overwrite=overwrite, progress=lambda m: status.update(m))
+        outcome = jobs.rebuild_viewer(source, out_file, overwrite=overwrite, progress=_show(status))
     out.print(f"re-executed {outcome.report_path}: every stage end pose within {outcome.difference:.1e} of the "
               f"report; wrote {outcome.page}", markup=False)
 
@@ -319,8 +350,10 @@ def montecarlo(scenario: Optional[Path] = ScenarioArg, example: Optional[str] = 
     sc = jobs.load(scenario, example)
     job = jobs.prepare_montecarlo(sc, out_dir, trials=trials, seed=seed, chunk_size=chunk_size, resume=resume,
                                   overwrite=overwrite)
-    outcome = _run_with_progress(job, job.spec.trials, "trials", lambda advance: jobs.run_montecarlo(
-        job, workers=workers, backend=backend, scheduler=scheduler, on_chunk=advance, viewers=viewer))
+    # the workers start (and a Dask scheduler answers) before anything is written or the progress bar shows
+    with jobs.compute_backend(backend, workers, scheduler) as compute:
+        outcome = _run_with_progress(job, job.spec.trials, "trials", lambda advance: jobs.run_montecarlo(
+            job, on_chunk=advance, viewers=viewer, compute=compute))
     summary = outcome.summary
     if as_json:
         _print_json(outcome.to_dict())
@@ -366,8 +399,9 @@ def sweep(scenario: Optional[Path] = ScenarioArg, example: Optional[str] = Examp
     sc = jobs.load(scenario, example)
     job = jobs.prepare_sweep(sc, grids, out_dir, trials=trials, seed=seed, chunk_size=chunk_size, resume=resume,
                              overwrite=overwrite)
-    outcome = _run_with_progress(job, job.spec.trials * job.points, "sweep", lambda advance: jobs.run_sweep(
-        job, workers=workers, backend=backend, scheduler=scheduler, on_chunk=advance))
+    with jobs.compute_backend(backend, workers, scheduler) as compute:
+        outcome = _run_with_progress(job, job.spec.trials * job.points, "sweep", lambda advance: jobs.run_sweep(
+            job, on_chunk=advance, compute=compute))
     rows = outcome.points
     if as_json:
         _print_json(rows)
@@ -381,12 +415,35 @@ def sweep(scenario: Optional[Path] = ScenarioArg, example: Optional[str] = Examp
 
 
 def _one_line(message: str) -> str:
-    text = " ".join(str(message).split())
+    text = " ".join(clean(str(message)).split())
     return text if len(text) <= MESSAGE_LIMIT else text[:MESSAGE_LIMIT] + "…"
 
 
 def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt
+
+
+def _numerical(caught: list) -> list:
+    return [w for w in caught if issubclass(w.category, RuntimeWarning)]
+
+
+def _warnings_note(caught: list) -> str:
+    """`` (N numerical warnings, the first: ...)`` for the end of an error line, or nothing."""
+    numerical = _numerical(caught)
+    if not numerical:
+        return ""
+    first = numerical[0]
+    return (f" ({len(numerical)} numerical warning{'s' if len(numerical) > 1 else ''} on the way, the first: "
+            f"{_one_line(str(first.message))[:120]})")
+
+
+def _report_warnings(caught: list) -> None:
+    """One stderr line for the numerical warnings of a command that ended normally, if there were any."""
+    numerical = _numerical(caught)
+    if numerical:
+        print(f"warning: {len(numerical)} numerical warning{'s' if len(numerical) > 1 else ''} (overflow or "
+              f"invalid values) during the command, the first: {_one_line(str(numerical[0].message))[:120]} "
+              f"({Path(numerical[0].filename).name}:{numerical[0].lineno}); check the results", file=sys.stderr)
 
 
 def main(argv: Optional[list[str]] = None) -> int:
@@ -404,13 +461,16 @@ def main(argv: Optional[list[str]] = None) -> int:
                 signal.signal(sig, _raise_interrupt)
     except ValueError:
         on_main_thread = False
+    caught: list = []
     try:
-        with warnings.catch_warnings():
-            # a numerical warning in this package's code is a bug to report, not a line of noise
-            warnings.filterwarnings("error", category=RuntimeWarning, module="fieldassembly")
+        with warnings.catch_warnings(record=True) as caught:
+            # numerical warnings (overflow, invalid values) are collected, and reported once at the end
+            warnings.simplefilter("always", RuntimeWarning)
             result = app(args=args, prog_name="fieldassembly", standalone_mode=False)
+        _report_warnings(caught)
         return result if isinstance(result, int) else EXIT_OK
     except typer.Exit as exc:
+        _report_warnings(caught)
         return exc.exit_code
     except typer.Abort:
         print("interrupted; nothing was written", file=sys.stderr)
@@ -426,7 +486,7 @@ def main(argv: Optional[list[str]] = None) -> int:
     except (FieldAssemblyError, UserError) as exc:
         if _state["debug"]:
             traceback.print_exc()
-        print(f"error: {_one_line(str(exc))}", file=sys.stderr)
+        print(f"error: {_one_line(str(exc))}{_warnings_note(caught)}", file=sys.stderr)
         return EXIT_USER_ERROR
     except Interrupted as exc:
         print(_one_line(str(exc)), file=sys.stderr)
@@ -451,6 +511,10 @@ def main(argv: Optional[list[str]] = None) -> int:
               file=sys.stderr)
         return EXIT_INTERNAL
     finally:
+        # the output folders' one-writer locks end with the command (the module is loaded if any was taken)
+        outputs = sys.modules.get("fieldassembly.io.outputs")
+        if outputs is not None:
+            outputs.release_output_locks()
         if on_main_thread:
             for sig, handler in previous.items():
                 signal.signal(sig, handler)

@@ -39,6 +39,7 @@ __all__ = [
     "allowed_centroids",
     "worst_offset",
     "RATE_RANGE",
+    "ANGLE_LIMIT",
 ]
 
 
@@ -79,6 +80,9 @@ ROLES = (Role.INSERTING, Role.INSERTED)
 SIDES = (Side.LEFT, Side.RIGHT)
 
 RATE_RANGE = (1e-100, 1e100)
+ANGLE_LIMIT = 1000.0
+"""Largest magnitude of an angle of a problem (radians): beyond it, adding a turn of a few radians to
+an angle loses digits that the orientation tolerance (at least 1e-9) needs."""
 """Damping rates k/rho the closed forms can evaluate without overflow (any unit system fits inside)."""
 
 
@@ -144,6 +148,12 @@ class Tolerance:
             object.__setattr__(self, name, positive(getattr(self, name), f"tolerance.{name}", PlanningError))
 
 
+def _check_angle(theta: float, where: str) -> None:
+    if not abs(theta) <= ANGLE_LIMIT:
+        raise PlanningError(f"{where}: expected an angle within ±{ANGLE_LIMIT:g} rad (angles repeat every 2 pi), "
+                            f"got {theta:.6g}")
+
+
 @dataclass(frozen=True)
 class AssemblySpec:
     """Where the parts go: P2's orientation, and P1's frame in P2's frame when assembled."""
@@ -155,6 +165,8 @@ class AssemblySpec:
         object.__setattr__(self, "relative_pose", Pose.coerce(self.relative_pose))
         object.__setattr__(self, "inserted_theta", number(self.inserted_theta, "assembly.inserted_theta",
                                                           PlanningError))
+        _check_angle(self.inserted_theta, "assembly.inserted_theta")
+        _check_angle(self.relative_pose.theta, "assembly.relative_pose")
 
     def inserting_target(self, inserted_pose: Pose) -> Pose:
         """P1's assembled frame pose when P2's frame is at ``inserted_pose``."""
@@ -209,6 +221,9 @@ class AssemblyProblem:
             object.__setattr__(self, "inserting_sensed_theta", self.inserting_pose.theta)
         if self.inserted_sensed_theta is None:
             object.__setattr__(self, "inserted_sensed_theta", self.inserted_pose.theta)
+        for role in ROLES:
+            _check_angle(self.pose(role).theta, f"parts.{role}.pose")
+            _check_angle(self.sensed_theta(role), f"parts.{role}.sensed_theta")
         sides = {self.side_of(Role.INSERTING), self.side_of(Role.INSERTED)}
         if len(sides) != 2:
             raise PlanningError(

@@ -67,21 +67,45 @@ def _cross2(u: np.ndarray, v: np.ndarray) -> float:
 
 
 def drop_collinear(ring: np.ndarray, rel: float = 1e-12) -> np.ndarray:
-    """Remove repeated vertices, and vertices where an open ring runs straight on, from ``ring``."""
-    pts = [p for i, p in enumerate(ring) if i == 0 or not np.array_equal(p, ring[i - 1])]
+    """Remove repeated vertices, and vertices where an open ring runs straight on, from ``ring``.
+
+    A vertex runs straight on when its two edges turn by less than ``rel`` (relative) and do not fold
+    back. Each round removes, at once, every other vertex of each run of such vertices (never two
+    neighbours, whose tests depend on each other), until none is left or three vertices remain: a
+    few vectorized rounds even for a ring of thousands of collinear vertices.
+    """
+    pts = np.asarray(ring, dtype=float).reshape(-1, 2)
+    if len(pts) > 1:
+        pts = pts[np.r_[True, np.any(pts[1:] != pts[:-1], axis=1)]]
     if len(pts) > 1 and np.array_equal(pts[0], pts[-1]):
-        pts.pop()
-    changed = True
-    while changed and len(pts) > 3:
-        changed = False
-        for i in range(len(pts)):
-            p, q, r = pts[i - 1], pts[i], pts[(i + 1) % len(pts)]
-            u, v = q - p, r - q
-            if abs(_cross2(u, v)) <= rel * float(np.hypot(*u) * np.hypot(*v)) and float(u @ v) >= 0:
-                pts.pop(i)
-                changed = True
-                break
-    return np.asarray(pts, dtype=float)
+        pts = pts[:-1]
+    while len(pts) > 3:
+        u = pts - np.roll(pts, 1, axis=0)
+        v = np.roll(pts, -1, axis=0) - pts
+        cross = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+        straight = (np.abs(cross) <= rel * np.hypot(u[:, 0], u[:, 1]) * np.hypot(v[:, 0], v[:, 1])) & \
+            (np.einsum("ij,ij->i", u, v) >= 0)
+        if not straight.any():
+            break
+        drop = _every_other(straight)
+        excess = int(drop.sum()) - (len(pts) - 3)
+        if excess > 0:
+            drop[np.flatnonzero(drop)[-excess:]] = False
+        pts = pts[~drop]
+    return pts
+
+
+def _every_other(flags: np.ndarray) -> np.ndarray:
+    """Every other element (the first, third, ...) of each cyclic run of True in ``flags``."""
+    n = len(flags)
+    if flags.all():
+        return np.arange(n) % 2 == 0 if n % 2 == 0 else np.arange(n) % 2 == 1
+    shift = int(np.argmin(flags))            # a False element: no run wraps past the start of the rotation
+    f = np.roll(flags, -shift)
+    index = np.arange(n)
+    starts = f & ~np.r_[False, f[:-1]]
+    run_start = np.maximum.accumulate(np.where(starts, index, 0))
+    return np.roll(f & ((index - run_start) % 2 == 0), shift)
 
 
 def is_convex(ring: np.ndarray) -> bool:
@@ -311,23 +335,45 @@ def minkowski_sum_convex(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return drop_collinear(np.asarray(out))
 
 
-def minkowski_sum(a: Polygon | MultiPolygon, b: Polygon | MultiPolygon) -> Polygon | MultiPolygon:
+def minkowski_sum(a: Polygon | MultiPolygon, b: Polygon | MultiPolygon,
+                  max_pairs: int | None = None) -> Polygon | MultiPolygon:
     """``{p + q : p in a, q in b}`` for polygons, convex or not, with or without holes.
 
-    Each operand is decomposed by :func:`convex_decomposition`, every convex pair is summed by
-    :func:`minkowski_sum_convex`, and the sums are unioned.
+    Each operand is decomposed by :func:`convex_decomposition`, every convex pair is summed (as
+    :func:`minkowski_sum_convex` would), and the sums are unioned. The work grows with the number of
+    pairs, the product of the two piece counts.
+
+    Raises
+    ------
+    InvalidGeometryError
+        More than ``max_pairs`` convex pairs (when a budget is given).
     """
     pieces_a = convex_decomposition(a)
     pieces_b = convex_decomposition(b)
+    if max_pairs is not None and len(pieces_a) * len(pieces_b) > max_pairs:
+        raise InvalidGeometryError(f"a Minkowski sum of {len(pieces_a)} x {len(pieces_b)} convex pieces: "
+                                   f"{len(pieces_a) * len(pieces_b)} pairs, more than the budget of {max_pairs}")
+    # the sum of two convex pieces is the convex hull of their vertex sums (the same set as
+    # minkowski_sum_convex's merged edges): every pair's hull is taken at once by GEOS, in batches
+    # of about _SUM_BATCH points, instead of pair by pair in Python
+    b_points = np.concatenate(pieces_b)
+    b_sizes = np.array([len(p) for p in pieces_b])
+    b_owner = np.repeat(np.arange(len(pieces_b)), b_sizes)
+    per_a = max(1, _SUM_BATCH // max(len(b_points), 1))
     sums = []
-    for pa in pieces_a:
-        for pb in pieces_b:
-            poly = Polygon(minkowski_sum_convex(pa, pb))
-            if not poly.is_valid:
-                # near-degenerate pieces: the hull of the vertex sums is the same convex set
-                poly = shapely.MultiPoint((pa[:, None, :] + pb[None, :, :]).reshape(-1, 2)).convex_hull
-            sums.append(poly)
+    for first in range(0, len(pieces_a), per_a):
+        batch = pieces_a[first:first + per_a]
+        points, owners = [], []
+        for k, pa in enumerate(batch):
+            points.append((b_points[:, None, :] + pa[None, :, :]).reshape(-1, 2))
+            owners.append(np.repeat(b_owner + k * len(pieces_b), len(pa)))
+        hulls = shapely.convex_hull(shapely.multipoints(np.concatenate(points), indices=np.concatenate(owners)))
+        sums.append(shapely.union_all([h for h in hulls if isinstance(h, Polygon) and h.area > 0.0]))
     return clean(shapely.unary_union(sums), scene_scale(a, b))
+
+
+_SUM_BATCH = 500_000
+"""Vertex sums per batch of :func:`minkowski_sum` (8 MB of coordinates; each batch is unioned at once)."""
 
 
 def swept_translation(polygon: Polygon, delta) -> Polygon:

@@ -11,7 +11,16 @@ Every limit here is documented in ``docs/scenario.md`` ("Limits"):
 * aliases are limited: at most :data:`MAX_ALIASES` of them, at most :data:`MAX_NODES` nodes once
   every alias is expanded (a "billion laughs" file is refused before anything is built), and at
   most :data:`MAX_DEPTH` levels of nesting;
-* TOML is read with :mod:`tomllib` under the same size, depth and node limits.
+* TOML is read with :mod:`tomllib` under the same size, depth and node limits;
+* integers have at most :data:`MAX_INTEGER_DIGITS` digits.
+
+Every budget bounds time as well as memory, because it is checked *while* the text is read, never
+only after: YAML is parsed by libyaml (PyYAML's C parser, where it is installed) and composed here,
+counting nodes and depth as they come, so a file is refused after at most :data:`MAX_NODES` nodes;
+TOML is scanned once, linearly, before :mod:`tomllib` sees it (strings and comments set aside), and
+refused if a key has more than :data:`MAX_DEPTH` dotted parts (tomllib builds such a key in time
+quadratic in its length) or if it has more separators than :data:`MAX_NODES` values can need.
+``docs/scenario.md`` (Limits) gives the time each budget bounds.
 
 Errors never embed the input's text or ``repr`` beyond a short, bounded excerpt.
 """
@@ -43,21 +52,31 @@ __all__ = [
     "MAX_ALIASES",
     "MAX_NODES",
     "MAX_DEPTH",
+    "MAX_INTEGER_DIGITS",
+    "MAX_SCENARIO_BYTES_OVERRIDE",
     "scenario_size_limit",
     "read_text_file",
     "parse_yaml",
     "parse_toml",
     "parse_text",
+    "check_tree",
 ]
 
 MAX_SCENARIO_BYTES = 4 * 1024 * 1024
 """Largest scenario file read, in bytes, unless ``FIELDASSEMBLY_MAX_SCENARIO_BYTES`` says otherwise."""
 MAX_ALIASES = 1000
 """Most YAML aliases (``*name``) in one file."""
-MAX_NODES = 1_000_000
-"""Most YAML or TOML nodes (scalars, lists, mappings) once every alias is expanded."""
+MAX_NODES = 200_000
+"""Most YAML or TOML nodes (scalars, lists, mappings) once every alias is expanded.
+
+Two parts at the vertex limit need about 3 x 2 x 10,000 nodes; reading this many takes about a
+second with libyaml (docs/scenario.md, Limits)."""
 MAX_DEPTH = 64
-"""Deepest nesting of lists and mappings."""
+"""Deepest nesting of lists and mappings, and most dotted parts of one TOML key."""
+MAX_INTEGER_DIGITS = 64
+"""Most digits of an integer (2^63, the largest seed, has 19)."""
+MAX_SCENARIO_BYTES_OVERRIDE = 64 * 1024 * 1024
+"""Largest byte limit ``FIELDASSEMBLY_MAX_SCENARIO_BYTES`` may set."""
 
 SIZE_VARIABLE = "FIELDASSEMBLY_MAX_SCENARIO_BYTES"
 
@@ -67,12 +86,11 @@ def scenario_size_limit() -> int:
     raw = os.environ.get(SIZE_VARIABLE)
     if raw is None:
         return MAX_SCENARIO_BYTES
-    try:
-        value = int(raw)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise ScenarioError(f"{SIZE_VARIABLE}: expected a whole number of bytes >= 1, got {describe(raw)}")
+    text = raw.strip()
+    value = int(text) if text.isdigit() and len(text) <= 20 else 0
+    if not 1 <= value <= MAX_SCENARIO_BYTES_OVERRIDE:
+        raise ScenarioError(f"{SIZE_VARIABLE}: expected a whole number of bytes in [1, {MAX_SCENARIO_BYTES_OVERRIDE}], "
+                            f"got {describe(raw, 40)}")
     return value
 
 
@@ -149,6 +167,9 @@ class _Constructor12(SafeConstructor):
 
     def construct_yaml_int(self, node):  # type: ignore[override]
         value = self.construct_scalar(node)
+        if len(value.lstrip("+-")) > MAX_INTEGER_DIGITS:
+            raise ScenarioError(f"line {node.start_mark.line + 1}: an integer of {len(value)} digits; integers have at "
+                                f"most {MAX_INTEGER_DIGITS} (docs/scenario.md, Limits)")
         if value.startswith("0o"):
             return int(value[2:], 8)
         if value.startswith("0x"):
@@ -188,7 +209,7 @@ _Constructor12.add_constructor("tag:yaml.org,2002:map", _Constructor12.construct
 
 
 class _Composer12(Composer):
-    """A composer that counts aliases and nesting while it builds the node graph."""
+    """A composer that counts aliases, nodes and nesting while it builds the node graph."""
 
     def compose_node(self, parent, index):  # type: ignore[override]
         if self.check_event(yaml.AliasEvent):
@@ -197,6 +218,12 @@ class _Composer12(Composer):
                 mark = self.peek_event().start_mark
                 raise ScenarioError(f"line {mark.line + 1}: more than {MAX_ALIASES} YAML aliases; "
                                     "aliases are limited (docs/scenario.md, Limits)")
+        else:
+            self.node_count += 1
+            if self.node_count > MAX_NODES:
+                mark = self.peek_event().start_mark
+                raise ScenarioError(f"line {mark.line + 1}: more than {MAX_NODES} values; scenario files are "
+                                    "limited (docs/scenario.md, Limits)")
         self.depth += 1
         if self.depth > MAX_DEPTH:
             mark = self.peek_event().start_mark
@@ -209,7 +236,7 @@ class _Composer12(Composer):
 
 
 class _Loader12(Reader, Scanner, Parser, _Composer12, _Constructor12, _Resolver12):
-    """Safe YAML loader: YAML 1.2 scalars, limited aliases and depth, no Python tags."""
+    """Safe YAML loader: YAML 1.2 scalars, limited aliases, nodes and depth, no Python tags."""
 
     def __init__(self, stream):
         Reader.__init__(self, stream)
@@ -219,7 +246,29 @@ class _Loader12(Reader, Scanner, Parser, _Composer12, _Constructor12, _Resolver1
         _Constructor12.__init__(self)
         _Resolver12.__init__(self)
         self.alias_count = 0
+        self.node_count = 0
         self.depth = 0
+
+
+try:
+    from yaml._yaml import CParser
+except ImportError:  # PyYAML built without libyaml: the pure-Python loader, about 6 times slower
+    _CLoader12 = None
+else:
+    class _CLoader12(_Composer12, CParser, _Constructor12, _Resolver12):
+        """:class:`_Loader12` with libyaml's scanner and parser; this module's composer comes first in
+        the bases, so that nodes, aliases and depth are still counted as the events arrive."""
+
+        def __init__(self, stream):
+            CParser.__init__(self, stream)
+            _Composer12.__init__(self)
+            _Constructor12.__init__(self)
+            _Resolver12.__init__(self)
+            self.alias_count = 0
+            self.node_count = 0
+            self.depth = 0
+
+_YAML_LOADER = _CLoader12 or _Loader12
 
 
 def _expanded_size(root) -> int:
@@ -254,7 +303,7 @@ def _expanded_size(root) -> int:
 
 def parse_yaml(text: str, source: str = "scenario") -> Any:
     """Parse YAML text with the YAML 1.2 core schema and the limits of this module."""
-    loader = _Loader12(text)
+    loader = _YAML_LOADER(text)
     try:
         node = loader.get_single_node()
         if node is None:
@@ -268,6 +317,9 @@ def parse_yaml(text: str, source: str = "scenario") -> Any:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        if "nesting depth" in problem:  # libyaml's own limit (1000 levels), met while it looks ahead
+            raise ScenarioError(f"{source}: nested more than {MAX_DEPTH} levels deep{where}; nesting is limited "
+                                "(docs/scenario.md, Limits)") from None
         raise ScenarioError(f"{source}: malformed YAML{where}: {describe(problem, 120)[1:-1]}") from None
     except RecursionError:
         raise ScenarioError(f"{source}: nested too deeply; nesting is limited to {MAX_DEPTH} levels") from None
@@ -275,8 +327,14 @@ def parse_yaml(text: str, source: str = "scenario") -> Any:
         loader.dispose()
 
 
-def _check_tree(data: Any, source: str) -> None:
-    """Depth and size limits on parsed data (TOML has no aliases, but may nest deeply)."""
+def check_tree(data: Any, source: str) -> None:
+    """Depth and size limits on parsed data (TOML, JSON: no aliases, but they may nest deeply).
+
+    Raises
+    ------
+    ScenarioError
+        More than :data:`MAX_NODES` values, or nesting deeper than :data:`MAX_DEPTH`.
+    """
     count = 0
     stack = [(data, 1)]
     while stack:
@@ -294,15 +352,51 @@ def _check_tree(data: Any, source: str) -> None:
             stack.extend((v, depth + 1) for v in value)
 
 
+# strings and comments of TOML, in the order a TOML reader tries them; each alternative is linear
+_TOML_SKIPPED = re.compile(r'''
+    """(?:[^"\\]|\\.|"(?!""))*"""(?:""?)?     # multi-line basic string
+  | \'\'\'(?:[^\']|\'(?!\'\'))*\'\'\'(?:\'\'?)?   # multi-line literal string
+  | "(?:[^"\\\n]|\\.)*"                       # basic string
+  | \'[^\'\n]*\'                                # literal string
+  | \#[^\n]*                                    # comment
+''', re.VERBOSE | re.DOTALL)
+# a key of more than MAX_DEPTH dotted parts, starting where a key can start
+_TOML_LONG_KEY = re.compile(r"(?:^|(?<=[\s\[{,]))(?:[^\s\[\]{},=.]+[ \t]*\.[ \t]*){%d}" % MAX_DEPTH)
+
+
+def _scan_toml(text: str, source: str) -> None:
+    """Refuse, in one linear pass, TOML whose parse would not be bounded by the node and depth budgets.
+
+    Strings and comments are replaced by one placeholder character first, so that what they contain
+    is never taken for keys or separators.
+    """
+    bare = _TOML_SKIPPED.sub(lambda m: "" if m.group(0).startswith("#") else "s", text)
+    long_key = _TOML_LONG_KEY.search(bare)
+    if long_key:
+        line = bare.count("\n", 0, long_key.start()) + 1
+        raise ScenarioError(f"{source}: line {line}: a key of more than {MAX_DEPTH} dotted parts; nesting is limited "
+                            "(docs/scenario.md, Limits)")
+    # every value, table or dotted key part needs a separator, dot or bracket of its own (at most two
+    # nodes each): their count bounds the nodes, and the work of tomllib, before it starts
+    separators = sum(bare.count(c) for c in ",=[{.")
+    if separators > MAX_NODES:
+        raise ScenarioError(f"{source}: more than {MAX_NODES} values; scenario files are limited "
+                            "(docs/scenario.md, Limits)")
+
+
 def parse_toml(text: str, source: str = "scenario") -> Any:
     """Parse TOML text under the depth and size limits of this module."""
+    _scan_toml(text, source)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{source}: malformed TOML: {describe(str(exc), 120)[1:-1]}") from None
     except RecursionError:
         raise ScenarioError(f"{source}: nested too deeply; nesting is limited to {MAX_DEPTH} levels") from None
-    _check_tree(data, source)
+    except ValueError as exc:  # an integer beyond Python's digit limit for conversions
+        raise ScenarioError(f"{source}: unreadable TOML value ({describe(str(exc), 80)[1:-1]}); integers have at "
+                            f"most {MAX_INTEGER_DIGITS} digits (docs/scenario.md, Limits)") from None
+    check_tree(data, source)
     return data
 
 

@@ -17,11 +17,27 @@ or failed run leaves nothing half-written behind. A partial folder left by a pro
 killed (SIGKILL) is removed the next time a command writes beside it; SIGINT and SIGTERM clean up
 at once. Symbolic links are never followed into deletion: an entry is replaced or unlinked as a
 link, never through it.
+
+**Every output is in the manifest before it is in the folder**, so a command interrupted at any
+instant leaves a folder that holds only what its manifest lists (and this module's temporary files
+of listed outputs, ``.NAME.fieldassembly-tmp-XXXX``, which are recognized as ours): the same
+command can always ``--resume`` or ``--overwrite`` it.
+
+**One writer per folder.** A claim holds an advisory lock (``fcntl.flock``) on its folder until the
+command ends; a second command claiming the same folder is refused at once (:class:`OutputError`).
+The lock is a file in a private folder of this user's runtime directory (``$XDG_RUNTIME_DIR`` or
+the system's temporary folder, :func:`lock_directory`), named after the folder's canonical path and
+removed when it is released: nothing is ever created in, or left behind beside, a user's folders.
+Since the lock binds only this tool, a file that a user (or any other program) puts into the folder
+while a command runs is never replaced: the folder is checked again before anything is moved in.
 """
 
 from __future__ import annotations
 
 import contextlib
+import errno
+import fcntl
+import hashlib
 import json
 import math
 import os
@@ -31,7 +47,7 @@ import signal
 import stat
 import tempfile
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator
 
@@ -45,6 +61,8 @@ __all__ = [
     "OutputClaim",
     "as_claim",
     "claim_output_directory",
+    "lock_directory",
+    "release_output_locks",
     "output_directory",
     "record_outputs",
     "remove_previous_outputs",
@@ -60,6 +78,9 @@ MANIFEST = ".fieldassembly-outputs.json"
 
 PARTIAL_MARKER = ".fieldassembly-partial"
 """Marker file inside a temporary folder: proof that this tool made it and may delete it."""
+
+TEMPORARY_TAG = ".fieldassembly-tmp-"
+"""Part of the name of a file being written atomically: ``.NAME.fieldassembly-tmp-XXXX`` beside NAME."""
 
 _MANIFEST_LIMIT = 1_000_000
 _WALK_LIMIT = 100_000
@@ -177,16 +198,160 @@ class OutputClaim:
         The command whose outputs go there (``run``, ``preimage``, ``montecarlo``, ...).
     previous : tuple of str
         Relative paths of this command's earlier outputs found there, which may be replaced.
+    lock : FolderLock or None
+        The folder's one-writer lock, held from the claim until :meth:`release` (or the end of the
+        command line's command); not part of the claim's value.
     """
 
     path: Path
     command: str
     previous: tuple[str, ...]
+    lock: "FolderLock | None" = field(default=None, compare=False, repr=False)
+
+    def release(self) -> None:
+        """Give up the folder's lock (a later write through this claim takes it again)."""
+        if self.lock is not None:
+            self.lock.release()
+
+    def __enter__(self) -> "OutputClaim":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        """A job holds its claim in a ``with`` block: the lock is released however the job ends."""
+        self.release()
+
+
+# ----------------------------------------------------------------------------------------------
+# One writer per folder
+# ----------------------------------------------------------------------------------------------
+
+
+def lock_directory() -> Path:
+    """This user's private folder of output-folder locks (created with mode 0700 when missing).
+
+    ``$XDG_RUNTIME_DIR/fieldassembly-locks`` where that is a folder of this user, else
+    ``fieldassembly-locks-UID`` in the system's temporary folder.
+
+    Raises
+    ------
+    OutputError
+        The folder exists but is not a real folder owned by this user (refusing to lock through it).
+    """
+    runtime = os.environ.get("XDG_RUNTIME_DIR")
+    base = None
+    if runtime and os.path.isabs(runtime):
+        with contextlib.suppress(OSError):
+            info = os.lstat(runtime)
+            if stat.S_ISDIR(info.st_mode) and info.st_uid == os.getuid():
+                base = Path(runtime) / "fieldassembly-locks"
+    if base is None:
+        base = Path(tempfile.gettempdir()) / f"fieldassembly-locks-{os.getuid()}"
+    with contextlib.suppress(FileExistsError):
+        os.mkdir(base, 0o700)
+    info = os.lstat(base)
+    if not stat.S_ISDIR(info.st_mode) or info.st_uid != os.getuid() or info.st_mode & 0o022:
+        raise OutputError(f"{base}: the folder of fieldassembly's output locks is not a private folder of this user; "
+                          "remove it, or set XDG_RUNTIME_DIR to a private folder")
+    return base
+
+
+def _canonical(folder: Path) -> str:
+    """The folder's absolute path with every symbolic link of its existing part resolved."""
+    absolute = Path(os.path.abspath(folder))
+    missing: list[str] = []
+    probe = absolute
+    while not os.path.lexists(probe) and probe != probe.parent:
+        missing.append(probe.name)
+        probe = probe.parent
+    return str(Path(os.path.realpath(probe)).joinpath(*reversed(missing)))
+
+
+class FolderLock:
+    """The advisory lock of one output folder, held by this process (shared by its claims there)."""
+
+    def __init__(self, key: str, path: Path, fd: int):
+        self.key, self.path, self.fd, self.holders = key, path, fd, 1
+
+    def release(self) -> None:
+        """Drop one holder; the last one removes the lock file and unlocks."""
+        if self.fd is None:
+            return
+        self.holders -= 1
+        if self.holders > 0:
+            return
+        _LOCKS.pop(self.key, None)
+        with contextlib.suppress(OSError):
+            os.unlink(self.path)     # while still locked: a waiting process then finds a stale inode, see _acquire
+        with contextlib.suppress(OSError):
+            os.close(self.fd)
+        self.fd = None
+
+
+_LOCKS: dict[str, FolderLock] = {}
+
+
+def _acquire(folder: Path) -> FolderLock:
+    """Lock ``folder`` for this process, or raise OutputError at once when another process holds it."""
+    key = _canonical(folder)
+    held = _LOCKS.get(key)
+    if held is not None:
+        held.holders += 1
+        return held
+    try:
+        path = lock_directory() / (hashlib.sha256(key.encode("utf-8", "surrogateescape")).hexdigest()[:32] + ".lock")
+    except OSError as exc:
+        raise OutputError(f"{_describe(folder)}: cannot lock the folder ({exc.strerror or exc})") from None
+    for _ in range(100):
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o600)
+        except OSError as exc:
+            raise OutputError(f"{_describe(folder)}: cannot lock the folder ({exc.strerror or exc})") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as exc:
+            os.close(fd)
+            if exc.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                raise OutputError(f"{_describe(folder)}: another fieldassembly command is writing into this folder; "
+                                  "wait until it ends, or choose another --out") from None
+            raise OutputError(f"{_describe(folder)}: cannot lock the folder ({exc.strerror or exc})") from None
+        # the holder before us may have removed the file after we opened it: then ours is stale
+        try:
+            same = os.path.samestat(os.fstat(fd), os.stat(path, follow_symlinks=False))
+        except FileNotFoundError:
+            same = False
+        if same:
+            with contextlib.suppress(OSError):
+                os.ftruncate(fd, 0)
+                os.write(fd, f"{os.getpid()} {key}\n".encode("utf-8", "surrogateescape"))
+            lock = FolderLock(key, path, fd)
+            _LOCKS[key] = lock
+            return lock
+        os.close(fd)
+    raise OutputError(f"{_describe(folder)}: cannot lock the folder (its lock file keeps changing)")
+
+
+def release_output_locks() -> None:
+    """Release every output-folder lock this process holds (the command line does at the end of a command)."""
+    for lock in list(_LOCKS.values()):
+        lock.holders = 1
+        lock.release()
+
+
+def _locked(claim: OutputClaim) -> OutputClaim:
+    """The claim with its folder's lock held again if it was released (a claim reused after its job)."""
+    if claim.lock is not None and claim.lock.fd is not None:
+        return claim
+    lock = _acquire(claim.path)
+    object.__setattr__(claim, "lock", lock)
+    return claim
 
 
 def claim_output_directory(path: str | Path, command: str, overwrite: bool = False,
                            resume: bool = False) -> OutputClaim:
-    """Check that ``path`` may receive ``command``'s outputs, without touching anything.
+    """Check that ``path`` may receive ``command``'s outputs, and take its one-writer lock.
+
+    Nothing in or beside the folder is touched; the lock (see the module docstring) is held until
+    :meth:`OutputClaim.release`, :func:`release_output_locks` or the end of the process.
 
     Parameters
     ----------
@@ -208,26 +373,46 @@ def claim_output_directory(path: str | Path, command: str, overwrite: bool = Fal
     OutputError
         The path is special (see the module docstring), or the folder holds something this
         command did not write, or earlier outputs are there and neither ``overwrite`` nor
-        ``resume`` was given.
+        ``resume`` was given, or another command holds the folder's lock.
     """
     folder = Path(path)
     _refuse_special(folder)
-    if not folder.exists():
-        if resume:
-            raise OutputError(f"{_describe(folder)}: there is no earlier run to resume there")
-        return OutputClaim(folder, command, ())
-    entries = [e for e in _entries(folder)]
+    lock = _acquire(folder)
+    try:
+        previous = _check_claim(folder, command, overwrite, resume)
+    except BaseException:
+        lock.release()
+        raise
+    return OutputClaim(folder, command, previous, lock)
+
+
+def _ours(folder: Path, files) -> set[str]:
+    """What a folder whose manifest lists ``files`` may hold: those files, their folders, the manifest, and
+    the temporary files of any of them (left by a command killed while writing one)."""
+    listed = {MANIFEST, *files}
+    ours = set(listed)
+    ours |= {p.as_posix() for f in files for p in Path(f).parents if p != Path(".")}
+    for entry in _entries(folder):
+        parent, _, name = entry.rpartition("/")
+        if name.startswith(".") and TEMPORARY_TAG in name:
+            target = name[1:name.index(TEMPORARY_TAG)]
+            if (f"{parent}/{target}" if parent else target) in listed:
+                ours.add(entry)
+    return ours
+
+
+def _check_claim(folder: Path, command: str, overwrite: bool, resume: bool) -> tuple[str, ...]:
+    """The earlier outputs of ``command`` in ``folder`` that the claim may replace; raise if it may not."""
+    entries = [e for e in _entries(folder)] if folder.exists() else []
     if not entries:
         if resume:
             raise OutputError(f"{_describe(folder)}: there is no earlier run to resume there")
-        return OutputClaim(folder, command, ())
+        return ()
     manifest = _read_manifest(folder)
     if manifest is None:
         raise OutputError(f"{_describe(folder)}: the folder holds files this tool did not write "
                           f"(for example {entries[0]!r}); choose a new or empty folder")
-    ours = {MANIFEST, *manifest["files"]}
-    # folders that contain only our files are ours too
-    ours |= {Path(f).parent.as_posix() for f in manifest["files"] if Path(f).parent != Path(".")}
+    ours = _ours(folder, manifest["files"])
     foreign = [e for e in entries if e not in ours]
     if foreign:
         raise OutputError(f"{_describe(folder)}: the folder holds files this tool did not write "
@@ -240,7 +425,8 @@ def claim_output_directory(path: str | Path, command: str, overwrite: bool = Fal
             else "--overwrite to replace them"
         raise OutputError(f"{_describe(folder)}: the folder holds earlier outputs of 'fieldassembly {command}'; "
                           f"add {hint}")
-    return OutputClaim(folder, command, tuple(sorted(manifest["files"])))
+    stale = sorted(e for e in ours - {MANIFEST, *manifest["files"]} if TEMPORARY_TAG in e)
+    return tuple(sorted(manifest["files"])) + tuple(stale)
 
 
 def as_claim(out: "OutputClaim | str | Path", command: str) -> OutputClaim:
@@ -261,14 +447,34 @@ def record_outputs(claim: OutputClaim, files: list[str]) -> None:
     """Create the claimed folder if needed and record ``files`` (relative paths) as this command's.
 
     Monte Carlo runs write their store into the folder as they go, so they record the files first
-    and add to the record as more are written.
+    and add to the record as more are written: a file is always listed before it exists.
+
+    Raises
+    ------
+    OutputError
+        One of ``files`` is not yet this command's and something is already there: a user's file
+        that appeared while the command ran, which is never replaced.
     """
-    claim.path.mkdir(parents=True, exist_ok=True)
-    known = set(claim.previous)
+    _locked(claim)
+    try:
+        claim.path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{_describe(claim.path)}: cannot create the folder ({exc.strerror or exc})") from None
+    known = {f for f in claim.previous if TEMPORARY_TAG not in f}
     manifest = _read_manifest(claim.path)
     if manifest is not None and manifest.get("command") == claim.command:
         known |= set(manifest["files"])
+    _check_paths(claim.path, set(files) - known)
+    for rel in sorted(set(files) - known):
+        if os.path.lexists(claim.path / rel):
+            raise OutputError(_appeared(claim.path, rel))
     _write_manifest(claim.path, claim.command, sorted(known | set(files)))
+
+
+def _appeared(folder: Path, rel: str) -> str:
+    return (f"{_describe(folder)}: {rel[:200]!r} appeared in the folder while this command ran; it is not "
+            "replaced, and this command's outputs were not written (move it away and run again, or choose "
+            "another --out)")
 
 
 _PARTIAL = re.compile(r"^\.(?P<name>.+)\.partial-(?P<pid>\d+)-[A-Za-z0-9_]+$")
@@ -318,6 +524,7 @@ def output_directory(claim: OutputClaim) -> Iterator[Path]:
     files. On any error, including KeyboardInterrupt, the temporary folder is removed and the
     claimed folder is left exactly as it was.
     """
+    _locked(claim)
     final = claim.path
     parent = Path(os.path.abspath(final)).parent
     created: list[Path] = []
@@ -344,9 +551,14 @@ def output_directory(claim: OutputClaim) -> Iterator[Path]:
         yield tmp
         (tmp / PARTIAL_MARKER).unlink()
         new_files = [e for e in _entries(tmp) if (tmp / e).is_file()]
-        if not final.exists():
+        if not os.path.lexists(final):
             _write_manifest(tmp, claim.command, new_files)
-            os.rename(tmp, final)
+            try:
+                os.rename(tmp, final)
+            except OSError as exc:
+                if exc.errno not in (errno.EEXIST, errno.ENOTEMPTY):
+                    raise
+                raise OutputError(_appeared(final.parent, final.name)) from None
         else:
             _move_into(tmp, final, new_files, claim)
             shutil.rmtree(tmp, ignore_errors=True)
@@ -412,11 +624,41 @@ def _move_into(tmp: Path, final: Path, new_files: list[str], claim: OutputClaim)
     replaced one of our subfolders is refused before anything is moved (writing or deleting through it
     would touch files we did not create).
     """
+    _refuse_special(final)
     _check_paths(final, set(new_files) | set(claim.previous))
-    for rel in new_files:
-        target = final / rel
-        target.parent.mkdir(parents=True, exist_ok=True)
-        os.replace(tmp / rel, target)
+    # the folder is checked again: a file that appeared while the command ran is never replaced
+    ours = _ours(final, claim.previous)
+    for rel in _entries(final):
+        if rel not in ours:
+            raise OutputError(_appeared(final, rel))
+    # listed before they are in place: a command stopped while moving leaves only listed files
+    _write_manifest(final, claim.command, sorted({f for f in claim.previous if TEMPORARY_TAG not in f} | set(new_files)))
+    previous = set(claim.previous)
+    linked = []
+    try:
+        for rel in new_files:
+            target = final / rel
+            target.parent.mkdir(parents=True, exist_ok=True)
+            if rel in previous:
+                os.replace(tmp / rel, target)
+                continue
+            try:
+                os.link(tmp / rel, target, follow_symlinks=False)   # never replaces what is there
+            except FileExistsError:
+                raise OutputError(_appeared(final, rel)) from None
+            except OSError:   # a file system without hard links: check, then move (a narrow race remains)
+                if os.path.lexists(target):
+                    raise OutputError(_appeared(final, rel)) from None
+                os.rename(tmp / rel, target)
+                linked.append(target)
+                continue
+            linked.append(target)
+            os.unlink(tmp / rel)
+    except OutputError:
+        for target in linked:
+            with contextlib.suppress(OSError):
+                os.unlink(target)
+        raise
     remove_previous_outputs(claim, keep=new_files)
     _write_manifest(final, claim.command, new_files)
 
@@ -469,12 +711,15 @@ def write_text_atomic(path: str | Path, text: str, exclusive: bool = False) -> P
     path = Path(path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}{TEMPORARY_TAG}", dir=path.parent)
     except OSError as exc:
         raise OutputError(f"{path}: cannot write there ({exc.strerror or exc})") from None
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                fh.write(text)
+        except OSError as exc:   # a full disk, a file size limit: one line, and the temporary file goes
+            raise OutputError(f"{path}: cannot write there ({exc.strerror or exc})") from None
         os.chmod(tmp, 0o666 & ~_umask())
         if exclusive:
             try:

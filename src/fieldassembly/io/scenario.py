@@ -17,10 +17,10 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from fieldassembly.assembly.planning import PlannerSettings
-from fieldassembly.assembly.problem import AssemblyProblem, AssemblySpec, Tolerance, Workspace
+from fieldassembly.assembly.problem import ANGLE_LIMIT, AssemblyProblem, AssemblySpec, Tolerance, Workspace
 from fieldassembly.errors import FieldAssemblyError, ScenarioError
 from fieldassembly.geometry.part import Part
 from fieldassembly.geometry.pose import Pose
@@ -31,6 +31,9 @@ from fieldassembly.physics.contact.settings import ContactSettings
 from fieldassembly.validators import describe
 
 __all__ = [
+    "MAX_VERTICES",
+    "MAX_HOLES",
+    "MAX_ANGLE",
     "Scenario",
     "load_scenario",
     "parse_scenario",
@@ -41,18 +44,48 @@ __all__ = [
 ]
 
 
-MAX_VERTICES = 10_000
-"""Most vertices of one part, shell and holes together (``docs/scenario.md``, Limits)."""
+MAX_VERTICES = 2_000
+"""Most vertices of one part, shell and holes together (``docs/scenario.md``, Limits): a part at the limit
+with every other vertex reflex plans, runs and gets its uncertainty analysis in about 25 s of CPU time."""
+MAX_HOLES = 100
+"""Most holes of one part (``docs/scenario.md``, Limits)."""
 MAX_TRIALS = 10_000_000
 """Most Monte Carlo trials of one run or one sweep point."""
 RESOLUTION = 1e-9
 """Smallest tolerance accepted, relative to the workspace size (position) or in radians."""
 
+MAX_ANGLE = ANGLE_LIMIT
+"""Largest magnitude of an angle in a scenario, in radians (angles repeat every 2 pi; beyond this the
+sum of a large angle and a small turn loses digits that the orientation tolerance needs)."""
+SCALE_RANGE = (1e-100, 1e100)
+"""Range of the planner's stiffness and time scales, like the damping rate's (``docs/scenario.md``)."""
+
 Finite = Annotated[float, Field(allow_inf_nan=False, strict=True)]
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False, strict=True)]
 Point = Annotated[list[Finite], Field(min_length=2, max_length=2)]
 NonNegativeFinite = Annotated[float, Field(ge=0, allow_inf_nan=False, strict=True)]
-PoseList = Annotated[list[Finite], Field(min_length=3, max_length=3)]
+
+
+def _within(low: float, high: float):
+    """A check that a number lies in [low, high], with a message that prints both ends in %g."""
+    def check(value: float) -> float:
+        if not low <= value <= high:
+            raise ValueError(f"expected a number in [{low:g}, {high:g}], got {value:.6g}")
+        return value
+    return AfterValidator(check)
+
+
+Angle = Annotated[float, Field(allow_inf_nan=False, strict=True), _within(-MAX_ANGLE, MAX_ANGLE)]
+Scale = Annotated[float, Field(allow_inf_nan=False, strict=True), _within(*SCALE_RANGE)]
+
+
+def _pose_angle(pose: list[float]) -> list[float]:
+    if abs(pose[2]) > MAX_ANGLE:
+        raise ValueError(f"the angle (the third value) must lie within ±{MAX_ANGLE:g} rad, got {pose[2]:.6g}")
+    return pose
+
+
+PoseList = Annotated[list[Finite], Field(min_length=3, max_length=3), AfterValidator(_pose_angle)]
 
 
 class _Strict(BaseModel):
@@ -86,6 +119,10 @@ class PartSpec(_Strict):
     @classmethod
     def _bounded(cls, data):
         if isinstance(data, dict):
+            holes = data.get("holes")
+            if isinstance(holes, list) and len(holes) > MAX_HOLES:
+                raise ValueError(f"the part has {len(holes)} holes; at most {MAX_HOLES} holes are allowed "
+                                 "(docs/scenario.md, Limits)")
             count = 0
             for key in ("vertices", "holes"):
                 value = data.get(key)
@@ -101,7 +138,7 @@ class PartSpec(_Strict):
     shape: ShapeSpec | None = None
     density: Positive = 1.0
     pose: PoseList
-    sensed_theta: Finite | None = None
+    sensed_theta: Angle | None = None
     name: str | None = None
 
     @model_validator(mode="after")
@@ -119,7 +156,7 @@ class PartsSpec(_Strict):
 
 
 class AssemblySpecModel(_Strict):
-    inserted_theta: Finite = 0.0
+    inserted_theta: Angle = 0.0
     relative_pose: PoseList
 
 
@@ -136,9 +173,9 @@ class ContactSpec(_Strict):
 
 
 class PlannerSpec(_Strict):
-    radial_stiffness: Positive = 1.0
-    rotation_tau: Positive = 1.0
-    push_tau: Positive = 1.0
+    radial_stiffness: Scale = 1.0
+    rotation_tau: Scale = 1.0
+    push_tau: Scale = 1.0
     settle_fraction: Annotated[float, Field(gt=0, lt=1, strict=True)] = 0.1
     hold_during_rotation: bool = True
     adjust: bool = True
@@ -147,7 +184,7 @@ class PlannerSpec(_Strict):
 
 class IntegratorSpec(_Strict):
     rtol: Annotated[float, Field(ge=1e-13, le=1e-2, allow_inf_nan=False, strict=True)] = 1e-11
-    atol: Annotated[float, Field(gt=0, le=1e-2, allow_inf_nan=False, strict=True)] = 1e-12
+    atol: Annotated[float, Field(allow_inf_nan=False, strict=True), _within(1e-100, 1e-2)] = 1e-12
 
 
 Distribution = Literal["gaussian", "bounded"]

@@ -201,6 +201,10 @@ def centering_overshoot(density: float, damping: float, stiffness: float = 1.0) 
     return math.exp(-k * math.pi / (2.0 * rho * lam))
 
 
+MAX_SWINGS = 1e9
+"""Most half-oscillations an underdamped centering may take to settle (beyond, its timing has no digits left)."""
+
+
 def centering_settle_time(x0: float, tolerance: float, density: float, damping: float,
                           stiffness: float = 1.0, v0: float = 0.0) -> float:
     """The time after which ``|x(t)| <= tolerance`` for good.
@@ -237,14 +241,20 @@ def centering_settle_time(x0: float, tolerance: float, density: float, damping: 
         if amp <= tol:
             if excess(0.0) <= 0:
                 return 0.0
-            return optimize.brentq(excess, 0.0, t_e, xtol=1e-13)
-        n_last = math.floor(math.log(amp / tol) / (a * half))
+            return _crossing(excess, 0.0, t_e, x0, tol, k, rho, beta, rtol=None)
+        swings = math.log(amp / tol) / (a * half)
+        if swings > MAX_SWINGS:
+            raise InvalidFieldError(
+                f"centering settle time: the offset {x0:g} would swing about {swings:.3g} times before it stays "
+                f"within {tol:g} (damping {k:g}, density {rho:g}, stiffness {beta:g}); far too lightly damped to plan "
+                f"(at most {MAX_SWINGS:g} swings)")
+        n_last = math.floor(swings)
         t_lo = t_e + n_last * half
         for _ in range(SETTLE_DOUBLINGS):
             if not excess(t_lo + half) > 0:
                 break
             t_lo += half
-        return optimize.brentq(excess, t_lo, t_lo + half, xtol=1e-13, rtol=1e-15)
+        return _crossing(excess, t_lo, t_lo + half, x0, tol, k, rho, beta)
     mu = math.sqrt(max(a * a - beta / rho, 0.0))
     # the slow rate a - mu, written as w0²/(a + mu) so that it does not cancel to 0 when a >> w0
     slow = (beta / rho) / (a + mu) if regime == "overdamped" else a
@@ -267,7 +277,19 @@ def centering_settle_time(x0: float, tolerance: float, density: float, damping: 
     if above.size == 0:
         return 0.0
     i = above[-1]
-    return optimize.brentq(excess, grid[i], grid[i + 1], xtol=1e-13, rtol=1e-15)
+    return _crossing(excess, grid[i], grid[i + 1], x0, tol, k, rho, beta)
+
+
+def _crossing(excess, t_a: float, t_b: float, x0, tol, k, rho, beta, rtol: float | None = 1e-15) -> float:
+    """The root of ``excess`` in [t_a, t_b]; an InvalidFieldError where rounding has lost the bracket."""
+    try:
+        if rtol is None:
+            return optimize.brentq(excess, t_a, t_b, xtol=1e-13)
+        return optimize.brentq(excess, t_a, t_b, xtol=1e-13, rtol=rtol)
+    except ValueError:
+        raise InvalidFieldError(
+            f"centering settle time: the settling of the offset {x0:g} to {tol:g} cannot be resolved in double "
+            f"precision near t = {t_a:.6g} (damping {k:g}, density {rho:g}, stiffness {beta:g})") from None
 
 
 # ----------------------------------------------------------------------------------------------

@@ -28,6 +28,7 @@ from scipy.optimize import brentq
 
 from fieldassembly.errors import InvalidFieldError, InvalidGeometryError, SimulationError
 from fieldassembly.geometry.part import Part
+from fieldassembly.geometry.polygons import drop_collinear
 from fieldassembly.geometry.pose import Pose, rotation_matrix
 from fieldassembly.physics.fields.base import Field
 from fieldassembly.validators import integer, number, positive
@@ -284,7 +285,14 @@ class _System:
         self.field = fld
         self.damping = damping
         self.lines = fld.boundaries()
-        self.vertices = [np.vstack([p.vertices_local, *p.holes_local]) - p.centroid for p in self.parts]
+        # the wrench has a kink where a vertex crosses a boundary line, except at a vertex where the ring
+        # runs straight on: such vertices are left out of the crossing search (a finely sampled edge
+        # would otherwise restart the integrator at each of its points)
+        self.vertices = [np.vstack([drop_collinear(r) for r in (p.vertices_local, *p.holes_local)]) - p.centroid
+                         for p in self.parts]
+        sizes = [len(v) for v in self.vertices for _ in self.lines]
+        self._owner = np.repeat(np.arange(len(sizes)), sizes)   # flat index -> (part, line) block
+        self._first = np.r_[0, np.cumsum(sizes)[:-1]] if sizes else np.zeros(0, dtype=int)
         self.inv_mass = np.array([1.0 / p.mass for p in self.parts])
         self.inv_inertia = np.array([1.0 / p.inertia for p in self.parts])
         self.decay = np.array([damping / p.density for p in self.parts])
@@ -315,6 +323,34 @@ class _System:
             for normal, offset in self.lines:
                 out.append(world @ normal - offset)
         return np.concatenate(out)
+
+    def first_crossing(self, interp, t_a: float, t_b: float, y_a: np.ndarray, d_b: np.ndarray,
+                       changed: np.ndarray) -> float:
+        """The earliest time in ``(t_a, t_b]`` at which a vertex of ``changed`` crosses its line (``t_b`` if none).
+
+        The candidates are tried in the order of their linear estimate, each against the earliest root
+        found so far, so that a step past many vertices costs about one root search, not one each.
+        """
+        d_a = self.distances(y_a)[changed]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            guess = np.where(d_a != d_b[changed], d_a / (d_a - d_b[changed]), 1.0)
+        t_cross = t_b
+        for idx in changed[np.argsort(guess, kind="stable")]:
+            f = lambda s, idx=idx: self.distance(interp(s), idx)
+            fa, fb = f(t_a), f(t_cross)
+            if fa == 0.0 or fa * fb > 0:
+                continue
+            t_cross = brentq(f, t_a, t_cross, xtol=1e-14, rtol=4 * np.finfo(float).eps)
+        return t_cross
+
+    def distance(self, y: np.ndarray, index: int) -> float:
+        """Entry ``index`` of :meth:`distances` alone (one vertex, one line): the root search's function."""
+        block = int(self._owner[index])
+        part, line = divmod(block, len(self.lines))
+        s = y[STATE_SIZE * part:STATE_SIZE * (part + 1)]
+        vertex = self.vertices[part][index - self._first[block]]
+        normal, offset = self.lines[line]
+        return float((rotation_matrix(s[2]) @ vertex + s[:2]) @ normal - offset)
 
 
 class _Terminal(Exception):
@@ -420,15 +456,7 @@ def _integrate(system: _System, y0: np.ndarray, t0: float, t1: float, settings: 
                         record(t_prev, y_prev, solver.t, solver.y.copy(), solver.dense_output())
                         signs = np.where(new_signs != 0, new_signs, signs)
                         continue
-                    interp = solver.dense_output()
-                    t_cross = solver.t
-                    for idx in changed:
-                        f = lambda s, idx=idx: system.distances(interp(s))[idx]
-                        fa, fb = f(t_prev), f(solver.t)
-                        if fa == 0.0 or fa * fb > 0:
-                            continue
-                        root = brentq(f, t_prev, solver.t, xtol=1e-14, rtol=4 * np.finfo(float).eps)
-                        t_cross = min(t_cross, root)
+                    t_cross = system.first_crossing(solver.dense_output(), t_prev, solver.t, y_prev, new_d, changed)
                     restarts += 1
                     if restarts > settings.max_restarts:
                         raise SimulationError(

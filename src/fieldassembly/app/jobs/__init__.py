@@ -29,7 +29,7 @@ _MODULES = {
                                           "prepare_montecarlo", "run_montecarlo", "prepare_sweep", "run_sweep",
                                           "interrupted_message", "counterexample_yaml"),
     "fieldassembly.io.outputs": ("OutputClaim", "claim_output_directory", "to_jsonable"),
-    "fieldassembly.studies.montecarlo.runner": ("parse_grid",),
+    "fieldassembly.studies.montecarlo.runner": ("parse_grid", "compute_backend"),
 }
 _MODULE_OF = {name: module for module, names in _MODULES.items() for name in names}
 

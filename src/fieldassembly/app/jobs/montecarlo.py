@@ -4,6 +4,7 @@ Conventions: ``docs/conventions.md``."""
 
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,7 +31,7 @@ from fieldassembly.io.scenario import (
 )
 from fieldassembly.studies.montecarlo import runner as mc
 from fieldassembly.studies.montecarlo.sampling import MonteCarloSpec
-from fieldassembly.studies.montecarlo.store import ResultStore
+from fieldassembly.studies.montecarlo.store import ResultStore, check_store_file
 from fieldassembly.studies.uncertainty.assembly import UncertaintyReport
 
 __all__ = [
@@ -103,6 +104,16 @@ class MonteCarloJob:
 def _prepare(scenario: Scenario, out, command: str, grids, spec, trials, seed, chunk_size, resume: bool,
              overwrite: bool) -> MonteCarloJob:
     claim = claim_output_directory(out, command, overwrite=overwrite, resume=resume)
+    try:
+        return _checked(scenario, claim, grids, spec, trials, seed, chunk_size, resume)
+    except BaseException:
+        claim.release()
+        raise
+
+
+def _checked(scenario: Scenario, claim: OutputClaim, grids, spec, trials, seed, chunk_size,
+             resume: bool) -> MonteCarloJob:
+    """Everything :func:`_prepare` checks once the folder is claimed (nothing is written)."""
     given = {"trials": trials, "seed": seed, "chunk_size": chunk_size}
     if spec is None:
         spec = monte_carlo_spec(scenario, **given)
@@ -112,6 +123,7 @@ def _prepare(scenario: Scenario, out, command: str, grids, spec, trials, seed, c
     store = claim.path / STORE
     stored = 0
     if resume:
+        check_store_file(store)
         if not store.is_file():
             raise MonteCarloError(f"--resume: there is no run to resume at {store}")
         kept = ResultStore.read_settings(store)["spec"]
@@ -128,11 +140,14 @@ def _prepare(scenario: Scenario, out, command: str, grids, spec, trials, seed, c
     # plan every distinct point now, so that a bad value is one line before anything is written
     seen = set()
     for point in mc.grid_points(grids):
+        pitch = point.get("actuator_pitch", spec.actuator_pitch)
         key = point.get("damping")
-        if key in seen:
-            continue
-        seen.add(key)
         try:
+            if pitch is not None and pitch > 0:
+                mc.check_actuator_pitch(problem, pitch)
+            if key in seen:
+                continue
+            seen.add(key)
             mc.point_context(context, point)
         except ValueError as exc:
             if not point:
@@ -178,6 +193,20 @@ def _start(job: MonteCarloJob) -> ResultStore:
     return ResultStore(job.store_path, job.settings, job.resume)
 
 
+@contextlib.contextmanager
+def _running(job: MonteCarloJob, compute, backend: str, workers: int, scheduler: str | None):
+    """The started backend (connected before anything is written) and the open store; both end with the block,
+    and so does the claim on the output folder."""
+    with job.claim, contextlib.ExitStack() as stack:
+        if compute is None:
+            compute = stack.enter_context(mc.compute_backend(backend, workers, scheduler))
+        store = _start(job)
+        try:
+            yield compute, store
+        finally:
+            store.close()
+
+
 @dataclass(frozen=True, eq=False)
 class MonteCarloOutcome:
     """A finished Monte Carlo run: its summary, the guarantee counts, and the files written.
@@ -218,7 +247,7 @@ class MonteCarloOutcome:
 
 def run_montecarlo(job: MonteCarloJob, workers: int = 1, backend: str = "local", scheduler: str | None = None,
                    on_chunk: Callable[[int, int], None] | None = None, figures: bool = True,
-                   viewers: bool = True) -> MonteCarloOutcome:
+                   viewers: bool = True, compute=None) -> MonteCarloOutcome:
     """Run ``job.spec.trials`` trials of the scenario's plan into ``OUT/results.sqlite``.
 
     Also writes ``OUT/summary.json`` (success rate, Wilson 95% interval, failure breakdown),
@@ -227,24 +256,21 @@ def run_montecarlo(job: MonteCarloJob, workers: int = 1, backend: str = "local",
     viewer page beside its file (``counterexamples/trial_N.html``) and the first
     :data:`MAX_FAILURE_PAGES` failed trials of each failure cause get one in ``OUT/failed_trials``:
     at most 20 + 2 x 7 pages. An interrupted run keeps every finished chunk; the same command with
-    ``--resume`` continues it.
+    ``--resume`` continues it. ``compute`` is a started backend (:func:`~fieldassembly.studies.montecarlo.runner.compute_backend`);
+    without it one is started from ``backend``, ``workers`` and ``scheduler``, before anything is written.
     """
-    if backend not in mc.BACKENDS:
-        raise MonteCarloError(f"--backend: expected one of {', '.join(mc.BACKENDS)}, got {backend!r}")
     scenario, spec, out = job.scenario, job.spec, job.claim.path
-    store = _start(job)
-    try:
+    with _running(job, compute, backend, workers, scheduler) as (compute, store):
         started = time.perf_counter()
-        computed = mc.run_points(job.context, store, None, workers, backend, scheduler, on_chunk)
+        computed = mc.run_points(job.context, store, None, on_chunk=on_chunk, compute=compute)
         elapsed = time.perf_counter() - started
         summary = mc.summarize(store, 0)
-        written = ["summary.json"]
+        # every output is listed in the manifest before it is written (an interrupted run can resume)
+        record_outputs(job.claim, list(STORE_FILES) + ["summary.json"] + (["histograms.png"] if figures else []))
         guarantee = None
         if job.report is not None:
             guarantee = _guarantee(job, store)
-            written += [str(Path(p).relative_to(out)) for p in guarantee["counterexamples"]]
         pages = _trial_pages(job, store, guarantee) if viewers else []
-        written += [page["page"] for page in pages]
         outcome = MonteCarloOutcome(out / STORE, summary, guarantee, spec.seed, computed, elapsed, (), tuple(pages))
         files = [out / STORE, write_json_atomic(out / "summary.json", outcome.to_dict())]
         if figures:
@@ -253,12 +279,8 @@ def run_montecarlo(job: MonteCarloJob, workers: int = 1, backend: str = "local",
             files.append(plot_error_histograms(store.read(0, ("success", "position_error", "orientation_error")),
                                                spec, out / "histograms.png",
                                                scenario.tolerance.position, scenario.tolerance.orientation))
-            written.append("histograms.png")
-        record_outputs(job.claim, list(STORE_FILES) + written)
         return MonteCarloOutcome(out / STORE, summary, guarantee, spec.seed, computed, elapsed, tuple(files),
                                  tuple(pages))
-    finally:
-        store.close()
 
 
 MAX_FAILURE_PAGES = 2
@@ -365,19 +387,16 @@ class SweepOutcome:
 
 
 def run_sweep(job: MonteCarloJob, workers: int = 1, backend: str = "local", scheduler: str | None = None,
-              on_chunk: Callable[[int, int], None] | None = None) -> SweepOutcome:
+              on_chunk: Callable[[int, int], None] | None = None, compute=None) -> SweepOutcome:
     """Monte Carlo runs over a parameter grid; writes a robustness map and a table.
 
     Outputs in ``OUT``: ``results.sqlite`` (every trial, keyed by grid point), ``sweep.csv`` and
     ``sweep.json`` (one row per point: parameters, success rate, Wilson interval, failure causes,
     plan feasibility) and ``robustness_map.png``.
     """
-    if backend not in mc.BACKENDS:
-        raise MonteCarloError(f"--backend: expected one of {', '.join(mc.BACKENDS)}, got {backend!r}")
     scenario, spec, grids, out = job.scenario, job.spec, job.grids, job.claim.path
-    store = _start(job)
-    try:
-        mc.run_points(job.context, store, grids, workers, backend, scheduler, on_chunk)
+    with _running(job, compute, backend, workers, scheduler) as (compute, store):
+        mc.run_points(job.context, store, grids, on_chunk=on_chunk, compute=compute)
         rows = []
         for p_index, overrides in enumerate(mc.grid_points(grids)):
             summary = mc.summarize(store, p_index)
@@ -390,6 +409,7 @@ def run_sweep(job: MonteCarloJob, workers: int = 1, backend: str = "local", sche
         csv = "\n".join([",".join(header)] + [",".join(str(r[h]) for h in header) for r in rows]) + "\n"
         from fieldassembly.app.viz.montecarlo import plot_robustness_map
 
+        record_outputs(job.claim, list(STORE_FILES) + ["sweep.csv", "sweep.json", "robustness_map.png"])
         grid_desc = [[n, list(map(float, v))] for n, v in grids]
         files = [out / STORE, write_text_atomic(out / "sweep.csv", csv),
                  write_json_atomic(out / "sweep.json", {"grid": grid_desc, "points": rows, "seed": spec.seed,
@@ -397,10 +417,7 @@ def run_sweep(job: MonteCarloJob, workers: int = 1, backend: str = "local", sche
         rates = np.array([r["success_rate"] for r in rows])
         files.append(plot_robustness_map([(n, v) for n, v in grids], rates, out / "robustness_map.png",
                                          f"{scenario.name}: success rate, {spec.trials} trials per point"))
-        record_outputs(job.claim, list(STORE_FILES) + ["sweep.csv", "sweep.json", "robustness_map.png"])
         return SweepOutcome(out / STORE, rows, tuple(files))
-    finally:
-        store.close()
 
 
 def interrupted_message(job: MonteCarloJob) -> str:

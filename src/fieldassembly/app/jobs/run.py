@@ -4,6 +4,7 @@ Conventions: ``docs/conventions.md``."""
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -85,52 +86,53 @@ def run_assembly(scenario: Scenario, out: OutputClaim | str | Path | None, figur
     """
     say = progress or (lambda message: None)
     claim = None if out is None else as_claim(out, "run")
-    problem = scenario.to_problem()
-    say("planning")
-    plan = plan_assembly(problem, scenario.planner_settings())
-    result = execute(problem, plan, _integrator(scenario, problem),
-                     progress=lambda i, name: say(f"simulating stage {i + 1}: {name}"))
-    report = build_report(scenario, plan, result)
-    uncertainty = None
-    if scenario.uncertainty is not None:
-        say("computing the preimage of the final push")
-        uncertainty = scenario_uncertainty(scenario, problem, plan)
-        report["uncertainty"] = uncertainty.to_dict()
-    files: list[Path] = []
-    if claim is not None:
-        with output_directory(claim) as tmp:
-            write_json_atomic(tmp / "report.json", report)
-            names = ["report.json"]
-            if viewer:
-                from fieldassembly.app.viz.viewer import build_viewer_data, write_viewer
+    with claim or contextlib.nullcontext():
+        problem = scenario.to_problem()
+        say("planning")
+        plan = plan_assembly(problem, scenario.planner_settings())
+        result = execute(problem, plan, _integrator(scenario, problem),
+                         progress=lambda i, name: say(f"simulating stage {i + 1}: {name}"))
+        report = build_report(scenario, plan, result)
+        uncertainty = None
+        if scenario.uncertainty is not None:
+            say("computing the preimage of the final push")
+            uncertainty = scenario_uncertainty(scenario, problem, plan)
+            report["uncertainty"] = uncertainty.to_dict()
+        files: list[Path] = []
+        if claim is not None:
+            with output_directory(claim) as tmp:
+                write_json_atomic(tmp / "report.json", report)
+                names = ["report.json"]
+                if viewer:
+                    from fieldassembly.app.viz.viewer import build_viewer_data, write_viewer
 
-                say(f"writing {VIEWER_PAGE}")
-                write_viewer(build_viewer_data(problem, plan, result), tmp / VIEWER_PAGE)
-                names.append(VIEWER_PAGE)
-            if figures:
-                from fieldassembly.app.viz.assembly import (
-                    animate_assembly,
-                    plot_fields,
-                    plot_snapshots,
-                    plot_trajectory,
-                )
+                    say(f"writing {VIEWER_PAGE}")
+                    write_viewer(build_viewer_data(problem, plan, result), tmp / VIEWER_PAGE)
+                    names.append(VIEWER_PAGE)
+                if figures:
+                    from fieldassembly.app.viz.assembly import (
+                        animate_assembly,
+                        plot_fields,
+                        plot_snapshots,
+                        plot_trajectory,
+                    )
 
-                say("drawing snapshots.png")
-                plot_snapshots(problem, plan, result, tmp / "snapshots.png")
-                say("drawing fields.png")
-                plot_fields(problem, plan, tmp / "fields.png")
-                say("drawing trajectory.png")
-                plot_trajectory(problem, plan, result, tmp / "trajectory.png")
-                names += ["snapshots.png", "fields.png", "trajectory.png"]
-                if uncertainty is not None:
-                    from fieldassembly.app.viz.uncertainty import plot_figure6
+                    say("drawing snapshots.png")
+                    plot_snapshots(problem, plan, result, tmp / "snapshots.png")
+                    say("drawing fields.png")
+                    plot_fields(problem, plan, tmp / "fields.png")
+                    say("drawing trajectory.png")
+                    plot_trajectory(problem, plan, result, tmp / "trajectory.png")
+                    names += ["snapshots.png", "fields.png", "trajectory.png"]
+                    if uncertainty is not None:
+                        from fieldassembly.app.viz.uncertainty import plot_figure6
 
-                    say("drawing preimage.png")
-                    plot_figure6(uncertainty, tmp / "preimage.png", f"{problem.name}: motion uncertainty at the final push")
-                    names.append("preimage.png")
-                if gif:
-                    say("rendering assembly.gif")
-                    animate_assembly(problem, plan, result, tmp / "assembly.gif")
-                    names.append("assembly.gif")
-        files = [claim.path / n for n in names]
+                        say("drawing preimage.png")
+                        plot_figure6(uncertainty, tmp / "preimage.png", f"{problem.name}: motion uncertainty at the final push")
+                        names.append("preimage.png")
+                    if gif:
+                        say("rendering assembly.gif")
+                        animate_assembly(problem, plan, result, tmp / "assembly.gif")
+                        names.append("assembly.gif")
+            files = [claim.path / n for n in names]
     return RunOutcome(problem, plan, result, report, tuple(files))

@@ -4,6 +4,7 @@ Conventions: ``docs/conventions.md``."""
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -43,21 +44,22 @@ def run_preimage(scenario: Scenario, out: OutputClaim | str | Path | None, figur
     (None: take the scenario's).
     """
     claim = None if out is None else as_claim(out, "preimage")
-    problem = scenario.to_problem()
-    plan = plan_assembly(problem, scenario.planner_settings())
-    report = scenario_uncertainty(scenario, problem, plan, **overrides)
-    files: list[Path] = []
-    if claim is not None:
-        with output_directory(claim) as tmp:
-            write_json_atomic(tmp / "report.json", {"scenario": scenario.echo(), "plan": plan.to_dict(),
-                                                    "uncertainty": report.to_dict()})
-            names = ["report.json"]
-            if figure:
-                from fieldassembly.app.viz.uncertainty import plot_figure6
+    with claim or contextlib.nullcontext():
+        problem = scenario.to_problem()
+        plan = plan_assembly(problem, scenario.planner_settings())
+        report = scenario_uncertainty(scenario, problem, plan, **overrides)
+        files: list[Path] = []
+        if claim is not None:
+            with output_directory(claim) as tmp:
+                write_json_atomic(tmp / "report.json", {"scenario": scenario.echo(), "plan": plan.to_dict(),
+                                                        "uncertainty": report.to_dict()})
+                names = ["report.json"]
+                if figure:
+                    from fieldassembly.app.viz.uncertainty import plot_figure6
 
-                plot_figure6(report, tmp / "preimage.png", f"{problem.name}: motion uncertainty at the final push")
-                names.append("preimage.png")
-        files = [claim.path / n for n in names]
+                    plot_figure6(report, tmp / "preimage.png", f"{problem.name}: motion uncertainty at the final push")
+                    names.append("preimage.png")
+            files = [claim.path / n for n in names]
     return PreimageOutcome(plan, report, tuple(files))
 
 
@@ -81,19 +83,20 @@ class OrientOutcome:
 def run_orient(part, target: float, damping: float, out: OutputClaim | str | Path | None) -> OrientOutcome:
     """Compare curl, squeeze, elliptic and radial plus gravity at orienting ``part``; write the table and figure."""
     claim = None if out is None else as_claim(out, "orient")
-    comparison = orientation_strategies(part, target, damping=damping)
-    rows = [{"strategy": s.strategy, "reaches_target": s.reaches_target, "coverage": s.coverage,
-             "outcomes": s.outcomes, "steps": s.steps, "duration": s.duration, "needs_sensing": s.needs_sensing,
-             "from_orientations": [list(iv) for iv in s.from_orientations], "note": s.note}
-            for s in comparison.strategies]
-    outcome = OrientOutcome(comparison, rows, ())
-    if claim is None:
-        return outcome
-    from fieldassembly.app.viz.orientation import plot_orientation_landscapes
+    with claim or contextlib.nullcontext():
+        comparison = orientation_strategies(part, target, damping=damping)
+        rows = [{"strategy": s.strategy, "reaches_target": s.reaches_target, "coverage": s.coverage,
+                 "outcomes": s.outcomes, "steps": s.steps, "duration": s.duration, "needs_sensing": s.needs_sensing,
+                 "from_orientations": [list(iv) for iv in s.from_orientations], "note": s.note}
+                for s in comparison.strategies]
+        outcome = OrientOutcome(comparison, rows, ())
+        if claim is None:
+            return outcome
+        from fieldassembly.app.viz.orientation import plot_orientation_landscapes
 
-    with output_directory(claim) as tmp:
-        write_text_atomic(tmp / "strategies.md", strategies_markdown({part.name: comparison}))
-        write_json_atomic(tmp / "strategies.json", outcome.to_dict())
-        plot_orientation_landscapes(part).savefig(tmp / "orientation.png")
+        with output_directory(claim) as tmp:
+            write_text_atomic(tmp / "strategies.md", strategies_markdown({part.name: comparison}))
+            write_json_atomic(tmp / "strategies.json", outcome.to_dict())
+            plot_orientation_landscapes(part).savefig(tmp / "orientation.png")
     files = tuple(claim.path / n for n in ("strategies.md", "strategies.json", "orientation.png"))
     return OrientOutcome(comparison, rows, files)

@@ -4,8 +4,10 @@ Conventions: ``docs/conventions.md``."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
+import re
 import stat
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,7 +20,8 @@ from fieldassembly.app.jobs.run import VIEWER_PAGE
 from fieldassembly.assembly.execution import ExecutionResult, execute
 from fieldassembly.assembly.planning import AssemblyPlan, plan_assembly
 from fieldassembly.assembly.problem import ROLES, AssemblyProblem
-from fieldassembly.errors import OutputError, ViewerDataError
+from fieldassembly.errors import OutputError, ScenarioError, ViewerDataError
+from fieldassembly.io.loading import MAX_DEPTH, check_tree
 from fieldassembly.io.outputs import (
     claim_output_directory,
     new_file_path,
@@ -32,8 +35,9 @@ from fieldassembly.io.scenario import (
 __all__ = ["ViewOutcome", "rebuild_viewer"]
 
 
-MAX_REPORT_BYTES = 64 * 1024 * 1024
-"""Largest report.json ``view`` reads (a run's report is some tens of kilobytes)."""
+MAX_REPORT_BYTES = 8 * 1024 * 1024
+"""Largest report.json ``view`` reads: twice the largest scenario file (a run's report echoes its scenario
+and is otherwise some tens of kilobytes); parsing one this large peaks at about 250 MB."""
 
 REPLAY_TOLERANCE = 1e-9
 """How closely ``view``'s re-execution must reproduce every stage end pose of the report: angles in
@@ -76,18 +80,42 @@ def _read_report(path: Path) -> dict:
     if info.st_size > MAX_REPORT_BYTES:
         raise ViewerDataError(f"{path}: is {info.st_size} bytes; a run report has at most {MAX_REPORT_BYTES}")
     try:
-        report = json.loads(path.read_bytes().decode("utf-8"))
+        text = path.read_bytes().decode("utf-8")
     except OSError as exc:
         raise ViewerDataError(f"{path}: cannot read the report ({exc.strerror or exc})") from None
-    except (UnicodeDecodeError, ValueError) as exc:
+    except UnicodeDecodeError as exc:
         raise ViewerDataError(f"{path}: is not a JSON report ({str(exc)[:80]})") from None
-    stages = report.get("execution", {}).get("stages") if isinstance(report, dict) else None
+    depth = _nesting(text)
+    if depth > MAX_DEPTH:
+        raise ViewerDataError(f"{path}: is not a report of 'fieldassembly run': its JSON is nested {depth} levels "
+                              f"deep, a report at most {MAX_DEPTH}")
+    try:
+        report = json.loads(text)
+    except (ValueError, RecursionError) as exc:
+        raise ViewerDataError(f"{path}: is not a JSON report ({str(exc)[:80]})") from None
+    execution = report.get("execution") if isinstance(report, dict) else None
+    stages = execution.get("stages") if isinstance(execution, dict) else None
     if not (isinstance(report.get("scenario") if isinstance(report, dict) else None, dict)
             and isinstance(stages, list) and stages
             and all(isinstance(s, dict) and isinstance(s.get("end_poses"), dict) for s in stages)):
         raise ViewerDataError(f"{path}: is not a report of 'fieldassembly run' (expected the keys scenario and "
                               "execution.stages[].end_poses)")
+    try:
+        check_tree(report["scenario"], f"{path}: scenario")
+    except ScenarioError as exc:
+        raise ViewerDataError(str(exc)) from None
     return report
+
+
+def _nesting(text: str) -> int:
+    """The deepest nesting of brackets in JSON text, strings set aside (one linear pass in C)."""
+    bare = _JSON_STRING.sub("", text)
+    opens = np.frombuffer(bare.encode("ascii", "replace"), dtype=np.uint8)
+    step = (opens == ord("[")).astype(np.int64) + (opens == ord("{")) - (opens == ord("]")) - (opens == ord("}"))
+    return int(np.cumsum(step).max(initial=0))
+
+
+_JSON_STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
 
 
 def _replay_difference(path: Path, report: dict, problem: AssemblyProblem, result: ExecutionResult) -> float:
@@ -163,6 +191,12 @@ def rebuild_viewer(source: str | Path, out: str | Path | None = None, overwrite:
             raise OutputError(f"{page}: already exists (this run's viewer page); add --overwrite to replace it")
     else:
         page = new_file_path(out, "--out")
+    with claim or contextlib.nullcontext():
+        return _rebuild(path, report, page, claim, say)
+
+
+def _rebuild(path: Path, report: dict, page: Path, claim, say) -> ViewOutcome:
+    """Re-execute the report's scenario, compare, and write the page (into the claimed run folder, or a new file)."""
     scenario = parse_scenario(report["scenario"], source=f"{path}: scenario")
     problem = scenario.to_problem()
     say("planning")

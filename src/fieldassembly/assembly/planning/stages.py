@@ -321,7 +321,7 @@ class CenteringPlanner(StagePlanner):
 
                 floor = min(k * k / (4 * rho), beta_r)
                 if floor > 0 and excess(floor) < 0:
-                    beta_new = optimize.brentq(excess, floor, beta_r, xtol=1e-14, rtol=1e-12) * (1 - 1e-6)
+                    beta_new = optimize.brentq(excess, floor, beta_r, xtol=1e-14, rtol=1e-12, maxiter=2000) * (1 - 1e-6)
                     detail = (f"radial stiffness lowered {beta_r:.6g} -> {beta_new:.6g} so the worst-case "
                               f"overshoot stays in the {side} half plane "
                               f"({_overshoot_excess(part, theta, bounds, origin, rho, k, beta_new)[2]})")

@@ -31,7 +31,7 @@ from dataclasses import asdict, dataclass, replace
 from functools import lru_cache
 from multiprocessing import get_context
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Iterator
 
 import numpy as np
 
@@ -47,6 +47,8 @@ from fieldassembly.version import __version__
 
 __all__ = [
     "BACKENDS",
+    "MAX_ACTUATOR_CELLS",
+    "check_actuator_pitch",
     "MAX_GRID_POINTS",
     "MAX_GRID_AXIS",
     "SWEEP_PARAMETERS",
@@ -54,6 +56,9 @@ __all__ = [
     "RunContext",
     "PointContext",
     "compute_chunk",
+    "SCHEDULER_TIMEOUT",
+    "check_scheduler",
+    "compute_backend",
     "run_points",
     "plan_chunks",
     "run_settings",
@@ -90,6 +95,29 @@ GRID_RANGES = {
     "actuator_pitch": (0.0, math.inf, True),
 }
 """Allowed values of each sweep parameter: (low, high, low included)."""
+
+
+MAX_ACTUATOR_CELLS = 40_000
+"""Most cells of the actuator array of one half plane (``monte_carlo.actuator_pitch``)."""
+
+
+def check_actuator_pitch(problem: AssemblyProblem, pitch: float) -> None:
+    """Refuse an actuator pitch that is no array of the workspace, or one with too many cells.
+
+    The arrays cover each half plane in whole square cells (:func:`~fieldassembly.studies.montecarlo.sampling.actuated_plan`):
+    a cell must fit four times across the smaller side of a half plane, and a half plane may have at
+    most :data:`MAX_ACTUATOR_CELLS` cells (docs/scenario.md, Limits).
+    """
+    ws = problem.workspace
+    largest = min(ws.width / 2, ws.height) / 4
+    if not (math.isfinite(pitch) and 0 < pitch <= largest):
+        raise MonteCarloError(f"monte_carlo.actuator_pitch: expected a pitch in (0, {largest:.6g}] (a quarter of the "
+                              f"smaller side of a half plane of the {ws.width:g} x {ws.height:g} workspace), got {pitch:g}")
+    cells = math.ceil(ws.width / 2 / pitch - 1e-9) * 2 * math.ceil(ws.height / 2 / pitch - 1e-9)
+    if cells > MAX_ACTUATOR_CELLS:
+        smallest = math.sqrt(ws.width / 2 * ws.height / MAX_ACTUATOR_CELLS)
+        raise MonteCarloError(f"monte_carlo.actuator_pitch: {pitch:g} makes {cells:.3g} cells per half plane; at most "
+                              f"{MAX_ACTUATOR_CELLS} are allowed (a pitch of at least about {smallest:.3g} here)")
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
@@ -227,31 +255,71 @@ def _compute_task(task: _Task) -> tuple[_Task, dict]:
     return task, compute_chunk(task.blob, task.start, task.stop)
 
 
-def _run_tasks(tasks: list[_Task], store: ResultStore, backend: str, workers: int, scheduler: str | None,
-               on_chunk: Callable[[int, int], None] | None, retries: int = 3) -> None:
-    """Compute tasks on the chosen backend; write each finished chunk as it arrives.
+SCHEDULER_TIMEOUT = 10.0
+"""Seconds a Dask scheduler has to answer before ``--scheduler`` is refused (docs/montecarlo.md)."""
 
-    On KeyboardInterrupt (Ctrl-C, or SIGTERM turned into it by the command line) the pending chunks
-    are cancelled and the workers stopped at once — a local pool is terminated, Dask futures are
-    cancelled — while every chunk already written stays in the store for ``--resume``.
+
+def check_scheduler(address: str, timeout: float | None = None) -> None:
+    """Ask the Dask scheduler at ``address`` who it is, within ``timeout`` seconds; raise unless it answers.
+
+    A refused connection, an address nothing answers at (a black hole, or a server that accepts TCP
+    but says nothing), and one that answers in another protocol all end within the timeout, in one
+    :class:`~fieldassembly.errors.MonteCarloError`. Nothing is written before this check.
     """
-    def done(task: _Task, rows: dict) -> None:
-        store.write_chunk(task.point, task.chunk, task.start, task.stop, rows)
-        if on_chunk is not None:
-            on_chunk(task.point, task.stop - task.start)
+    import asyncio
 
-    if not tasks:
+    from distributed.comm import connect
+
+    limit = SCHEDULER_TIMEOUT if timeout is None else float(timeout)
+    where = f"--scheduler {address[:120]!r}"
+
+    async def identity():
+        comm = await connect(address, timeout=limit)
+        try:
+            await comm.write({"op": "identity"})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    try:
+        reply = asyncio.run(asyncio.wait_for(identity(), limit))
+    except (asyncio.TimeoutError, TimeoutError):
+        raise MonteCarloError(f"{where}: no Dask scheduler answered within {limit:g} s") from None
+    except ValueError as exc:
+        raise MonteCarloError(f"{where}: not a Dask address ({str(exc)[:160]}); expected for example "
+                              "tcp://host:8786") from None
+    except OSError as exc:
+        raise MonteCarloError(f"{where}: cannot connect to a Dask scheduler there ({str(exc)[:160]})") from None
+    except (KeyboardInterrupt, SystemExit):
+        raise
+    except BaseException as exc:  # noqa: BLE001 - whatever answered, it did not speak Dask's protocol
+        raise MonteCarloError(f"{where}: what answered there does not speak Dask's protocol "
+                              f"({type(exc).__name__})") from None
+    if not (isinstance(reply, dict) and reply.get("type") == "Scheduler"):
+        raise MonteCarloError(f"{where}: what answered there is not a Dask scheduler")
+
+
+@contextlib.contextmanager
+def compute_backend(backend: str = "local", workers: int = 1, scheduler: str | None = None,
+                    retries: int = 3) -> Iterator[Callable[[list], Iterator[tuple]]]:
+    """Start the workers of a backend; yield ``compute(tasks)``, an iterator of ``(task, rows)`` as chunks finish.
+
+    Everything that can fail on the way to the workers (an unknown backend, a Dask scheduler that
+    does not answer, see :func:`check_scheduler`) fails here, before a result store is opened. On
+    KeyboardInterrupt (Ctrl-C, or SIGTERM turned into it by the command line) the pending chunks are
+    cancelled and the workers stopped at once — a local pool is terminated, Dask futures are
+    cancelled. With Dask, chunks are submitted with ``retries``.
+    """
+    if backend not in BACKENDS:
+        raise MonteCarloError(f"--backend: expected one of {', '.join(BACKENDS)}, got {backend[:40]!r}")
+    if backend == "local" and workers <= 1:
+        yield lambda tasks: ((t, compute_chunk(t.blob, t.start, t.stop)) for t in tasks)
         return
     if backend == "local":
-        if workers <= 1:
-            for task in tasks:
-                done(task, compute_chunk(task.blob, task.start, task.stop))
-            return
         pool = get_context("spawn").Pool(processes=workers, initializer=_ignore_sigint)
         try:
             # results stream back one chunk at a time: a run of 10^6 trials never holds them all
-            for task, rows in pool.imap_unordered(_compute_task, tasks):
-                done(task, rows)
+            yield lambda tasks: pool.imap_unordered(_compute_task, tasks) if tasks else iter(())
             pool.close()
         except BaseException:
             pool.terminate()
@@ -260,7 +328,6 @@ def _run_tasks(tasks: list[_Task], store: ResultStore, backend: str, workers: in
             pool.join()
         return
     from dask.distributed import Client, LocalCluster
-    from dask.distributed import as_completed as dask_completed
 
     cluster = None
     if scheduler is None:
@@ -268,7 +335,24 @@ def _run_tasks(tasks: list[_Task], store: ResultStore, backend: str, workers: in
                                dashboard_address=None)
         client = Client(cluster)
     else:
-        client = Client(scheduler)
+        check_scheduler(scheduler)
+        try:
+            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT)
+        except (OSError, ValueError) as exc:
+            raise MonteCarloError(f"--scheduler {scheduler[:120]!r}: cannot connect ({str(exc)[:160]})") from None
+    try:
+        yield lambda tasks: _dask_results(client, tasks, retries)
+    finally:
+        with contextlib.suppress(Exception):
+            client.close(timeout=2)
+        if cluster is not None:
+            with contextlib.suppress(Exception):
+                cluster.close(timeout=2)
+
+
+def _dask_results(client, tasks: list, retries: int) -> Iterator[tuple]:
+    from dask.distributed import as_completed as dask_completed
+
     futures = {}
     try:
         for t in tasks:
@@ -277,18 +361,12 @@ def _run_tasks(tasks: list[_Task], store: ResultStore, backend: str, workers: in
             futures[fut.key] = (fut, t)
         for fut in dask_completed([f for f, _ in futures.values()]):
             _, task = futures.pop(fut.key)
-            done(task, fut.result())
+            yield task, fut.result()
             fut.release()
     except BaseException:
         with contextlib.suppress(Exception):
             client.cancel([f for f, _ in futures.values()], force=True)
         raise
-    finally:
-        with contextlib.suppress(Exception):
-            client.close(timeout=2)
-        if cluster is not None:
-            with contextlib.suppress(Exception):
-                cluster.close(timeout=2)
 
 
 def run_settings(description: dict | None, spec: MonteCarloSpec, grid: list | None = None) -> dict:
@@ -307,16 +385,20 @@ def grid_points(grids: list[tuple[str, np.ndarray]] | None) -> list[dict]:
 
 def run_points(context: RunContext, store: ResultStore, grids: list | None = None, workers: int = 1,
                backend: str = "local", scheduler: str | None = None,
-               on_chunk: Callable[[int, int], None] | None = None) -> int:
+               on_chunk: Callable[[int, int], None] | None = None, compute=None) -> int:
     """Compute every missing chunk of every point into ``store``; return the trials computed now.
+
+    ``compute`` is a started backend (:func:`compute_backend`); without it one is started from
+    ``backend``, ``workers`` and ``scheduler`` for this call.
 
     Raises
     ------
     MonteCarloError
         For an unknown backend, or a store left incomplete.
     """
-    if backend not in BACKENDS:
-        raise MonteCarloError(f"--backend: expected one of {', '.join(BACKENDS)}, got {backend!r}")
+    if compute is None:
+        with compute_backend(backend, workers, scheduler) as started:
+            return run_points(context, store, grids, on_chunk=on_chunk, compute=started)
     spec = context.spec
     tasks = []
     for p_index, overrides in enumerate(grid_points(grids)):
@@ -325,7 +407,10 @@ def run_points(context: RunContext, store: ResultStore, grids: list | None = Non
         done = store.done_chunks(p_index)
         tasks += [_Task(p_index, c, a, b, blob) for c, a, b in plan_chunks(spec.trials, spec.chunk_size)
                   if c not in done]
-    _run_tasks(tasks, store, backend, workers, scheduler, on_chunk)
+    for task, rows in compute(tasks):
+        store.write_chunk(task.point, task.chunk, task.start, task.stop, rows)
+        if on_chunk is not None:
+            on_chunk(task.point, task.stop - task.start)
     for p_index in range(len(grid_points(grids))):
         n = store.count(p_index)
         if n != spec.trials:

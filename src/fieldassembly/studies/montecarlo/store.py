@@ -12,21 +12,32 @@ journal), and ``--resume`` simply runs the chunks that are not in ``chunks``. Tr
     df = pd.read_sql("SELECT * FROM trials WHERE point = 0", con)
     df.groupby("cause").size()
 
-Tables: ``meta(key, value)`` (the run's ``settings``, see :class:`ResultStore`), ``points(point, parameters)``, ``chunks(point, chunk, start, stop)``
-and ``trials`` with one row per trial (columns in :data:`TRIAL_COLUMNS`).
+Tables: ``meta(key, value)`` (the run's ``settings``, see :class:`ResultStore`), ``points(point, parameters)``,
+``chunks(point, chunk, start, stop, checksum)`` and ``trials`` with one row per trial (columns in
+:data:`TRIAL_COLUMNS`).
+
+A store is data a user can edit, replace or link. So each chunk carries the SHA-256 of its rows as
+written (:func:`chunk_checksum`), and resuming checks every chunk against it first: a store whose
+rows were edited, deleted or added, or whose numbers were replaced by text, is refused (a
+:class:`~fieldassembly.errors.StoreError`), never resumed into a wrong summary. The store and its
+journal must be regular files with one name (no symbolic or hard link that would write elsewhere),
+and a write that fails (a full disk, a file size limit) is a StoreError that keeps the finished chunks.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
+import os
 import sqlite3
+import stat
 from pathlib import Path
 
 import numpy as np
 
 from fieldassembly.errors import StoreError
 
-__all__ = ["ResultStore", "TRIAL_COLUMNS"]
+__all__ = ["ResultStore", "TRIAL_COLUMNS", "chunk_checksum", "check_store_file"]
 
 TRIAL_COLUMNS = (
     "success", "cause", "position_error", "orientation_error", "inserted_position_error",
@@ -44,11 +55,45 @@ _SCHEMA = f"""
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
 CREATE TABLE IF NOT EXISTS points (point INTEGER PRIMARY KEY, parameters TEXT NOT NULL);
 CREATE TABLE IF NOT EXISTS chunks (point INTEGER NOT NULL, chunk INTEGER NOT NULL, start INTEGER NOT NULL,
-                                   stop INTEGER NOT NULL, PRIMARY KEY (point, chunk));
+                                   stop INTEGER NOT NULL, checksum TEXT NOT NULL, PRIMARY KEY (point, chunk));
 CREATE TABLE IF NOT EXISTS trials (point INTEGER NOT NULL, trial INTEGER NOT NULL,
     {", ".join(f"{c} {'TEXT' if c in TEXT_COLUMNS else 'REAL'}" for c in TRIAL_COLUMNS)},
     PRIMARY KEY (point, trial));
 """
+
+
+def chunk_checksum(rows: list[tuple]) -> str:
+    """SHA-256 of a chunk's rows ``(point, trial, *TRIAL_COLUMNS)``, in trial order, as SQLite gives them back."""
+    digest = hashlib.sha256()
+    for row in rows:
+        digest.update(repr(row).encode())
+    return digest.hexdigest()
+
+
+def check_store_file(path: str | Path) -> None:
+    """Refuse a store, or its journal, that is not a regular file with one name.
+
+    Raises
+    ------
+    StoreError
+        A symbolic link (writing would go wherever it points), a hard link (another name would
+        change too), a folder or a special file.
+    """
+    for name in (Path(path), Path(f"{path}-journal")):
+        try:
+            info = os.lstat(name)
+        except FileNotFoundError:
+            continue
+        except OSError as exc:
+            raise StoreError(f"{name}: cannot read the result store ({exc.strerror or exc})") from None
+        if stat.S_ISLNK(info.st_mode):
+            raise StoreError(f"{name}: is a symbolic link; a result store is never written through a link (replace "
+                             "it by the store itself, or start a new run in another --out)")
+        if not stat.S_ISREG(info.st_mode):
+            raise StoreError(f"{name}: is not a regular file; expected this run's result store")
+        if info.st_nlink > 1:
+            raise StoreError(f"{name}: has {info.st_nlink} names (hard links); writing it would change the others "
+                             "too (copy it instead, or start a new run in another --out)")
 
 
 def _differences(stored: dict, wanted: dict, prefix: str = "") -> list[str]:
@@ -81,7 +126,8 @@ class ResultStore:
 
     def __init__(self, path: str | Path, settings: dict, resume: bool):
         self.path = Path(path)
-        exists = self.path.exists()
+        check_store_file(self.path)
+        exists = os.path.lexists(self.path)
         if exists and not resume:
             raise StoreError(f"--out: {self.path} already holds results; pass --resume to continue that run "
                              "or choose another --out")
@@ -96,13 +142,57 @@ class ResultStore:
                                  f"{' …' if len(keys) > 6 else ''} differ); resume with the same scenario and "
                                  "options, or start a new run in another --out")
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.con = sqlite3.connect(self.path, timeout=60.0)
-        self.con.execute("PRAGMA journal_mode=DELETE")
-        self.con.execute("PRAGMA synchronous=FULL")
-        self.con.executescript(_SCHEMA)
-        if not resume:
-            with self.con:
-                self.con.execute("INSERT OR REPLACE INTO meta VALUES ('settings', ?)", (text,))
+        try:
+            self.con = sqlite3.connect(self.path, timeout=60.0)
+            self.con.execute("PRAGMA journal_mode=DELETE")
+            self.con.execute("PRAGMA synchronous=FULL")
+            if resume:
+                columns = {r[1] for r in self.con.execute("PRAGMA table_info(chunks)")}
+                if "checksum" not in columns:
+                    self.con.close()
+                    raise StoreError(f"--resume: {self.path} has no chunk checksums (written by an earlier version); "
+                                     "start a new run in another --out")
+                self.verify()   # before anything is written
+            self.con.executescript(_SCHEMA)
+            if not resume:
+                with self.con:
+                    self.con.execute("INSERT OR REPLACE INTO meta VALUES ('settings', ?)", (text,))
+        except sqlite3.Error as exc:
+            raise self._failed("create", exc) from None
+        except StoreError:
+            self.con.close()
+            raise
+
+    def _failed(self, doing: str, exc: sqlite3.Error) -> StoreError:
+        return StoreError(f"{self.path}: cannot {doing} the result store ({exc}); the chunks finished so far are "
+                          "kept: make room (disk space, file size limit) and run the same command with --resume")
+
+    def verify(self) -> None:
+        """Check every stored chunk against its checksum, and that no trial lies outside a chunk.
+
+        Raises
+        ------
+        StoreError
+            A row edited, deleted or added since it was written, or a value of the wrong type.
+        """
+        where = f"--resume: {self.path}"
+        try:
+            chunks = self.con.execute("SELECT point, chunk, start, stop, checksum FROM chunks ORDER BY point, chunk")
+            expected: dict[int, int] = {}
+            for point, chunk, start, stop, checksum in chunks.fetchall():
+                rows = self.con.execute("SELECT * FROM trials WHERE point = ? AND trial >= ? AND trial < ? "
+                                        "ORDER BY trial", (point, start, stop)).fetchall()
+                if len(rows) != stop - start or chunk_checksum(rows) != checksum:
+                    raise StoreError(f"{where}: chunk {chunk} of point {point} (trials {start}..{stop - 1}) does not "
+                                     "match its checksum: the store was edited; start a new run in another --out")
+                expected[point] = expected.get(point, 0) + stop - start
+            counts = dict(self.con.execute("SELECT point, COUNT(*) FROM trials GROUP BY point").fetchall())
+        except sqlite3.Error as exc:
+            raise StoreError(f"{where}: is not a readable result store ({exc})") from None
+        for point, n in counts.items():
+            if n != expected.get(point, 0):
+                raise StoreError(f"{where}: point {point} holds {n} trials, its chunks {expected.get(point, 0)}: the "
+                                 "store was edited; start a new run in another --out")
 
     @staticmethod
     def read_settings(path: str | Path) -> dict:
@@ -142,12 +232,22 @@ class ResultStore:
             (point, int(trial[i]), *[(str(rows[c][i]) if c in TEXT_COLUMNS else float(rows[c][i])) for c in TRIAL_COLUMNS])
             for i in range(n)
         ]
-        with self.con:
-            if self.con.execute("SELECT 1 FROM chunks WHERE point = ? AND chunk = ?", (point, chunk)).fetchone():
-                return False
-            self.con.executemany(
-                f"INSERT INTO trials VALUES ({', '.join(['?'] * (2 + len(TRIAL_COLUMNS)))})", values)
-            self.con.execute("INSERT INTO chunks VALUES (?, ?, ?, ?)", (point, chunk, start, stop))
+        try:
+            with self.con:
+                if self.con.execute("SELECT 1 FROM chunks WHERE point = ? AND chunk = ?", (point, chunk)).fetchone():
+                    return False
+                self.con.executemany(
+                    f"INSERT INTO trials VALUES ({', '.join(['?'] * (2 + len(TRIAL_COLUMNS)))})", values)
+                # the checksum of the rows as SQLite gives them back (it stores -0.0 as 0.0, NaN as NULL)
+                stored = self.con.execute("SELECT * FROM trials WHERE point = ? AND trial >= ? AND trial < ? "
+                                          "ORDER BY trial", (point, start, stop)).fetchall()
+                self.con.execute("INSERT INTO chunks VALUES (?, ?, ?, ?, ?)",
+                                 (point, chunk, start, stop, chunk_checksum(stored)))
+        except sqlite3.IntegrityError as exc:
+            raise StoreError(f"{self.path}: chunk {chunk} of point {point} collides with trials already stored "
+                             f"({exc}); the store was edited; start a new run in another --out") from None
+        except sqlite3.Error as exc:
+            raise self._failed("write", exc) from None
         return True
 
     def read(self, point: int = 0, columns: tuple[str, ...] = TRIAL_COLUMNS) -> dict[str, np.ndarray]:
@@ -166,10 +266,16 @@ class ResultStore:
         return out
 
     def _column(self, name: str, point: int, n: int, dtype) -> np.ndarray:
-        cur = self.con.execute(f"SELECT {name} FROM trials WHERE point = ? ORDER BY trial", (point,))
-        if dtype is object:
-            return np.array([r[0] for r in cur], dtype=object)
-        return np.fromiter((r[0] for r in cur), dtype=dtype, count=n)
+        try:
+            cur = self.con.execute(f"SELECT {name} FROM trials WHERE point = ? ORDER BY trial", (point,))
+            if dtype is object:
+                return np.array([r[0] for r in cur], dtype=object)
+            return np.fromiter((r[0] for r in cur), dtype=dtype, count=n)
+        except (ValueError, TypeError):
+            raise StoreError(f"{self.path}: column {name} of point {point} holds a value that is not a number: the "
+                             "store was edited; start a new run in another --out") from None
+        except sqlite3.Error as exc:
+            raise StoreError(f"{self.path}: cannot read the result store ({exc})") from None
 
     def count(self, point: int = 0) -> int:
         return int(self.con.execute("SELECT COUNT(*) FROM trials WHERE point = ?", (point,)).fetchone()[0])

@@ -77,7 +77,7 @@ from fieldassembly.studies.uncertainty.cones import (
 )
 from fieldassembly.validators import nonnegative, number
 
-__all__ = ["Backprojection", "backproject", "compute_backprojection", "direction_vector"]
+__all__ = ["Backprojection", "MAX_BACKPROJECTION_VERTICES", "backproject", "compute_backprojection", "direction_vector"]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -145,6 +145,10 @@ class Backprojection:
     face_count: int
 
 
+MAX_BACKPROJECTION_VERTICES = 1500
+"""Most vertices of the C-obstacle and goal together that :func:`backproject` takes (about 10 s there)."""
+
+
 def backproject(goal, obstacles, direction, cone_half_angle: float, friction: float = 0.0) -> Backprojection:
     """Compute the preimage of ``goal`` with all its provenance; see :func:`compute_backprojection`.
 
@@ -168,6 +172,12 @@ def backproject(goal, obstacles, direction, cone_half_angle: float, friction: fl
     if not obst.is_empty:
         shapely.prepare(obst)
     obst_rings = rings_of(obst)
+    corners = sum(len(r) for r in obst_rings) + sum(len(r) for r in rings_of(goal_free))
+    if corners > MAX_BACKPROJECTION_VERTICES:
+        raise UncertaintyError(
+            f"backprojection: the C-obstacle and the goal have {corners} vertices; the backprojection is limited to "
+            f"{MAX_BACKPROJECTION_VERTICES} (its time grows with their square; docs/scenario.md, Limits): simplify "
+            "the parts' outlines, or leave out the uncertainty section")
     origins = _candidate_segments(obst_rings, rings_of(goal_free), np.asarray(window.exterior.coords)[:-1], obst,
                                   cone, 1e-11 * scale)
     arr = _Arrangement(origins, obst, goal_free, scale)

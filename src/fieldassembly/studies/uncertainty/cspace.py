@@ -59,7 +59,7 @@ import shapely
 from shapely import affinity
 from shapely.geometry import MultiPolygon, Polygon, box
 
-from fieldassembly.errors import UncertaintyError
+from fieldassembly.errors import InvalidGeometryError, UncertaintyError
 from fieldassembly.geometry.part import Part
 from fieldassembly.geometry.polygons import (
     EMPTY,
@@ -67,6 +67,7 @@ from fieldassembly.geometry.polygons import (
     clean,
     minkowski_sum,
     polygon_parts,
+    rings_of,
     scene_scale,
 )
 from fieldassembly.geometry.pose import Pose, rotation_matrix
@@ -282,8 +283,23 @@ def paper_box(part: Part, orientation: float, half_width: float) -> Polygon:
 # ----------------------------------------------------------------------------------------------
 
 
+MAX_SUM_PAIRS = 250_000
+"""Most convex pairs of one Minkowski sum of the C-space (about 15 s at the budget; docs/scenario.md, Limits)."""
+MAX_C_OBSTACLE_VERTICES = 1500
+"""Most vertices of a C-obstacle: the goal kernel and the backprojection grow faster than linearly in them."""
+
+
 def _reflect(geometry: Polygon | MultiPolygon) -> Polygon | MultiPolygon:
     return affinity.scale(geometry, xfact=-1.0, yfact=-1.0, origin=(0.0, 0.0))
+
+
+def _bounded_sum(a, b, what: str) -> Polygon | MultiPolygon:
+    """:func:`minkowski_sum` within :data:`MAX_SUM_PAIRS`, refused as an UncertaintyError beyond it."""
+    try:
+        return minkowski_sum(a, b, max_pairs=MAX_SUM_PAIRS)
+    except InvalidGeometryError as exc:
+        raise UncertaintyError(f"{what}: {exc} (docs/scenario.md, Limits); the parts' outlines are too detailed for "
+                               "the uncertainty analysis: simplify them, or leave out the uncertainty section") from None
 
 
 def c_obstacle(obstacle: Polygon | MultiPolygon, robot: Polygon | MultiPolygon) -> Polygon | MultiPolygon:
@@ -298,8 +314,20 @@ def c_obstacle(obstacle: Polygon | MultiPolygon, robot: Polygon | MultiPolygon) 
 
     >>> c_obstacle(box(0, 0, 2, 1), box(-0.5, -0.5, 0.5, 0.5)).area  # (2 + 1)(1 + 1)
     6.0
+
+    Raises
+    ------
+    UncertaintyError
+        Beyond the budgets :data:`MAX_SUM_PAIRS` and :data:`MAX_C_OBSTACLE_VERTICES`.
     """
-    return minkowski_sum(obstacle, _reflect(robot))
+    cobs = _bounded_sum(obstacle, _reflect(robot), "C-obstacle")
+    corners = sum(len(r) for r in rings_of(cobs))
+    if corners > MAX_C_OBSTACLE_VERTICES:
+        raise UncertaintyError(
+            f"C-obstacle: {corners} vertices, more than the budget of {MAX_C_OBSTACLE_VERTICES} (docs/scenario.md, "
+            "Limits); the parts' outlines are too detailed for the uncertainty analysis: simplify them, or leave out "
+            "the uncertainty section")
+    return cobs
 
 
 def erode(region: Polygon | MultiPolygon, shape: Polygon | MultiPolygon) -> Polygon | MultiPolygon:
@@ -316,7 +344,7 @@ def erode(region: Polygon | MultiPolygon, shape: Polygon | MultiPolygon) -> Poly
     frame = box(x0 - 2 * reach - 1e-3 * (x1 - x0 + reach), y0 - 2 * reach - 1e-3 * (y1 - y0 + reach),
                 x1 + 2 * reach + 1e-3 * (x1 - x0 + reach), y1 + 2 * reach + 1e-3 * (y1 - y0 + reach))
     outside = frame.difference(region)
-    blocked = minkowski_sum(outside, _reflect(shape))
+    blocked = _bounded_sum(outside, _reflect(shape), "goal region (erosion)")
     return clean(inner.difference(blocked), scene_scale(region))
 
 
@@ -530,7 +558,7 @@ def build_cspace(inserting: Part, inserted: Part, inserted_pose: Pose | Sequence
                 f"build_cspace.goal_region: expected a goal in free space, got one inside the C-obstacle "
                 f"(area {given.area:.6g}, none of it collision-free)")
         pocket: Polygon | MultiPolygon = EMPTY
-        goal_area = minkowski_sum(goal, enlarged.nominal).area
+        goal_area = _bounded_sum(goal, enlarged.nominal, "goal area").area
     else:
         pocket = _pocket(obstacle, assembled)
         grown = pocket.buffer(tolerance, join_style="round") if tolerance > 0 else pocket

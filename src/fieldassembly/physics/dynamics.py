@@ -28,6 +28,7 @@ from scipy.optimize import brentq
 
 from fieldassembly.errors import InvalidFieldError, InvalidGeometryError, SimulationError
 from fieldassembly.geometry.part import Part
+from fieldassembly.geometry.polygons import drop_collinear
 from fieldassembly.geometry.pose import Pose, rotation_matrix
 from fieldassembly.physics.fields.base import Field, resultant_floats
 from fieldassembly.validators import Bound, check_bounds, number, positive
@@ -49,6 +50,9 @@ MIN_RTOL = 1e-13
 """The smallest relative tolerance accepted: DOP853 cannot resolve less than about 100 ulp."""
 MAX_TOL = 1e-2
 """The largest tolerance accepted: above it the step control no longer tracks the dynamics."""
+MIN_ATOL = 1e-100
+"""The smallest absolute tolerance accepted (relative to the parts' size): below it the step control's
+error norms underflow."""
 
 
 @dataclass(frozen=True)
@@ -90,7 +94,7 @@ class IntegratorSettings:
 
     BOUNDS: ClassVar[dict[str, Bound]] = {
         "rtol": Bound(float, MIN_RTOL, MAX_TOL),
-        "atol": Bound(float, 0.0, MAX_TOL, low_open=True),
+        "atol": Bound(float, MIN_ATOL, MAX_TOL),
         "overlap_tolerance": Bound(float, 0.0, low_open=True),
         "max_restarts": Bound(int, 1),
         "max_steps": Bound(int, 1),
@@ -285,7 +289,14 @@ class _System:
         self.field = fld
         self.damping = damping
         self.lines = fld.boundaries()
-        self.vertices = [np.vstack([p.vertices_local, *p.holes_local]) - p.centroid for p in self.parts]
+        # the wrench has a kink where a vertex crosses a boundary line, except at a vertex where the ring
+        # runs straight on: such vertices are left out of the crossing search (a finely sampled edge
+        # would otherwise restart the integrator at each of its points)
+        self.vertices = [np.vstack([drop_collinear(r) for r in (p.vertices_local, *p.holes_local)]) - p.centroid
+                         for p in self.parts]
+        sizes = [len(v) for v in self.vertices for _ in self.lines]
+        self._owner = np.repeat(np.arange(len(sizes)), sizes)   # flat index -> (part, line) block
+        self._first = np.r_[0, np.cumsum(sizes)[:-1]] if sizes else np.zeros(0, dtype=int)
         self.inv_mass = np.array([1.0 / p.mass for p in self.parts])
         self.inv_inertia = np.array([1.0 / p.inertia for p in self.parts])
         self.decay = np.array([damping / p.density for p in self.parts])
@@ -317,6 +328,34 @@ class _System:
             for normal, offset in self.lines:
                 out.append(world @ normal - offset)
         return np.concatenate(out)
+
+    def first_crossing(self, interp, t_a: float, t_b: float, y_a: np.ndarray, d_b: np.ndarray,
+                       changed: np.ndarray) -> float:
+        """The earliest time in ``(t_a, t_b]`` at which a vertex of ``changed`` crosses its line (``t_b`` if none).
+
+        The candidates are tried in the order of their linear estimate, each against the earliest root
+        found so far, so that a step past many vertices costs about one root search, not one each.
+        """
+        d_a = self.distances(y_a)[changed]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            guess = np.where(d_a != d_b[changed], d_a / (d_a - d_b[changed]), 1.0)
+        t_cross = t_b
+        for idx in changed[np.argsort(guess, kind="stable")]:
+            f = lambda s, idx=idx: self.distance(interp(s), idx)
+            fa, fb = f(t_a), f(t_cross)
+            if fa == 0.0 or fa * fb > 0:
+                continue
+            t_cross = brentq(f, t_a, t_cross, xtol=1e-14, rtol=4 * np.finfo(float).eps)
+        return t_cross
+
+    def distance(self, y: np.ndarray, index: int) -> float:
+        """Entry ``index`` of :meth:`distances` alone (one vertex, one line): the root search's function."""
+        block = int(self._owner[index])
+        part, line = divmod(block, len(self.lines))
+        s = y[STATE_SIZE * part:STATE_SIZE * (part + 1)]
+        vertex = self.vertices[part][index - self._first[block]]
+        normal, offset = self.lines[line]
+        return float((rotation_matrix(s[2]) @ vertex + s[:2]) @ normal - offset)
 
 
 class _Terminal(Exception):
@@ -415,19 +454,6 @@ class _Integration:
             self.record(t_prev, y_prev, solver.t, solver.y.copy(), solver.dense_output())
         return solver.y.copy()
 
-    def first_crossing(self, solver, t_prev: float, changed) -> float:
-        """The earliest time in the last step at which a boundary distance in ``changed`` is zero."""
-        interp = solver.dense_output()
-        t_cross = solver.t
-        for idx in changed:
-            f = lambda s, idx=idx: self.system.distances(interp(s))[idx]
-            fa, fb = f(t_prev), f(solver.t)
-            if fa == 0.0 or fa * fb > 0:
-                continue
-            root = brentq(f, t_prev, solver.t, xtol=1e-14, rtol=4 * np.finfo(float).eps)
-            t_cross = min(t_cross, root)
-        return t_cross
-
     def restart_at(self, t_prev, y_prev, t_cross: float, new_signs) -> np.ndarray:
         """Integrate up to a crossing and restart there; the boundary signs to watch from then on."""
         self.restarts += 1
@@ -453,13 +479,15 @@ class _Integration:
             while solver.status == "running":
                 t_prev, y_prev = solver.t, solver.y.copy()
                 self.advance(solver)
-                new_signs = np.sign(self.system.distances(solver.y))
+                new_d = self.system.distances(solver.y)
+                new_signs = np.sign(new_d)
                 changed = np.flatnonzero((new_signs != signs) & (new_signs != 0))
                 if changed.size == 0:
                     self.record(t_prev, y_prev, solver.t, solver.y.copy(), solver.dense_output())
                     signs = np.where(new_signs != 0, new_signs, signs)
                     continue
-                signs = self.restart_at(t_prev, y_prev, self.first_crossing(solver, t_prev, changed), new_signs)
+                t_cross = self.system.first_crossing(solver.dense_output(), t_prev, solver.t, y_prev, new_d, changed)
+                signs = self.restart_at(t_prev, y_prev, t_cross, new_signs)
                 crossed = True
                 break
             if not crossed:

@@ -29,6 +29,6 @@ _MODULES = {
                                           "prepare_montecarlo", "run_montecarlo", "prepare_sweep", "run_sweep",
                                           "interrupted_message", "counterexample_yaml"),
     "fieldassembly.io.outputs": ("OutputClaim", "claim_output_directory", "to_jsonable"),
-    "fieldassembly.studies.montecarlo.runner": ("parse_grid",),
+    "fieldassembly.studies.montecarlo.runner": ("parse_grid", "compute_backend"),
 }
 __getattr__, __dir__, __all__ = lazy_exports("fieldassembly.app.jobs", _MODULES, globals())

@@ -42,6 +42,10 @@ class StageKind(StrEnum):
     CORRECTION = "correction"
 
 
+SCALE_RANGE = (1e-100, 1e100)
+"""Range of the planner's stiffness and time scales, like the damping rate's (``docs/scenario.md``)."""
+
+
 @dataclass(frozen=True)
 class PlannerSettings:
     """Free parameters and their starting values.
@@ -77,9 +81,9 @@ class PlannerSettings:
     seating_budget: float = 0.1
 
     BOUNDS: ClassVar[dict[str, Bound]] = {
-        "radial_stiffness": Bound(float, 0.0, low_open=True),
-        "rotation_tau": Bound(float, 0.0, low_open=True),
-        "push_tau": Bound(float, 0.0, low_open=True),
+        "radial_stiffness": Bound(float, *SCALE_RANGE),
+        "rotation_tau": Bound(float, *SCALE_RANGE),
+        "push_tau": Bound(float, *SCALE_RANGE),
         "settle_fraction": Bound(float, 0.0, 1.0, low_open=True, high_open=True),
         "hold_during_rotation": Bound(bool),
         "adjust": Bound(bool),

@@ -163,10 +163,10 @@ def test_a_free_space_overshoot_is_braked_at_the_checkpoint():
 @pytest.mark.parametrize("section, words", [
     ({"sense_after": ["centring"]}, "feedback.sense_after.0: input should be 'centering', 'rotation' or 'push'"),
     ({"sense_after": ["push", "push"]}, "feedback.sense_after: expected each of centering, rotation, push at most once"),
-    ({"max_corrections": 11}, "feedback.max_corrections: input should be less than or equal to 10"),
+    ({"max_corrections": 11}, "feedback.max_corrections: expected an integer in [0, 10], got 11"),
     ({"max_corrections": 1.5}, "feedback.max_corrections: input should be a valid integer"),
-    ({"sensing_error": {"position": -1e-4}}, "feedback.sensing_error.position: input should be greater than or equal"),
-    ({"sensing_error": {"orientation": 4.0}}, "feedback.sensing_error.orientation: input should be less than"),
+    ({"sensing_error": {"position": -1e-4}}, "feedback.sensing_error.position: expected a finite number >= 0, got -0.0001"),
+    ({"sensing_error": {"orientation": 4.0}}, "feedback.sensing_error.orientation: expected a number in [0, 3.14159], got 4.0"),
     ({"sensing_error": {"distribution": "laplace"}}, "feedback.sensing_error.distribution"),
     ({"threshold": 1e-4}, "feedback.threshold: unknown key"),
 ])
@@ -213,7 +213,7 @@ FEEDBACK_CASES = [
     ("an unknown sense point", "feedback: {sense_after: [dock]}\n", ["validate", "s.yaml"],
      "feedback.sense_after.0: input should be 'centering', 'rotation' or 'push'"),
     ("too many corrections", "feedback: {max_corrections: 50}\n", ["validate", "s.yaml"],
-     "feedback.max_corrections: input should be less than or equal to 10"),
+     "feedback.max_corrections: expected an integer in [0, 10], got 50"),
     ("a NaN sensing error", "feedback: {sensing_error: {position: .nan}}\n", ["validate", "s.yaml"],
      "feedback.sensing_error.position: input should be a finite number"),
     ("feedback is not a mapping", "feedback: yes\n", ["validate", "s.yaml"], "feedback: input should be"),

@@ -195,13 +195,18 @@ def test_signals_at_random_instants_stop_contact_trials_and_keep_an_exact_prefix
             if proc.poll() is None:
                 proc.kill()
         stopped = time.monotonic() - sent
-        stops.append(stopped)
         assert "Exception ignored" not in err, err
+        if proc.returncode == 0:
+            # the signal came after the last trial was stored: the run is whole
+            assert _trials(out / "results.sqlite") == reference
+            continue
+        stops.append(stopped)
         assert proc.returncode == 130, (sig, err)
         assert stopped < STOP_WITHIN_S, (sig, stopped)
         assert "Traceback" not in err
         kept = _trials(out / "results.sqlite")
         assert kept == reference[:len(kept)], f"try {attempt}: the stored trials are not the uninterrupted run's"
+    assert len(stops) >= SIGNAL_TRIES // 2, f"only {len(stops)} of {SIGNAL_TRIES} tries were still running"
     print(f"signal to exit over {len(stops)} tries: max {max(stops):.2f} s, median {sorted(stops)[len(stops) // 2]:.2f} s")
     assert len(stops) >= SIGNAL_TRIES // 2
 

@@ -54,7 +54,7 @@ excepted), DEL, and the bidirectional overrides."""
 def clean(text: str) -> str:
     """``text`` without terminal control characters (:data:`_CONTROL`): user strings reach the terminal inert.
 
-    >>> clean("peg\x1b[31m\r")
+    >>> clean("peg\\x1b[31m\\r")
     'peg[31m'
     """
     return _CONTROL.sub("", text)
@@ -516,8 +516,11 @@ def main(argv: Optional[list[str]] = None) -> int:
         if outputs is not None:
             outputs.release_output_locks()
         if on_main_thread:
+            # called in-process (argv given), the caller's handlers come back; as the process's entry
+            # point, a signal after the command has ended no longer interrupts anything, and the process
+            # exits with the command's own code instead of dying by the signal's default action
             for sig, handler in previous.items():
-                signal.signal(sig, handler)
+                signal.signal(sig, handler if argv is not None else signal.SIG_IGN)
 
 
 if __name__ == "__main__":

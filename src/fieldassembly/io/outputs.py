@@ -43,10 +43,8 @@ import math
 import os
 import re
 import shutil
-import signal
 import stat
 import tempfile
-import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Iterator
@@ -54,6 +52,7 @@ from typing import Any, Iterator
 import numpy as np
 
 from fieldassembly.errors import OutputError
+from fieldassembly.interrupts import deferred_signals
 
 __all__ = [
     "MANIFEST",
@@ -539,9 +538,11 @@ def output_directory(claim: OutputClaim) -> Iterator[Path]:
     remove_stale_partials(parent)
     tmp = None
     try:
-        # a Ctrl-C or SIGTERM is held back while the folder and its marker are made, so that the
-        # clean-up below always knows the folder (it is delivered, as KeyboardInterrupt, right after)
-        with _signals_held():
+        # a Ctrl-C, SIGTERM or SIGHUP is recorded while the folder and its marker are made, so that the
+        # clean-up below always knows the folder (it is delivered, as KeyboardInterrupt, right after).
+        # Python-level deferral, not a signal mask: a mask is per thread, and a signal delivered to one
+        # of numpy's or pymunk's threads would still raise in the main thread between mkdtemp and here
+        with deferred_signals():
             try:
                 tmp = Path(tempfile.mkdtemp(prefix=f".{final.name}.partial-{os.getpid()}-", dir=parent))
             except OSError as exc:
@@ -567,20 +568,6 @@ def output_directory(claim: OutputClaim) -> Iterator[Path]:
             shutil.rmtree(tmp, ignore_errors=True)
         _remove_empty(created)
         raise
-
-
-@contextlib.contextmanager
-def _signals_held() -> Iterator[None]:
-    """Block SIGINT and SIGTERM for the block (main thread, where the CLI runs); pending ones follow it."""
-    held = {signal.SIGINT, signal.SIGTERM}
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, held)
-    try:
-        yield
-    finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def _check_paths(final: Path, entries) -> None:

@@ -106,10 +106,19 @@ def spec_type(bound: Bound) -> Any:
     elif bound.kind is str:
         kind = Literal[bound.choices]
     else:
-        limits = {("gt" if bound.low_open else "ge"): bound.low, ("lt" if bound.high_open else "le"): bound.high}
         extra = {"allow_inf_nan": False} if bound.kind is float else {}
-        kind = Annotated[bound.kind, Field(strict=True, **extra, **{k: v for k, v in limits.items() if v is not None})]
+        kind = Annotated[bound.kind, Field(strict=True, **extra), AfterValidator(_bound_check(bound))]
     return kind | None if bound.optional else kind
+
+
+def _bound_check(bound: Bound):
+    """The range check of ``bound`` as a pydantic validator, with the settings' own message (ends in %g)."""
+    def check(value):
+        try:
+            return bound.check(value, "value", ValueError)
+        except ValueError as exc:
+            raise ValueError(str(exc).removeprefix("value: ")) from None
+    return check
 
 
 def spec_key(settings: type, name: str) -> Any:

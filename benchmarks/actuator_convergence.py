@@ -2,7 +2,7 @@
 
 Prints, for a sequence of pitches h:
 
-1. the curl rotation error |theta_array - beta (pi - 2)/(2k)| (eq. 15, NOTES.md), worst over three
+1. the curl rotation error |theta_array - beta (pi - 2)/(2k)| (eq. 15, docs/notes.md), worst over three
    placements of the grid, and the observed order;
 2. the centering residual: distance from the radial center to where the array's exact force
    vanishes, worst over the same placements, and its order;

@@ -6,7 +6,7 @@ Prints figures; asserts nothing (issue 11, acceptance 1; the pass/fail check is
     python benchmarks/whitney_wedging.py              # every section, 2 workers (~8 min on 2 cores)
     python benchmarks/whitney_wedging.py --quick      # sections 1, 2 and 6 (~1 min)
 
-Geometry (CONTACT.md's prototype): a 3 x 1 peg (d = 1) and a fixed ``slot_block`` 4 wide, 3 high, with a
+Geometry (docs/contact.md's prototype): a 3 x 1 peg (d = 1) and a fixed ``slot_block`` 4 wide, 3 high, with a
 slot D = 1.1 wide and 2 deep (clearance 0.05 per side), damping k = 0.3, a push of 1 per unit area along
 the slot (+x), pymunk's default solver, the engine's automatic step.
 
@@ -37,7 +37,7 @@ Sections
 1. The grid of the test (7 tilts x 7 frictions): predicted vs simulated per cell, agreement, run time.
 2. The simulated boundary: per tilt, the critical mu found by bisection against mu*, for ending stuck
    and for ending squeezed along AB.
-3. Holding and sliding to the end: the grid of section 1 run for 15 time units (CONTACT.md's duration).
+3. Holding and sliding to the end: the grid of section 1 run for 15 time units (docs/contact.md's duration).
 4. An extended grid (tilts 0.06-0.35, mu up to 2) and the sensitivity of the agreement to the swing rate,
    the initial overlap, the push and the step (halved).
 5. Other protocols, for contrast: the peg placed at rest in two-point contact (no impact), and a natural
@@ -277,7 +277,7 @@ def section_grid(pool) -> None:
     print(f"  largest penetration over all runs: {max(r['penetration'] for r in results):.3f} of the slop")
     for theta in (0.10, 0.15, 0.25):
         r = swing_cell((theta, 0.8, {}))
-        print(f"  CONTACT.md's cells, mu = 0.8: tilt {theta:.2f}: l/d = {insertion_depth(theta) / PEG_D:.3f}, "
+        print(f"  docs/contact.md's cells, mu = 0.8: tilt {theta:.2f}: l/d = {insertion_depth(theta) / PEG_D:.3f}, "
               f"l/D = {insertion_depth(theta) / SLOT_D:.3f}, predicted {'W' if 0.8 > wedging_friction(theta) else 's'}, "
               f"simulated {r['kind']}")
 
@@ -316,7 +316,7 @@ def section_boundary(pool) -> None:
 
 def section_long(pool) -> None:
     results, wall = run_cells(pool, swing_cell, TILTS, FRICTIONS, dict(duration=15.0))
-    print_grid(results, TILTS, FRICTIONS, "3. The same grid for 15 time units (CONTACT.md's duration)", wall)
+    print_grid(results, TILTS, FRICTIONS, "3. The same grid for 15 time units (docs/contact.md's duration)", wall)
     sliders = [r for r in results if r["kind"] == "s"]
     print(f"  slid in: {sum(r['tip'] > SLOT_DEPTH - 1e-3 for r in sliders)} of {len(sliders)} reached the "
           "bottom (tip within 1e-3 of it)")

@@ -157,7 +157,7 @@ def observed_order(hs, errors) -> float:
 def test_curl_rotation_on_an_array_converges_to_the_continuous_law():
     part = SHAPES["triangle"]
     k, beta = 0.3, 1.0
-    exact = rotation_angle(beta, k)  # eq. (15), NOTES.md: beta (pi - 2) / (2 k)
+    exact = rotation_angle(beta, k)  # eq. 15, docs/notes.md: beta (pi - 2) / (2 k)
     hs = [0.2, 0.1, 0.05]
     errors = []
     for h in hs:

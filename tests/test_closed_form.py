@@ -1,4 +1,4 @@
-"""The paper's closed forms (corrected per NOTES.md) against independent ODE solutions."""
+"""The paper's closed forms (corrected per docs/notes.md) against independent ODE solutions."""
 
 from __future__ import annotations
 
@@ -38,7 +38,7 @@ def test_regimes():
 
 
 def test_corrected_eq9_differs_from_printed_eq9():
-    # NOTES.md correction 1: the printed coefficient k x0 / (4 rho - k^2) is wrong; the corrected one
+    # docs/notes.md correction 1: the printed coefficient k x0 / (4 rho - k^2) is wrong; the corrected one
     # k x0 / sqrt(4 rho - k^2) is what the ODE gives (checked above). Pin the difference.
     rho, k, x0 = 1.0, 0.3, 1.0
     lam = math.sqrt(4 * rho - k * k) / (2 * rho)
@@ -52,7 +52,7 @@ def test_corrected_eq9_differs_from_printed_eq9():
 
 @pytest.mark.parametrize("rho, k, expected", [(1.0, 0.3, 0.62), (1.0, 1.0, 0.16), (2.0, 0.3, 0.72)])
 def test_overshoot_values_from_notes(rho, k, expected):
-    # NOTES.md: first overshoot 0.62 x0 (rho 1, k 0.3), 0.16 x0 (k 1), 0.72 x0 (rho 2, k 0.3)
+    # docs/notes.md: first overshoot 0.62 x0 (rho 1, k 0.3), 0.16 x0 (k 1), 0.72 x0 (rho 2, k 0.3)
     assert cf.centering_overshoot(rho, k) == pytest.approx(expected, abs=0.005)
     # the first extremum after release is at t = pi / lam; solve_ivp puts it at -x0 exp(-k pi / (2 rho lam))
     lam = math.sqrt(4 * rho - k * k) / (2 * rho)
@@ -79,13 +79,13 @@ def test_rotation_and_push_laws_against_reference_values():
     # paper section 3.2: k = 0.3, theta = pi -> beta = 0.6 pi / (pi - 2) = 1.651163
     assert cf.curl_beta_for_angle(math.pi, 0.3) == pytest.approx(1.651163, abs=5e-7)
     assert cf.rotation_angle(1.651163, 0.3) == pytest.approx(math.pi, abs=2e-6)
-    # eq. (15): eta = (pi - 2) / (2 k)
+    # eq. 15: eta = (pi - 2) / (2 k)
     assert cf.damping_reciprocal(0.3) == pytest.approx((math.pi - 2) / 0.6, rel=1e-15)
-    # eq. (15) and (17) written out: theta = beta (pi - 2) / (2 k), d = gamma (pi - 2) / (2 k)
+    # eq. 15 and (17) written out: theta = beta (pi - 2) / (2 k), d = gamma (pi - 2) / (2 k)
     assert cf.curl_beta_for_angle(1.234, 0.7) == pytest.approx(1.234 * 2 * 0.7 / (math.pi - 2), rel=1e-15)
     assert cf.push_gamma_for_distance(2.5, 0.4) == pytest.approx(2.5 * 2 * 0.4 / (math.pi - 2), rel=1e-15)
     assert cf.push_distance(0.8, 0.4) == pytest.approx(0.8 * (math.pi - 2) / 0.8, rel=1e-15)
-    # NOTES.md: a time-scaled profile has G = tau (pi/2 - 1)
+    # docs/notes.md: a time-scaled profile has G = tau (pi/2 - 1)
     tau = 2.5
     assert cf.rotation_angle(1.0, 0.3, FadeOut(tau=tau)) == pytest.approx(tau * (math.pi / 2 - 1) / 0.3, rel=1e-14)
     assert cf.push_gamma_for_distance(2.5, 0.4, FadeOut(tau=tau)) == pytest.approx(
@@ -94,7 +94,7 @@ def test_rotation_and_push_laws_against_reference_values():
 
 @pytest.mark.parametrize("tau", [1.0, 0.35, 2.5])
 def test_planned_turn_is_reached_by_the_ode(tau):
-    # independent: solve_ivp of eq. (12), rho theta'' + k theta' = beta g(t), for the beta the inverse gives
+    # independent: solve_ivp of eq. 12, rho theta'' + k theta' = beta g(t), for the beta the inverse gives
     rho, k, turn = 1.7, 0.45, -2.2
     profile = FadeOut(tau=tau)
     beta = cf.curl_beta_for_angle(turn, k, profile)
@@ -106,7 +106,7 @@ def test_planned_turn_is_reached_by_the_ode(tau):
     assert theta_end + rho * omega_end / k == pytest.approx(turn, rel=1e-10)
 
 
-# G by hand: 1 - sin t on [0, pi/2] integrates to pi/2 - 1 (scaled by tau, NOTES.md); s (2 - s) on [0, 2] to 4/3;
+# G by hand: 1 - sin t on [0, pi/2] integrates to pi/2 - 1 (scaled by tau, docs/notes.md); s (2 - s) on [0, 2] to 4/3;
 # a constant profile never ends (an unbounded slide)
 @pytest.mark.parametrize("profile, expected_integral", [
     (FadeOut(), math.pi / 2 - 1), (FadeOut(t0=0.5, tau=2.0), 2.0 * (math.pi / 2 - 1)), (Constant(0.7), math.inf),
@@ -131,7 +131,7 @@ def test_first_order_response_matches_ode(profile, expected_integral):
 @pytest.mark.parametrize("ratio, expected", [(0.1, 0.109), (0.3, 0.291), (0.5, 0.434), (0.6, 0.493),
                                              (0.7, 0.545), (1.0, 0.670), (2.0, 0.878)])
 def test_active_phase_fraction_table(ratio, expected):
-    # NOTES.md table of d1/d against k/rho
+    # docs/notes.md table of d1/d against k/rho
     assert cf.active_phase_fraction(1.0, ratio) == pytest.approx(expected, abs=6e-4)
     # independent: solve_ivp of the push law u'' + (k/rho) u' = g(t) over the active phase, over d = G/k (eq. 17)
     on = solve_ivp(lambda s, z: [z[1], 1.0 - math.sin(s) - ratio * z[1]], (0, math.pi / 2), [0.0, 0.0],
@@ -140,7 +140,7 @@ def test_active_phase_fraction_table(ratio, expected):
 
 
 def test_active_phase_threshold_of_notes():
-    # NOTES.md: d2/d > 1/2 (d1/d < 1/2) holds only for k/rho < 0.6131
+    # docs/notes.md: d2/d > 1/2 (d1/d < 1/2) holds only for k/rho < 0.6131
     assert cf.active_phase_fraction(1.0, 0.6130) < 0.5 < cf.active_phase_fraction(1.0, 0.6132)
     # the time scale enters through a = k tau / rho
     assert cf.active_phase_fraction(1.0, 1.0, tau=0.5) == pytest.approx(cf.active_phase_fraction(1.0, 0.5))

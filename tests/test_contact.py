@@ -1,6 +1,6 @@
 """The contact engine against closed forms, hand derivations and independent computations.
 
-Reference values: closed-form damped motion (NOTES.md, "Model"), shapely clipping for field resultants,
+Reference values: closed-form damped motion (docs/notes.md, "Model"), shapely clipping for field resultants,
 Newton's restitution law, conservation of momentum, and a hand derivation of two-point contact of a peg
 in a slot (Whitney 1982). Tolerances name what they protect.
 """
@@ -112,7 +112,7 @@ def test_convex_pieces_of_random_star_polygons(verts):
 
 
 def test_free_body_under_constant_push_matches_closed_form():
-    # NOTES.md, "Model": M dv/dt = F - k S v, so v(t) = v0 e^{-at} + F/(M a) (1 - e^{-at}), a = k / rho,
+    # docs/notes.md, "Model": M dv/dt = F - k S v, so v(t) = v0 e^{-at} + F/(M a) (1 - e^{-at}), a = k / rho,
     # x(t) = x0 + (v0 - v_inf)(1 - e^{-at})/a + v_inf t; the spin decays at the same rate
     part = Part([[0, 0], [2, 0], [2, 1], [0, 1]], density=2.0)
     k, gamma, angle = 0.3, 1.0, 0.3
@@ -133,7 +133,7 @@ def test_free_body_under_constant_push_matches_closed_form():
 
 
 def test_fadeout_push_distance_is_eq17():
-    # eq. (17) with NOTES.md: a push gamma g(t) slides a free part d = gamma G / k, G = pi/2 - 1; the midpoint
+    # eq. 17 with docs/notes.md: a push gamma g(t) slides a free part d = gamma G / k, G = pi/2 - 1; the midpoint
     # sampling of the profile keeps the impulse second-order accurate, and the whole distance is covered
     part = make_shape("rectangle", width=3, height=1)
     k, gamma = 0.3, 0.8
@@ -268,7 +268,7 @@ def test_resting_contact_holds_within_the_slop():
     last = run.final_contact
     assert len(last) == 2
     # at rest the contact removes exactly what the push adds over a step of unchanged length h:
-    # M v_free = F (1 - e^{-ah}) / a (NOTES.md damping); pymunk warm-starts with the last impulse scaled by
+    # M v_free = F (1 - e^{-ah}) / a (docs/notes.md damping); pymunk warm-starts with the last impulse scaled by
     # h / h_prev, so the accumulated impulse is the step's own only when h did not change
     dt = np.diff(run.times)
     j = int(np.flatnonzero((dt[1:] == dt[:-1]) & (run.times[2:] > 5.0))[-1]) + 2
@@ -453,7 +453,7 @@ def _jams(peg: Part, theta: float, mu: float, force: np.ndarray) -> bool:
 def test_two_point_contact_of_a_peg_in_a_slot():
     """A 3x1 peg in two-point contact in a 1.1 wide slot, pushed along the slot by a uniform push.
 
-    Setup (CONTACT.md's prototype): the slot block is a static ``slot_block`` (one convex piece per wall,
+    Setup (docs/contact.md's prototype): the slot block is a static ``slot_block`` (one convex piece per wall,
     so the sliding faces are whole), damping 0.3, push 1 per unit area along +x. The peg starts at rest,
     tilted by theta, touching the lower mouth corner B with its lower side and the upper wall with its tip
     corner A, at the depth l of ``l sin(theta) + d cos(theta) = D``.
@@ -477,7 +477,7 @@ def test_two_point_contact_of_a_peg_in_a_slot():
     xi = s q be the velocity (vx, vy, omega) that keeps both contacts (the null space of
     ``n_i . (v + omega z x r_i) = 0``), oriented so that A moves inward. Sliding in, the contact forces
     are ``N_A (n_A - mu t_A)`` and ``N_B (n_B - mu u)`` (friction opposing the slide). The per-area damping
-    of NOTES.md gives translation and rotation the same rate a = k/rho, so the equations of motion are
+    of docs/notes.md gives translation and rotation the same rate a = k/rho, so the equations of motion are
     ``diag(M, M, I_z) q sigma = G + N_A w_A + N_B w_B`` with ``sigma = s' + a s`` and w the force and
     torque of each contact force: three linear equations for sigma, N_A, N_B. From rest, the peg slides
     in if ``sigma > 0`` with both normal forces >= 0, and leaves two-point contact if a normal force comes
@@ -602,7 +602,7 @@ def _swing_into_wall(theta: float, mu: float, omega: float = 0.3, duration: floa
     wall at tilt theta, in the two-point pose of ``_two_point_pose``. The run starts at the instant of
     impact: both contacts overlap by half the collision slop (the engine corrects no overlap below the
     slop), so the solver sees the impact at A and the contact at B in the same step. The push,
-    1 per unit area along the slot (+x), stays on, with damping 0.3, as in CONTACT.md's prototype.
+    1 per unit area along the slot (+x), stays on, with damping 0.3, as in docs/contact.md's prototype.
     """
     peg = make_shape("rectangle", width=PEG_L, height=PEG_D)
     block = make_shape("slot_block", width=4, height=BLOCK_H, slot_width=SLOT_D, slot_depth=SLOT_DEPTH)
@@ -647,7 +647,7 @@ def _wedge_outcome(run) -> str:
 
 @pytest.mark.parametrize("theta, figure", [(0.10, 1.05), (0.15, 0.74), (0.25, 0.53)])
 def test_wedging_threshold_is_contact_md_l_over_d(theta, figure):
-    # CONTACT.md quotes l/D = 1.05, 0.74, 0.53 at tilts 0.10, 0.15, 0.25 for its prototype; they are l/d
+    # docs/contact.md quotes l/D = 1.05, 0.74, 0.53 at tilts 0.10, 0.15, 0.25 for its prototype; they are l/d
     # with d = 1 the peg's width (the "D" of the peg), to two decimals; over the slot width 1.1 they would
     # be 0.96, 0.68, 0.48. Both readings put mu = 0.8 on the same side at each tilt.
     _, l = _two_point_pose(theta)

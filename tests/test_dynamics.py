@@ -50,7 +50,7 @@ def test_curl_rotation_law_for_random_nonconvex_parts(verts, rho, k, turn, theta
     traj = simulate(part, Curl(beta, center=center, profile=FadeOut()), part.pose_from_centroid(center, theta0),
                     damping=k, duration=duration)
     turned = traj.poses[-1, 2] - theta0
-    # eq. (15): theta = beta (pi - 2) / (2 k)
+    # eq. 15: theta = beta (pi - 2) / (2 k)
     assert turned == pytest.approx(beta * (math.pi - 2) / (2 * k), rel=1e-6, abs=1e-9)
     # and along the way, the closed-form finite-time response
     ref = cf.first_order_response(beta, traj.times, rho, k, FadeOut()).displacement
@@ -75,7 +75,7 @@ def test_push_slides_without_rotating(triangle, rho, k, angle):
     duration = math.pi / 2 + (rho / k) * math.log(1e10)
     traj = simulate(part, Push(gamma, angle, profile=FadeOut()), start, damping=k, duration=duration)
     moved = traj.centroids[-1] - traj.centroids[0]
-    # eq. (17): d = gamma (pi - 2) / (2 k), along n(phi)
+    # eq. 17: d = gamma (pi - 2) / (2 k), along n(phi)
     np.testing.assert_allclose(moved, d_wanted * np.array([math.cos(angle), math.sin(angle)]), rtol=1e-7, atol=1e-8)
     np.testing.assert_allclose(traj.poses[:, 2], 0.9, atol=1e-12)
 
@@ -87,7 +87,7 @@ def test_time_scaled_fadeout(l_part, tau):
     duration = tau * math.pi / 2 + (1.0 / k) * math.log(1e10)
     traj = simulate(l_part, Curl(beta, center=(0, 0), profile=FadeOut(tau=tau)), l_part.pose_from_centroid((0, 0), 0),
                     damping=k, duration=duration)
-    # NOTES.md: G = tau (pi/2 - 1), so theta = beta tau (pi/2 - 1) / k
+    # docs/notes.md: G = tau (pi/2 - 1), so theta = beta tau (pi/2 - 1) / k
     assert traj.poses[-1, 2] == pytest.approx(beta * tau * (math.pi / 2 - 1) / k, rel=1e-6)
 
 

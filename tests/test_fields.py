@@ -65,7 +65,7 @@ def test_radial_field_has_zero_torque(verts, pose, beta):
     w = Radial(beta, center=(0.3, -0.2)).wrench(part, pose, 0.0)
     scale = beta * part.area * (1 + np.abs(part.centroid_world(pose)).max())
     assert abs(w.torque) <= 1e-12 * scale
-    # eq. (7): F = -beta S (c - o)
+    # eq. 7: F = -beta S (c - o)
     np.testing.assert_allclose(w.force_world, -beta * part.area * (part.centroid_world(pose) - [0.3, -0.2]),
                                atol=1e-12 * scale)
 
@@ -78,12 +78,12 @@ def test_curl_on_centered_part_has_zero_force_and_polar_torque(verts, theta, bet
     pose = part.pose_from_centroid(center, theta)
     w = Curl(beta, center=center).wrench(part, pose, 0.0)
     assert np.abs(w.force_world).max() <= 1e-12 * beta * part.area * 5
-    # eq. (12): T = beta I_z / rho = beta (Jxx + Jyy)
+    # eq. 12: T = beta I_z / rho = beta (Jxx + Jyy)
     assert w.torque == pytest.approx(beta * part.inertia / rho, rel=1e-12)
 
 
 def test_curl_off_center_drift_matches_notes(l_part):
-    # NOTES.md: off-centre the torque is unchanged and F = beta S g rot90(c - o)
+    # docs/notes.md: off-centre the torque is unchanged and F = beta S g rot90(c - o)
     beta, o = 0.8, np.array([0.5, -0.25])
     pose = Pose(1.0, 2.0, 0.3)
     w = Curl(beta, center=tuple(o), profile=FadeOut()).wrench(l_part, pose, 0.4)
@@ -208,7 +208,7 @@ def test_radial_gravity_is_a_radial_field_about_its_shifted_equilibrium(l_part):
     beta, g, o = 1.2, np.array([0.0, -0.3]), np.array([0.5, 0.25])
     rg = RadialGravity(beta=beta, gravity=tuple(g), center=tuple(o))
     # hand derivation: -beta (p - o) + g = -beta (p - p*) with p* = o + g / beta, a radial field about
-    # p*; by eq. (7) a part centred on p* feels no force and, wherever it is, no torque
+    # p*; by eq. 7 a part centred on p* feels no force and, wherever it is, no torque
     equilibrium = o + g / beta
     w = rg.wrench(l_part, l_part.pose_from_centroid(tuple(equilibrium), 0.7), 0.0)
     np.testing.assert_allclose(w.as_array(), 0.0, atol=1e-14)
@@ -226,7 +226,7 @@ def test_fadeout_profile_values_and_integral():
     assert p(0.5) == 0.0 and p(1.0) == 1.0
     assert p(1.0 + math.pi) == pytest.approx(0.0, abs=1e-15)
     assert p(1.0 + 2.0 * 0.5) == pytest.approx(1 - math.sin(0.5))
-    # NOTES.md: G = tau (pi/2 - 1); independent check by quadrature
+    # docs/notes.md: G = tau (pi/2 - 1); independent check by quadrature
     ref, _ = integrate.quad(lambda t: 1 - math.sin((t - 1.0) / 2.0), 1.0, 1.0 + math.pi)
     assert p.integral == pytest.approx(ref, rel=1e-13)
     assert p.integral == pytest.approx(2.0 * (math.pi / 2 - 1), rel=1e-15)

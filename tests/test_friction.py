@@ -199,7 +199,7 @@ def test_a_weak_curl_is_held_and_a_strong_one_turns_less_than_without_friction()
     # about the centroid); that spin adds at most seed / (k/rho) to the turn, the tolerance here
     seed_spin = 100 * FrictionSettings().stop_speed / (math.sqrt(2) / 2)
     assert strong.final_state[2] == pytest.approx(coulomb_curl_turn(1.0, 0.3, 0.1), abs=seed_spin / 0.3 + 1e-9)
-    # eq. (15) without friction turns (pi - 2) / (2 k) = 1.90; the dead torque takes away more than half of it
+    # eq. 15 without friction turns (pi - 2) / (2 k) = 1.90; the dead torque takes away more than half of it
     assert strong.final_state[2] < 0.5 * (math.pi - 2) / (2 * 0.3)
 
 
@@ -208,7 +208,7 @@ def coulomb_curl_turn(beta: float, damping: float, mu: float) -> float:
 
     Hand derivation: the square turns about its centroid (it is centrally symmetric, so the friction
     force cancels); with J = 1/6 its polar second moment, the curl's torque is beta g(t) J, the
-    damping's -k omega J (NOTES.md), and sliding friction's -mu ∫|p - c| dA sign(omega). It slips
+    damping's -k omega J (docs/notes.md), and sliding friction's -mu ∫|p - c| dA sign(omega). It slips
     from t = 0 (beta J > mu ∫|p - c|) until omega returns to zero, and sticks for good from there when
     the curl's torque is inside the static limit (g decreases). Integrated by solve_ivp.
     """
@@ -244,7 +244,7 @@ def test_three_stage_sequence_is_planned_from_the_closed_forms():
     stages = three_stage_sequence(part, Pose(1.0, 0.8, 0.3), Pose(0.5, -0.2, 2.0), 0.3)
     assert [s.name for s in stages] == ["centering", "rotation", "translation"]
     assert isinstance(stages[0].field, Radial)
-    # eq. (15): beta = k theta / G for the turn 2.0 - 0.3
+    # eq. 15: beta = k theta / G for the turn 2.0 - 0.3
     assert stages[1].field.beta == pytest.approx(0.3 * 1.7 / (math.pi / 2 - 1))
     # each stage, simulated without friction from its ideal start, leaves exactly the 1e-6 it was timed
     # for (three_stage_sequence's tolerance): its duration is the last time the residual is above it

@@ -582,7 +582,7 @@ def test_a_scaled_scenario_plans_and_runs_like_the_original(example, factor):
         assert a.name == b.name
         assert b.duration == pytest.approx(a.duration, rel=1e-9)  # durations do not depend on length
         for key, value in a.magnitudes.items():
-            # eq. (17): gamma = d k / G scales with the length; beta (eqs. 6, 15) does not
+            # eq. 17: gamma = d k / G scales with the length; beta (eqs. 6, 15) does not
             expected = value * factor if key.startswith("gamma") else value
             assert b.magnitudes[key] == pytest.approx(expected, rel=1e-9)
     results = [execute(sc.to_problem(), p) for p, sc in zip(plans, (base, big))]

@@ -42,7 +42,7 @@ def test_hull_squeeze_function_of_a_rectangle_is_goldbergs():
 
 @pytest.mark.parametrize("name", sorted(SHAPES))
 def test_squeeze_periods_follow_the_symmetry_of_what_is_squeezed(name):
-    # NOTES.md: a squeeze function has period 2 pi / (r (1 + r mod 2)) for rotational symmetry of order r;
+    # docs/notes.md: a squeeze function has period 2 pi / (r (1 + r mod 2)) for rotational symmetry of order r;
     # the squeeze field acts on the area (the part's own r), a jaw on the convex hull (the hull's r)
     part = SHAPES[name]
     for model, r in (("field", rotational_symmetry(part)), ("hull", hull_symmetry(part))):
@@ -136,12 +136,12 @@ def test_strategy_coverage_is_the_share_of_a_brute_force_sweep_of_starts(name):
     starts = (np.arange(n) + 0.5 + 1e-3 * math.pi) * TWO_PI / n
     for s in comp.strategies:
         if s.strategy == "curl":
-            # eq. (15): the sensed turn is planned for every start; the part must be centred on the curl
+            # eq. 15: the sensed turn is planned for every start; the part must be centred on the curl
             assert s.reaches_target and s.coverage == 1.0 and s.needs_sensing and s.outcomes == 1
             continue
         assert not s.needs_sensing
         if s.strategy == "squeeze":
-            # NOTES.md: squeezes orient modulo the period 2 pi / (r (1 + r mod 2)), which is the symmetry
+            # docs/notes.md: squeezes orient modulo the period 2 pi / (r (1 + r mod 2)), which is the symmetry
             # period 2 pi / r itself for even r and half of it for odd r: coverage 1 or 1/2 (hand derivation)
             r = rotational_symmetry(part)
             assert s.coverage == pytest.approx(1.0 if r % 2 == 0 else 0.5, abs=1e-9)
@@ -159,7 +159,7 @@ def test_strategy_coverage_is_the_share_of_a_brute_force_sweep_of_starts(name):
 
 
 def test_elliptic_field_cannot_orient_a_part_with_isotropic_second_moments():
-    # NOTES.md: the elliptic torque is (alpha - beta) Jxy, zero at every angle when J is isotropic
+    # docs/notes.md: the elliptic torque is (alpha - beta) Jxy, zero at every angle when J is isotropic
     for name in ("square", "triangle"):
         part = SHAPES[name]
         assert np.allclose(np.linalg.eigvalsh(part.second_moments), part.second_moments[0, 0], rtol=1e-9)
@@ -182,7 +182,7 @@ def sampled_start(strategy, margin: float = 0.05) -> float:
 def test_strategy_durations_are_the_settle_times_of_re_simulated_starts():
     """Each strategy's duration against an independent simulation of its sampled start.
 
-    The curl's is exact: the worst start turns by pi (the L has no symmetry), eq. (15) gives the total
+    The curl's is exact: the worst start turns by pi (the L has no symmetry), eq. 15 gives the total
     turn beta (pi - 2) / (2 k) = pi, and the settle time is when the simulated angle comes within the
     tolerance of it for good. The others settle on a simulated final angle that their run takes once
     the motion left is below a tenth of the tolerance: so in a re-run of the sampled start (from the
@@ -194,7 +194,7 @@ def test_strategy_durations_are_the_settle_times_of_re_simulated_starts():
     comp = orientation_strategies(part, 0.5, timing_samples=1, tolerance=tolerance)
     curl = comp.strategy("curl")
     beta = curl.fields[0].beta
-    assert beta * (math.pi - 2) / 2.0 == pytest.approx(math.pi, rel=1e-12)  # eq. (15), k = 1
+    assert beta * (math.pi - 2) / 2.0 == pytest.approx(math.pi, rel=1e-12)  # eq. 15, k = 1
     traj = simulate(part, curl.fields[0], part.pose_from_centroid((0.0, 0.0), 0.0), 1.0, 30.0,
                     settings=IntegratorSettings(rtol=1e-12, atol=1e-13))
     exact = optimize.brentq(lambda t: float(traj.state_at(t)[2]) - (math.pi - tolerance), math.pi / 2, 30.0,

@@ -32,7 +32,7 @@ def test_every_example_plans_executes_and_succeeds(name):
 
 
 PAPER_G = math.pi / 2 - 1
-"""Integral of the paper's profile 1 - sin t on [0, pi/2] (NOTES.md: G = tau (pi/2 - 1), tau = 1)."""
+"""Integral of the paper's profile 1 - sin t on [0, pi/2] (docs/notes.md: G = tau (pi/2 - 1), tau = 1)."""
 
 
 def paper_model(name: str) -> tuple[AssemblyProblem, PlannerSettings]:
@@ -51,10 +51,10 @@ def test_plan_magnitudes_follow_eqs_15_and_17_written_out():
     turn1 = math.remainder(spec.inserted_theta + spec.relative_pose.theta - problem.sensed_theta("inserting"),
                            2 * math.pi)
     turn2 = math.remainder(spec.inserted_theta - problem.sensed_theta("inserted"), 2 * math.pi)
-    # eq. (15): theta = beta (pi - 2) / (2 k), so beta = theta k / G
+    # eq. 15: theta = beta (pi - 2) / (2 k), so beta = theta k / G
     assert m["beta_1"] == pytest.approx(turn1 * k / PAPER_G, rel=1e-14)
     assert m["beta_2"] == pytest.approx(turn2 * k / PAPER_G, rel=1e-14)
-    # eq. (17): gamma = d k / G for the vertical then the horizontal leg from the left origin to the goal
+    # eq. 17: gamma = d k / G for the vertical then the horizontal leg from the left origin to the goal
     c_goal = problem.inserting.centroid_world(problem.target_poses()["inserting"])
     origin = (-problem.workspace.width / 4, 0.0)  # docs/scenario.md: the half planes' origins are (±width/4, 0)
     assert m["gamma_y"] == pytest.approx(abs(c_goal[1] - origin[1]) * k / PAPER_G, rel=1e-14)
@@ -123,7 +123,7 @@ def test_rotation_uses_the_shortest_signed_turn_from_the_sensed_angle():
     problem = square_problem(-3.0, 3.0)
     plan = plan_assembly(problem)
     beta = plan.magnitudes["beta_1"]
-    # eq. (15): theta = beta (pi - 2) / (2 k)
+    # eq. 15: theta = beta (pi - 2) / (2 k)
     assert beta * (math.pi - 2) / (2 * 0.3) == pytest.approx(6.0 - 2 * math.pi, rel=1e-12)
     # and the simulated stage lands on +3 rad the short way, to the settle residual
     rot = plan.stage("rotation")
@@ -167,7 +167,7 @@ def close_to_line_problem() -> AssemblyProblem:
 
 def test_active_phase_condition_is_detected_and_repaired():
     problem = close_to_line_problem()
-    # NOTES.md: at k/rho = 1, d1/d = 0.670 with tau = 1
+    # docs/notes.md: at k/rho = 1, d1/d = 0.670 with tau = 1
     assert cf.active_phase_fraction(1.0, 1.0) == pytest.approx(0.670, abs=1e-3)
     unadjusted = plan_assembly(problem, PlannerSettings(adjust=False))
     check = next(c for c in unadjusted.checks if c.name == "active push phase")
@@ -182,7 +182,7 @@ def test_active_phase_condition_is_detected_and_repaired():
     distance = unadjusted.stage("horizontal push").fields["left"].parameters["distance"]
     goal = problem.inserting.centroid_world(problem.target_poses()["inserting"])
     assert distance == pytest.approx(goal[0] + 3.0, rel=1e-14)
-    # eq. (17) with NOTES.md's G = tau (pi/2 - 1): gamma = d k / (tau (pi/2 - 1)), k = 1
+    # eq. 17 with docs/notes.md's G = tau (pi/2 - 1): gamma = d k / (tau (pi/2 - 1)), k = 1
     assert adjusted.magnitudes["gamma_x"] == pytest.approx(distance * 1.0 / (tau * PAPER_G), rel=1e-14)
     good = execute(problem, adjusted)
     assert good.success, good.failure
@@ -213,7 +213,7 @@ def test_centering_overshoot_is_repaired_by_lowering_the_radial_stiffness():
     assert check.passed and check.adjusted
     beta_r = adjusted.magnitudes["beta_r1"]
     assert beta_r < 1.0
-    # the repair lowers beta_r just enough (brentq, then 1e-6 below the root): with NOTES.md's overshoot
+    # the repair lowers beta_r just enough (brentq, then 1e-6 below the root): with docs/notes.md's overshoot
     # x0 exp(-k pi / (2 rho lam)), lam = sqrt(4 rho beta_r - k^2) / (2 rho), the reflected worst start of the
     # allowed box lands inside it at beta_r and outside it 1e-4 above
     part, side = problem.inserting, "left"

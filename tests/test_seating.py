@@ -1,7 +1,7 @@
 """Seating P1 against P2 with contact (issue 11): the seating push, its dock, and what they achieve.
 
 Reference values: the hand derivation in :mod:`fieldassembly.assembly.planning.seating` (push distance
-``d / (1 + 2 b)``, dock stiffness ``k² / (4 rho (1 + b))``, centre ``delta`` past the seat), eq. (6) for
+``d / (1 + 2 b)``, dock stiffness ``k² / (4 rho (1 + b))``, centre ``delta`` past the seat), eq. 6 for
 the radial field's resultant, an independent ODE solution (scipy's ``solve_ivp``) for the dock's
 approach, and the plan's own tolerance for what the execution must reach.
 """
@@ -103,7 +103,7 @@ def test_free_space_target_keeps_the_plain_push():
 
 
 def test_dock_on_a_part_inside_the_corridor_is_the_plain_radial_field():
-    # eq. (6): on a part wholly inside the corridor the dock's resultant is that of Radial(beta, c*)
+    # eq. 6: on a part wholly inside the corridor the dock's resultant is that of Radial(beta, c*)
     problem, plan = _plan("figure1")
     p = plan.final_push.fields[plan.inserting_side].parameters
     start = plan.stages[plan.final_push_index - 1].predicted_end[Role.INSERTING]

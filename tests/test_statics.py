@@ -53,7 +53,7 @@ def test_elliptic_rectangle_has_two_stable_orientations_long_axis_along_weak_axi
         values, vectors = np.linalg.eigh(part.second_moments_world(e.theta))
         assert abs(abs(vectors[:, 1] @ weak) - 1.0) < 1e-12
         assert np.allclose(part.centroid_world(e.pose), (0.4, -0.3), atol=1e-12)
-        # hand derivation (NOTES.md: torque (alpha - beta) Jxy): stiffness = (J1 - J2)|alpha - beta|
+        # hand derivation (docs/notes.md: torque (alpha - beta) Jxy): stiffness = (J1 - J2)|alpha - beta|
         assert e.stiffness == pytest.approx((values[1] - values[0]) * abs(alpha - beta), rel=1e-12)
     assert sum(e.stability == "unstable" for e in eqs) == 2
 
@@ -83,7 +83,7 @@ def test_square_in_an_elliptic_field_is_a_neutral_continuum():
     assert len(eqs) == 1
     assert eqs[0].stability == "neutral"
     assert eqs[0].theta_range == (0.0, 2 * math.pi)
-    # the field exerts no torque at any orientation (NOTES.md: isotropic J)
+    # the field exerts no torque at any orientation (docs/notes.md: isotropic J)
     for theta in np.linspace(0, 2 * math.pi, 7):
         assert abs(Elliptic(1.0, 2.0).wrench(square, square.pose_from_centroid((0, 0), theta), 0.0).torque) < 1e-15
 
@@ -156,7 +156,7 @@ def test_square_squeeze_is_stable_with_a_diagonal_across_the_line():
 
 
 def test_triangle_squeeze_equilibria_repeat_every_pi_over_3():
-    # NOTES.md: an equilateral triangle (r = 3) has a squeeze period 2 pi / (r (1 + r mod 2)) = pi/3
+    # docs/notes.md: an equilateral triangle (r = 3) has a squeeze period 2 pi / (r (1 + r mod 2)) = pi/3
     tri = SHAPES["triangle"]
     eqs = equilibria(tri, squeeze(0.0))
     assert len(eqs) == 12

@@ -64,7 +64,7 @@ def problem():
 # ----------------------------------------------------------------------------------------------
 
 K, RHO, TAU, SETTLE_TOL = 0.3, 1.0, 1.0, 1e-4
-G = TAU * (math.pi / 2 - 1)  # integral of the FadeOut profile (NOTES.md)
+G = TAU * (math.pi / 2 - 1)  # integral of the FadeOut profile (docs/notes.md)
 
 
 def first_order_settle_time(magnitude: float) -> float:
@@ -83,7 +83,7 @@ def first_order_settle_time(magnitude: float) -> float:
 def centering_settle_time(offset: float, beta: float = 1.0) -> float:
     """Brute force: the last time |x| > SETTLE_TOL for ``rho x'' + k x' + beta x = 0`` from rest at offset.
 
-    x(t) from NOTES.md (eq. 9 corrected, with stiffness beta), sampled every 1e-3 and refined by brentq.
+    x(t) from docs/notes.md (eq. 9 corrected, with stiffness beta), sampled every 1e-3 and refined by brentq.
     """
     root = math.sqrt(4 * RHO * beta - K * K)
     lam = root / (2 * RHO)
@@ -113,7 +113,7 @@ def test_the_new_stage_sits_between_the_others_which_keep_their_closed_forms(pro
     worst = [farthest_centroid(problem.inserting, 0.9, (-10.0, 0.0, -5.0, 5.0), (-5.0, 0.0)),
              farthest_centroid(problem.inserted, 2.5, (0.0, 10.0, -5.0, 5.0), (5.0, 0.0))]
     assert centering.duration == pytest.approx(max(map(centering_settle_time, worst)), rel=1e-9)
-    # rotation, eq. (15) inverted: beta = turn k / G, turning 0.9 -> 0 and 2.5 -> 0; settled by quadrature
+    # rotation, eq. 15 inverted: beta = turn k / G, turning 0.9 -> 0 and 2.5 -> 0; settled by quadrature
     betas = (-0.9 * K / G, -2.5 * K / G)
     assert rotation.magnitudes == pytest.approx({"beta_1": betas[0], "beta_2": betas[1]}, rel=1e-14)
     assert rotation.duration == pytest.approx(max(map(first_order_settle_time, betas)), rel=1e-9)
@@ -122,7 +122,7 @@ def test_the_new_stage_sits_between_the_others_which_keep_their_closed_forms(pro
     assert {str(side): (str(f), f.parameters) for side, f in dwell.fields.items()} == {
         "left": ("radial hold", {"beta_r": 1.0, "center": [-5.0, 0.0]}),
         "right": ("radial hold", {"beta_r": 1.0, "center": [5.0, 0.0]})}
-    # the push, eq. (17) inverted: gamma = d k / G. P2 (a 4 x 3 block less a 1.5 x 1.2 slot at its
+    # the push, eq. 17 inverted: gamma = d k / G. P2 (a 4 x 3 block less a 1.5 x 1.2 slot at its
     # left face) has its centroid at x = (12 * 2 - 1.8 * 0.75) / 10.2 = 2.2206 in its frame; centred on
     # (5, 0) its frame is at x = 5 - 2.2206, P1's frame 2 left of that and P1's centroid 1.5 right of
     # its frame: d = 5 - 2.2206 - 2 + 1.5 + 5 = 7.2794 from the left origin. The dwell keeps P1 there,

@@ -84,7 +84,7 @@ def fan(ring: np.ndarray) -> list[np.ndarray]:
 
 
 def clipper_sum_area(a: np.ndarray, b: np.ndarray, scale: float = 2.0 ** 30) -> float:
-    """Area of a ⊕ b by pyclipper: the swept boundary united with both translated copies (NOTES.md)."""
+    """Area of a ⊕ b by pyclipper: the swept boundary united with both translated copies (docs/notes.md)."""
     pa = pyclipper.scale_to_clipper(a.tolist(), scale)
     pb = pyclipper.scale_to_clipper(b.tolist(), scale)
     swept = pyclipper.MinkowskiSum(pb, pa, True)

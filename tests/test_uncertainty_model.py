@@ -24,7 +24,7 @@ from fieldassembly.studies.uncertainty import (
     rotation_error,
 )
 
-PAPER_BETA = 1.651163  # turns by pi at k = 0.3 (paper, section 3.2; NOTES.md)
+PAPER_BETA = 1.651163  # turns by pi at k = 0.3 (paper, section 3.2; docs/notes.md)
 PAPER_K = 0.3
 
 
@@ -86,7 +86,7 @@ def test_model_rejects_bad_values(kwargs, words):
 
 def test_rotation_error_at_the_paper_example():
     err = rotation_error(PAPER_BETA, PAPER_K, beta_relative_error=0.02, damping_relative_error=0.03)
-    # eq. (15): theta = beta G / k = pi; extremes at beta (1 ± 0.02), k (1 ∓ 0.03) (hand derivation)
+    # eq. 15: theta = beta G / k = pi; extremes at beta (1 ± 0.02), k (1 ∓ 0.03) (hand derivation)
     assert err.nominal == pytest.approx(math.pi, abs=1e-6)
     assert err.largest == pytest.approx(err.nominal * 1.02 / 0.97, rel=1e-12)
     assert err.smallest == pytest.approx(err.nominal * 0.98 / 1.03, rel=1e-12)
@@ -102,7 +102,7 @@ def test_rotation_error_is_symmetric_in_the_turning_sense():
 
 def test_push_error_uses_the_time_scaled_profile():
     err = push_error(0.5, PAPER_K, gamma_relative_error=0.1, profile=FadeOut(tau=2.0))
-    # eq. (17) with G = tau (pi/2 - 1) (NOTES.md): d = gamma tau (pi/2 - 1) / k
+    # eq. 17 with G = tau (pi/2 - 1) (docs/notes.md): d = gamma tau (pi/2 - 1) / k
     assert err.nominal == pytest.approx(0.5 * 2.0 * (math.pi / 2 - 1) / PAPER_K, rel=1e-14)
     assert err.bound == pytest.approx(0.1 * err.nominal, rel=1e-12)
 
@@ -140,7 +140,7 @@ def test_centering_residual_dominates_the_exact_response_over_the_error_box(dens
     for t in (0.0, 0.7, 3.0, 9.0, 25.0):
         bound = centering_residual(1.0, t, density, damping, stiffness, stiffness_relative_error=errors,
                                    damping_relative_error=errors)
-        # reference: the closed form of NOTES.md correction 1 on a grid of the parameter box
+        # reference: the closed form of docs/notes.md correction 1 on a grid of the parameter box
         worst_x = worst_v = 0.0
         for fk in grid:
             for fb in grid:
@@ -158,7 +158,7 @@ def test_centering_residual_is_tight_when_underdamped():
     bound = centering_residual(1.0, 10.0, 1.0, PAPER_K, 1.0)
     a = PAPER_K / 2
     lam = math.sqrt(1 - a * a)
-    # amplitude envelope of the corrected eq. (9): e^{-a t} w0 / lam (hand derivation)
+    # amplitude envelope of the corrected eq. 9: e^{-a t} w0 / lam (hand derivation)
     assert bound.position == pytest.approx(math.exp(-a * 10.0) / lam, rel=1e-12)
     assert bound.coast == pytest.approx(bound.velocity / PAPER_K, rel=1e-12)
 
@@ -197,7 +197,7 @@ def test_curl_drift_bound_covers_every_corner_of_the_error_box():
 
 
 def test_curl_drift_first_order_is_the_frozen_drift_push():
-    # NOTES.md: F = beta S g(t) rot90(c - o); frozen at |c - o| = z0 it is a push of magnitude
+    # docs/notes.md: F = beta S g(t) rot90(c - o); frozen at |c - o| = z0 it is a push of magnitude
     # beta z0, which slides beta z0 G / k = theta z0 = pi z0 (eq. 17)
     drift = curl_drift(0.02, PAPER_BETA, PAPER_K, 1.0, 80.0)
     assert drift.first_order == pytest.approx(math.pi * 0.02, rel=1e-6)
@@ -265,7 +265,7 @@ def test_propagated_model_is_the_worst_case_of_simulated_runs_over_the_error_box
     result = propagate_uncertainty(_sources())
     model = result.model
     nominal = {"inserting": PAPER_BETA, "inserted": -0.5 * PAPER_BETA}
-    # eq. (15): the planned turn beta (pi - 2) / (2 k)
+    # eq. 15: the planned turn beta (pi - 2) / (2 k)
     planned = {role: beta * (math.pi - 2) / (2 * PAPER_K) for role, beta in nominal.items()}
     sensing = {"inserting": 0.01, "inserted": 0.02}
     gains = (0.99, 1.01)

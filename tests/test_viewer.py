@@ -239,7 +239,7 @@ def test_curl_stage_terms_are_the_papers_laws(run):
     terms = data["stages"][1]["fields"]["left"]["terms"]
     for p, t in (((-7.0, 1.0), 0.3), ((-2.5, -3.0), 1.0), ((-4.0, 2.0), 2.0)):
         x, y = p
-        # eq. (11): beta (-(y - cy), x - cx) (1 - sin t/tau) plus the radial hold of eq. (6)
+        # eq. 11: beta (-(y - cy), x - cx) (1 - sin t/tau) plus the radial hold of eq. 6
         g = 1 - math.sin(t / tau) if t <= tau * math.pi / 2 else 0.0
         expected = [g * beta * -(y - cy) - beta_r * (x - cx), g * beta * (x - cx) - beta_r * (y - cy)]
         assert evaluate_terms(terms, np.array(p), t) == pytest.approx(expected, abs=1e-10)
@@ -375,7 +375,7 @@ def test_a_dock_switched_on_mid_stage_is_drawn_from_its_start(contact_run):
             for p in points:
                 expected = np.zeros(2) if fld is None else fld.force_density(np.asarray(p), t)
                 assert evaluate_terms(terms, np.asarray(p), t) == pytest.approx(expected, abs=1e-10)
-    # eq. (6) written out at the corridor point on P1's side, once the push is over (tau pi/2) and the
+    # eq. 6 written out at the corridor point on P1's side, once the push is over (tau pi/2) and the
     # dock is on: -beta_d (p - c*); before the dock starts, nothing
     beta, center = params["beta_dock"], np.asarray(params["dock_center"])
     terms = data["stages"][index]["fields"][side]["terms"]

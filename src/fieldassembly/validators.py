@@ -212,11 +212,12 @@ class Bound:
             high = None if self.high is None else int(self.high) - int(self.high_open)
             return integer(value, where, low, high, error)
         text = self.interval()
-        out = _finite_or(value, where, error, text) if text else number(value, where, error)
+        two_sided = self.low is not None and self.high is not None
+        out = _finite_or(value, where, error, f"in {text}" if two_sided else text) if text else number(value, where, error)
         below = self.low is not None and (out <= self.low if self.low_open else out < self.low)
         above = self.high is not None and (out >= self.high if self.high_open else out > self.high)
         if below or above:
-            kind = "a finite number " if self.high is None or self.low is None else "a number in "
+            kind = "a number in " if two_sided else "a finite number "
             raise error(f"{where}: expected {kind}{text}, got {describe(value)}")
         return out
 

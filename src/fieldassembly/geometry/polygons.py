@@ -6,9 +6,9 @@ Conventions: ``docs/conventions.md``. Everything here works on shapely polygons 
 * :func:`convex_decomposition` — Hertel–Mehlhorn: a constrained Delaunay triangulation, then greedy
   removal of diagonals whose removal keeps both sides convex (at most four times the optimal count).
   Only the polygon's own vertices are used, so every boundary edge stays whole in exactly one piece
-  (what a contact engine needs: a seam on a sliding face makes parts catch on it, CONTACT.md);
+  (what a contact engine needs: a seam on a sliding face makes parts catch on it, docs/contact.md);
 * :func:`minkowski_sum_convex`, :func:`minkowski_sum` — edges merged by angle, then a union over
-  convex pairs (pyclipper's sums return only the swept boundary, NOTES.md);
+  convex pairs (pyclipper's sums return only the swept boundary, docs/notes.md);
 * :func:`swept_translation` — the area a polygon sweeps when translated;
 * :func:`radial_integrals` — exact area integrals of the distance to a point (edge integrals by the
   divergence theorem);

@@ -127,14 +127,15 @@ def spec_key(settings: type, name: str) -> Any:
     return Annotated[spec_type(settings.BOUNDS[name]), Field(default=default)]
 
 
-def settings_spec(name: str, settings: type, keys: tuple[str, ...] | None = None) -> type[BaseModel]:
+def settings_spec(name: str, settings: type, keys: tuple[str, ...] | None = None,
+                  base: type[BaseModel] | None = None) -> type[BaseModel]:
     """A scenario section whose keys, types, ranges and defaults are those of a settings dataclass.
 
-    ``keys`` (default: all in its ``BOUNDS``) are the fields the scenario exposes. The dataclass is the one source
-    of truth; the section only reads it.
+    ``keys`` (default: all in its ``BOUNDS``) are the fields the scenario exposes, ``base`` a model with keys of the
+    section's own (default: none). The dataclass is the one source of truth; the section only reads it.
     """
     keys = tuple(settings.BOUNDS) if keys is None else keys
-    return create_model(name, __base__=_Strict, **{key: spec_key(settings, key) for key in keys})
+    return create_model(name, __base__=base or _Strict, **{key: spec_key(settings, key) for key in keys})
 
 
 class WorkspaceSpec(_Strict):
@@ -206,10 +207,13 @@ class AssemblySpecModel(_Strict):
 
 
 ToleranceSpec = settings_spec("ToleranceSpec", Tolerance)
-class ContactSpec(_Strict):
+
+
+class _ContactSwitch(_Strict):
     enabled: bool = True
-    restitution: Annotated[float, Field(ge=0, le=1, allow_inf_nan=False, strict=True)] = 0.0
-    friction: NonNegativeFinite = 0.2
+
+
+ContactSpec = settings_spec("ContactSpec", ContactSettings, ("restitution", "friction"), base=_ContactSwitch)
 
 
 PlannerSpec = settings_spec("PlannerSpec", PlannerSettings)

@@ -4,9 +4,9 @@ Symbols (``docs/conventions.md``): ``rho`` density, ``k`` damping per unit area 
 ``beta`` curl magnitude or radial stiffness, ``gamma`` push magnitude, ``eta`` the damping
 reciprocal, ``G`` the integral of the time profile.
 
-* Centering (eqs. 8–9, corrected in NOTES.md): ``rho x'' + k x' + beta x = 0``, in all three
+* Centering (eqs. 8–9, corrected in docs/notes.md): ``rho x'' + k x' + beta x = 0``, in all three
   damping regimes, with any initial velocity.
-* Rotation and push (eqs. 15 and 17, generalized in NOTES.md): a centered part under
+* Rotation and push (eqs. 15 and 17, generalized in docs/notes.md): a centered part under
   ``beta g(t) rot90(p - c)`` turns by ``theta = beta G / k``; under ``gamma g(t) n`` it slides
   ``d = gamma G / k``. Both are independent of rho, shape and size.
 * The finite-time response ``theta(t)``, ``d(t)`` for the FadeOut and Constant profiles, and by
@@ -58,7 +58,7 @@ SETTLE_DOUBLINGS = 200
 """Bound on the bracketing loops of the settle times (2^200 horizons is far beyond any budget)."""
 
 PAPER_PROFILE = FadeOut()
-"""The profile of eqs. (11) and (16): 1 - sin t on [0, pi/2]."""
+"""The profile of eqs. 11 and (16): 1 - sin t on [0, pi/2]."""
 
 
 def _profile_integral(profile: Profile) -> float:
@@ -110,7 +110,7 @@ def push_gamma_for_distance(distance: float, damping: float, profile: Profile = 
 
 
 def damping_ratio(density: float, damping: float, stiffness: float = 1.0) -> float:
-    """zeta = k / (2 sqrt(rho beta)) (NOTES.md, correction 1)."""
+    """zeta = k / (2 sqrt(rho beta)) (docs/notes.md, correction 1)."""
     rho = positive(density, "density")
     k = positive(damping, "damping")
     beta = positive(stiffness, "stiffness")
@@ -150,12 +150,12 @@ def centering(x0: float, t, density: float, damping: float, stiffness: float = 1
 
     Notes
     -----
-    Underdamped (k² < 4 rho beta), NOTES.md correction 1, with ``a = k/(2 rho)`` and
+    Underdamped (k² < 4 rho beta), docs/notes.md correction 1, with ``a = k/(2 rho)`` and
     ``lam = sqrt(4 rho beta - k²)/(2 rho)``::
 
         x = exp(-a t) [x0 cos(lam t) + ((v0 + a x0)/lam) sin(lam t)]
 
-    For v0 = 0 and beta = 1 this is the corrected eq. (9). Critically damped:
+    For v0 = 0 and beta = 1 this is the corrected eq. 9. Critically damped:
     ``x = exp(-a t) (x0 + (v0 + a x0) t)``. Overdamped: a sum of two real exponentials.
     """
     rho = positive(density, "density")
@@ -189,7 +189,7 @@ def centering(x0: float, t, density: float, damping: float, stiffness: float = 1
 def centering_overshoot(density: float, damping: float, stiffness: float = 1.0) -> float:
     """First overshoot past the center as a fraction of ``|x0|`` (from rest).
 
-    ``exp(-k pi / (2 rho lam))`` when underdamped (NOTES.md), 0 otherwise: a critically damped or
+    ``exp(-k pi / (2 rho lam))`` when underdamped (docs/notes.md), 0 otherwise: a critically damped or
     overdamped part released from rest never crosses the center.
     """
     rho = positive(density, "density")
@@ -376,8 +376,8 @@ def decay_response(v0, a, t):
 def oscillator_response(x0, v0, a, w0_sq, t):
     """``x'' + a x' + w0² x = 0`` from ``(x0, v0)`` in every damping regime, broadcasting: ``(x, x')``.
 
-    With ``a = k/rho`` and ``w0² = beta/rho`` this is the centering law of eq. (8) (corrected in
-    NOTES.md). The roots ``r = -a/2 ± sqrt(a²/4 - w0²)`` are taken complex; within 1e-7 of
+    With ``a = k/rho`` and ``w0² = beta/rho`` this is the centering law of eq. 8 (corrected in
+    docs/notes.md). The roots ``r = -a/2 ± sqrt(a²/4 - w0²)`` are taken complex; within 1e-7 of
     critical damping the critically damped form is used instead of the ill-conditioned split.
     """
     x0, v0, a, w0_sq, t = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (x0, v0, a, w0_sq, t)))
@@ -423,7 +423,7 @@ def _response_by_quadrature(c: float, a: float, t: np.ndarray, profile: Profile)
 def active_phase_fraction(density: float, damping: float, tau: float = 1.0) -> float:
     """d1/d: the share of a FadeOut push's distance covered while the field is on.
 
-    With ``a = k tau / rho`` (time scale ``tau`` folded in) NOTES.md gives::
+    With ``a = k tau / rho`` (time scale ``tau`` folded in) docs/notes.md gives::
 
         d1/d = [pi/(2a) + (1-a)/(1+a²) - (1/a + 1/(1+a²)) (1 - e^{-a pi/2})/a] / ((pi/2 - 1)/a)
 

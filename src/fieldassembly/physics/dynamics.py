@@ -552,7 +552,7 @@ def simulate(part: Part, field: Field, pose, damping: float, duration: float,
     >>> from fieldassembly.physics.fields import Curl, FadeOut
     >>> sq = Part([[-1, -1], [1, -1], [1, 1], [-1, 1]])
     >>> traj = simulate(sq, Curl(beta=1.651163, profile=FadeOut()), (0, 0, 0), damping=0.3, duration=200)
-    >>> round(float(traj.poses[-1, 2]), 5)  # eq. (15): beta (pi - 2) / (2 k) = pi
+    >>> round(float(traj.poses[-1, 2]), 5)  # eq. 15: beta (pi - 2) / (2 k) = pi
     3.14159
     """
     result = simulate_many([part], field, [pose], damping, duration, velocities=[velocity],

@@ -12,7 +12,7 @@ Conventions: ``docs/conventions.md``. :func:`simulate_hybrid` runs two parts und
 3. **Settled** — once every field is off and the free decay of each part would change the relative
    pose of the pair by less than a hundredth of the tolerance (``settle_drift``, ``settle_angle``),
    both parts are finished exactly: ``c(t) = c + v (1 - e^{-a t})/a``, ``theta(t) = theta + omega
-   (1 - e^{-a t})/a`` with ``a = k/rho`` (NOTES.md, per-area damping). No contact force is then
+   (1 - e^{-a t})/a`` with ``a = k/rho`` (docs/notes.md, per-area damping). No contact force is then
    needed to keep the relative pose, so the closed form is the physics, not an approximation of it.
 
 The result is a :class:`~fieldassembly.physics.dynamics.MultiTrajectory` like the exact engine's, whose
@@ -88,10 +88,6 @@ class ContactReport:
     def touched(self) -> bool:
         return self.first_contact_time is not None
 
-    @property
-    def in_contact_at_end(self) -> bool:
-        return self.final is not None and self.final.kind != "free"
-
     def largest_impacts(self, count: int = 8) -> tuple[ContactPoint, ...]:
         """The contact points that carried the largest normal impulses (for figures and reports)."""
         points = [p for r in self.runs for step in r.contacts for p in step]
@@ -113,10 +109,6 @@ class ContactReport:
             "impacts": [{"time": p.time, "point": p.point_world.tolist(), "normal": p.normal_world.tolist(),
                          "impulse": p.impulse, "depth": p.depth} for p in self.largest_impacts()],
         }
-
-
-def _outline(part: Part) -> np.ndarray:
-    return np.vstack([part.vertices_local - part.centroid, *[h - part.centroid for h in part.holes_local]])
 
 
 def gap_event(parts: Sequence[Part], margin: float):

@@ -460,7 +460,7 @@ def _measured_settle(part: Part, fld: Field, state_pose: Pose, velocity, damping
 def _rotation_mode_rate(part: Part, damping: float, stiffness: float) -> float:
     """Slowest decay rate of the linearized rotation ``I θ'' + (k/rho) I θ' + kappa θ = 0``.
 
-    Per-area damping is proportional to the mass matrix (NOTES.md), so every mode decays like a
+    Per-area damping is proportional to the mass matrix (docs/notes.md), so every mode decays like a
     damped oscillator with ``a = k/rho`` and ``w0² = kappa / I`` (:func:`closed_form.slowest_decay_rate`);
     an unknown stiffness is taken as critical. Floored at 1e-6 so a neutral mode still has a horizon.
     """
@@ -493,7 +493,7 @@ def _curl_result(part: Part, target: float, damping: float, tolerance: float, pr
     settle = cf.first_order_settle_time(beta, part.density, damping, profile, tolerance, not_before_end=False)
     return StrategyResult(
         "curl", True, ((0.0, TWO_PI),), 1.0, 1, 1, float(settle), True, (fld,), None, 0,
-        "eq. (15): beta = k theta / G from the sensed initial orientation; the part must be centered "
+        "eq. 15: beta = k theta / G from the sensed initial orientation; the part must be centered "
         f"on the curl; worst case is a turn of {worst:.4g} rad (half the part's symmetry period)",
     )
 

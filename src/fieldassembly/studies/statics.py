@@ -33,7 +33,7 @@ line) is reported as a free direction. The *reduced torque* ``tau(theta) = T(c*(
 ``-dU*/dtheta`` of the reduced potential; its roots are bracketed on a grid and refined by
 ``brentq`` on the exact torque, and classified by the sign change (stable where ``tau`` goes from
 + to -). For purely affine fields the reduced torque is the closed-form sinusoid
-``tau = a_xy (Jxx - Jyy) + (a_yy - a_xx) Jxy`` (NOTES.md, resultants of affine fields) and its roots
+``tau = a_xy (Jxx - Jyy) + (a_yy - a_xx) Jxy`` (docs/notes.md, resultants of affine fields) and its roots
 and slopes are exact.
 """
 
@@ -246,7 +246,7 @@ class PotentialModel:
         a = t.matrix
         jw = self.part.second_moments_world(theta)
         force = self.area * (a @ c + t.offset)
-        # NOTES.md, resultants of affine fields, with c_R = c
+        # docs/notes.md, resultants of affine fields, with c_R = c
         torque = a[1, 0] * jw[0, 0] - a[0, 1] * jw[1, 1] + (a[1, 1] - a[0, 0]) * jw[0, 1]
         if t.halfplanes or t.radials:
             rings = self.rings_at(c, theta)

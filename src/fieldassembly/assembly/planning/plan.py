@@ -10,8 +10,8 @@ them from the stage, never from where a part started.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
-from typing import ClassVar
 from enum import StrEnum
+from typing import ClassVar
 
 import numpy as np
 
@@ -346,7 +346,7 @@ class AssemblyPlan:
         for s in self.stages:
             if s.kind == kind:
                 return s
-        raise KeyError(f"no stage of kind {kind!r}; stages are {[s.name for s in self.stages]}")
+        raise PlanningError(f"no stage of kind {kind!r}; stages are {[s.name for s in self.stages]}")
 
     def to_dict(self) -> dict:
         """A JSON-ready description (for report.json and ``--json``)."""

@@ -4,7 +4,7 @@ Conventions: ``docs/conventions.md``. One horizontal push for a symmetric pair, 
 horizontal push for an asymmetric pair, each ``gamma = d k / G``, active only in the inserting part's half
 plane. The inserted part is held by its radial field during the vertical push; its half plane is switched
 off during the horizontal push, which P1 enters coasting. Checks: the active push phase (P1 wholly in its
-half plane while the push is on; NOTES.md: d1/d depends on ``a = k tau / rho``; repair: lower the push's
+half plane while the push is on; docs/notes.md: d1/d depends on ``a = k tau / rho``; repair: lower the push's
 tau), the approach path (the swept area must clear P2; no repair), the vertical push staying in the half
 plane. Where the assembly pose is a seat and the problem has a contact model, the final push is the
 seating push of :mod:`fieldassembly.assembly.planning.seating` (check "seating push"), and the vertical
@@ -107,7 +107,7 @@ class PushPlanner(StagePlanner):
 
     @staticmethod
     def _active_phase(state: PlanningState, c_start: np.ndarray, theta1: float, distance: float) -> float:
-        """The push's time scale: P1 must stay wholly in its half plane while the push is on (NOTES.md: d1/d
+        """The push's time scale: P1 must stay wholly in its half plane while the push is on (docs/notes.md: d1/d
         depends on ``a = k tau / rho``); repaired by lowering tau. Returns the tau to use."""
         problem, settings, k = state.problem, state.settings, state.damping
         p1, tol, s1 = problem.inserting, problem.tolerance, state.side(Role.INSERTING)
@@ -125,7 +125,7 @@ class PushPlanner(StagePlanner):
         detail = (f"d1 = {active_distance(tau):.4g} of d = {distance:.4g} (d1/d = "
                   f"{cf.active_phase_fraction(rho1, k, tau):.4f} at k/rho = {k / rho1:.4g}, "
                   f"tau = {tau:.4g}); the leading edge is {lead:.4g} from the dividing line")
-        # the smallest time scale tried: a = k tau / rho of 1e-3, where d1/d is about 1e-3 (NOTES.md)
+        # the smallest time scale tried: a = k tau / rho of 1e-3, where d1/d is about 1e-3 (docs/notes.md)
         tau_floor = 1e-3 * rho1 / k
         room = 0.9 * (lead - margin)
         if not ok and settings.adjust and lead - margin > 0 and tau_floor < tau and active_distance(tau_floor) < room:

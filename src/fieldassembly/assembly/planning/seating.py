@@ -41,6 +41,7 @@ import numpy as np
 import shapely
 from scipy import optimize
 
+from fieldassembly.errors import PlanningError
 from fieldassembly.geometry.part import Part
 from fieldassembly.geometry.polygons import clean, convex_decomposition, swept_translation
 from fieldassembly.physics import closed_form as cf
@@ -102,7 +103,7 @@ def overdamped_approach(gap: float, speed: float, density: float, damping: float
     a, w2 = damping / density, beta / density
     disc = a * a - 4.0 * w2
     if disc < -1e-12 * a * a:
-        raise ValueError("overdamped_approach: the field is underdamped")
+        raise PlanningError("overdamped_approach: the field is underdamped")
     root = math.sqrt(max(disc, 0.0))
     slow, fast = 0.5 * (a - root), 0.5 * (a + root)
     if fast - slow <= 1e-9 * a:
@@ -287,5 +288,5 @@ def _first_time(g, scale: float) -> float:
     while g(hi) > 0.0:
         hi *= 2.0
         if hi > 1e6 * scale:
-            raise ValueError("seating: the dock never closes the gap")
+            raise PlanningError("seating: the dock never closes the gap")
     return float(optimize.brentq(g, 0.0, hi, xtol=1e-12 * hi))

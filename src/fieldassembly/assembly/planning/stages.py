@@ -12,17 +12,17 @@ The paper's stages (sections 1.3 and 3):
 
 1. **Centering** (:class:`CenteringPlanner`). A radial field per half plane (eq. 6) with stiffness
    ``beta_r`` moves each part's centroid to its half plane's origin (eqs. 8–9, corrected in
-   NOTES.md). Check: the worst start allowed in the half plane must not overshoot out of it; repair:
+   docs/notes.md). Check: the worst start allowed in the half plane must not overshoot out of it; repair:
    lower the stiffness (a higher damping ratio ``k / (2 sqrt(rho beta_r))``).
 2. **Rotation** (:class:`RotationPlanner`). A dynamic curl per half plane (eq. 11) turns each part
    by the shortest signed turn from its sensed angle to its assembly angle, ``beta = theta k / G``
    (eq. 15). The radial field stays on as a hold: it exerts no torque (eq. 10), so it leaves the
-   turn unchanged, and it damps the drift a residual centering offset would cause (NOTES.md).
+   turn unchanged, and it damps the drift a residual centering offset would cause (docs/notes.md).
 3. **Push** (:class:`~fieldassembly.assembly.planning.push.PushPlanner`). One horizontal push for a symmetric pair, or a vertical then a
    horizontal push for an asymmetric pair (eqs. 16–17), each ``gamma = d k / G``, active only in the
    inserting part's half plane. The inserted part is held by its radial field during the vertical
    push; its half plane is switched off during the horizontal push, which P1 enters coasting.
-   Checks: the active push phase (P1 wholly in its half plane while the push is on; NOTES.md: d1/d
+   Checks: the active push phase (P1 wholly in its half plane while the push is on; docs/notes.md: d1/d
    depends on ``a = k tau / rho``, and the paper's d2/d > 1/2 fails for k/rho > 0.613; repair: lower
    the push's tau), the approach path (the swept area must clear P2; no repair), the vertical push
    staying in the half plane. Where the assembly pose is a seat and the problem has a contact model,
@@ -49,7 +49,6 @@ import numpy as np
 from scipy import optimize
 
 from fieldassembly.assembly.planning.kinds import CurlKind, RadialKind
-from fieldassembly.assembly.planning.policy import MIN_GAIN_MOTION_SIGMAS
 from fieldassembly.assembly.planning.plan import (
     AssemblyPlan,
     PartMotion,
@@ -58,6 +57,7 @@ from fieldassembly.assembly.planning.plan import (
     StageKind,
     StagePlan,
 )
+from fieldassembly.assembly.planning.policy import MIN_GAIN_MOTION_SIGMAS
 from fieldassembly.assembly.problem import (
     PAPER_LINE,
     ROLES,
@@ -67,6 +67,7 @@ from fieldassembly.assembly.problem import (
     allowed_centroids,
     worst_offset,
 )
+from fieldassembly.errors import PlanningError
 from fieldassembly.geometry.part import Part
 from fieldassembly.geometry.pose import Pose, wrap_angle, wrap_angles
 from fieldassembly.physics import closed_form as cf
@@ -120,7 +121,7 @@ def design_centering(part: Part, offset: float, tolerance: float, damping: float
     """A radial field of stiffness ``stiffness`` about ``center``, and how long it takes from ``offset``.
 
     The duration is the settle time of ``rho x'' + k x' + beta_r x = 0`` from rest at ``offset`` to
-    ``tolerance`` (eqs. 8–9, corrected in NOTES.md; every damping regime).
+    ``tolerance`` (eqs. 8–9, corrected in docs/notes.md; every damping regime).
     """
     duration = cf.centering_settle_time(offset, tolerance, part.density, damping, stiffness)
     return PartStage(Radial(stiffness, tuple(center)), float(stiffness), float(duration))
@@ -210,7 +211,7 @@ class PlanningState:
         """The believed pose of a part's frame (its centroid must be known)."""
         c = self.centroid[role]
         if c is None:
-            raise ValueError(f"the {role} part's position is not known before centering")
+            raise PlanningError(f"the {role} part's position is not known before centering")
         return self.problem.part(role).pose_from_centroid(c, self.angle[role])
 
     def poses(self) -> dict:

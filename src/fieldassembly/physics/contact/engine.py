@@ -11,17 +11,17 @@ How a step of length ``h`` is taken
    step's midpoint, ``t + h/2``, and at the pose extrapolated there with the current velocity. It is held
    over the step. Sampling at the midpoint rather than at the start makes the impulse of a time-varying
    profile second-order accurate: held at the start, a FadeOut push would deliver ``h/2 · gamma S`` too
-   much impulse, a relative error of about ``h`` in the push distance of eq. (17).
-2. **Exact per-area damping** (NOTES.md, "Model": ``F_d = -k S v``, ``T_d = -k omega I_z / rho``). Both
+   much impulse, a relative error of about ``h`` in the push distance of eq. 17.
+2. **Exact per-area damping** (docs/notes.md, "Model": ``F_d = -k S v``, ``T_d = -k omega I_z / rho``). Both
    rates decay as ``exp(-a t)`` with ``a = k / rho``, the part's own rate. A force ``F`` held over the step
-   gives the exact velocity ``v' = v e^{-a h} + (F/M) h (1 - e^{-a h})/(a h)`` (CONTACT.md, "Exact damping
+   gives the exact velocity ``v' = v e^{-a h} + (F/M) h (1 - e^{-a h})/(a h)`` (docs/contact.md, "Exact damping
    inside a step"), and likewise ``omega'`` with ``T / I_z``. The engine computes ``v'`` itself and hands
    pymunk the force ``M (v' - v) / h`` with ``space.damping = 1``: pymunk's built-in velocity update
    ``v + (f / M) h`` then lands exactly on ``v'`` and zeroes ``body.force`` and ``body.torque`` after the
-   step, so nothing accumulates (CONTACT.md, "pymunk pitfalls"). This is the per-body damping of a
+   step, so nothing accumulates (docs/contact.md, "pymunk pitfalls"). This is the per-body damping of a
    Python ``velocity_func`` without a Python call inside ``Space.step``.
 3. **Positions.** ``Space.step`` moves the positions first, with the velocity from the end of the
-   previous step (CONTACT.md): ``x + h v``, a first-order rule whose error CONTACT.md measured at 5.4e-3
+   previous step (docs/contact.md): ``x + h v``, a first-order rule whose error docs/contact.md measured at 5.4e-3
    after 5 time units. After the step the engine moves each body on to the exact free-flight position
    ``x + h (v phi1 + A h phi2)`` (``A`` the held acceleration, ``phi1 = (1 - e^{-ah})/(ah)``,
    ``phi2 = (ah - 1 + e^{-ah})/(ah)²``), plus ``h (phi2/phi1) du`` for the velocity change ``du`` the
@@ -43,7 +43,7 @@ Bodies
 Each part becomes one dynamic pymunk ``Body`` with ``mass = part.mass`` and ``moment = part.inertia`` set
 explicitly (the shapes carry no mass), ``body.position`` = the centroid, ``body.angle`` = theta, and one
 convex ``Poly`` per piece of :func:`convex_pieces`, placed relative to the centroid. pymunk's ``Poly``
-silently takes the convex hull and its ``autogeometry`` drops holes (NOTES.md, CONTACT.md), hence the
+silently takes the convex hull and its ``autogeometry`` drops holes (docs/notes.md, docs/contact.md), hence the
 decomposition, which never splits a boundary edge: a seam on a sliding face makes parts catch.
 Static obstacles are static bodies built the same way.
 
@@ -134,7 +134,7 @@ def _check_inputs(parts, fld, state0, damping, t_start, t_end, static_parts, sep
 
 
 class _Engine:
-    """One pymunk space for one run; never copied or pickled (CONTACT.md: the contact cache would be lost)."""
+    """One pymunk space for one run; never copied or pickled (docs/contact.md: the contact cache would be lost)."""
 
     def __init__(self, parts: tuple[Part, ...], statics: tuple[tuple[Part, Pose], ...], damping: float,
                  settings: ContactSettings):
@@ -196,7 +196,7 @@ class _Engine:
         out = []
         for piece in convex_pieces(part):
             shape = pymunk.Poly(body, [(float(x - c[0]), float(y - c[1])) for x, y in piece])
-            # pymunk multiplies the two shapes' values (CONTACT.md): mu and e on one side, 1 on the other
+            # pymunk multiplies the two shapes' values (docs/contact.md): mu and e on one side, 1 on the other
             shape.friction = mu if first else 1.0
             shape.elasticity = e if first else 1.0
             shape.collision_type = 1 if first else 2
@@ -311,7 +311,7 @@ def simulate_contact(parts: Sequence[Part], field: Field, state0, damping: float
     an impulse, ``g - 1`` is held to a quarter of the field's impulse over a step divided by ``J`` (no
     growth during an impact, or with the field off). It lands exactly on every
     breakpoint and on ``t_end``. If the floor lets a vertex move more than a quarter of ``w`` in one step,
-    the run raises rather than risk tunnelling (CONTACT.md).
+    the run raises rather than risk tunnelling (docs/contact.md).
 
     A step of ``ContactSettings.step`` replaces the rule (landing on breakpoints still applies).
 

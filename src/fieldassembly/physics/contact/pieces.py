@@ -47,7 +47,7 @@ def convex_pieces(part: Part) -> list[np.ndarray]:
     (:func:`fieldassembly.geometry.convex_decomposition`): only the part's own vertices are used, so
     every boundary edge of the part (shell and holes) lies whole on one edge of exactly one piece. A
     sliding face is never split into several shapes, which would make a sliding part catch on the seam
-    (CONTACT.md, "pymunk pitfalls").
+    (docs/contact.md, "pymunk pitfalls").
 
     Parameters
     ----------

@@ -5,9 +5,10 @@ Conventions: ``docs/conventions.md``."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 from fieldassembly.errors import InvalidFieldError
-from fieldassembly.validators import in_range, integer, nonnegative, positive
+from fieldassembly.validators import Bound, check_bounds
 
 __all__ = ["ContactSettings"]
 
@@ -30,7 +31,7 @@ class ContactSettings:
         Coulomb friction coefficient mu between the parts (and with obstacles), >= 0; default 0.2.
     slop_fraction : float
         ``collision_slop = slop_fraction × L``, with L the radius (largest centroid-to-vertex distance)
-        of the smallest dynamic part. In (0, 0.01]; default 1e-4 (CONTACT.md: pymunk's default slop of
+        of the smallest dynamic part. In (0, 0.01]; default 1e-4 (docs/contact.md: pymunk's default slop of
         0.1 exceeds most clearances). A resting contact overlaps by about the slop.
     step : float or None
         Fixed step in time units, > 0; ``None`` (default) chooses it automatically
@@ -59,17 +60,15 @@ class ContactSettings:
     step_scale: float = 1.0
     max_steps: int = 1_000_000
 
+    BOUNDS: ClassVar[dict[str, Bound]] = {
+        "restitution": Bound(float, 0.0, 1.0),
+        "friction": Bound(float, 0.0),
+        "slop_fraction": Bound(float, 0.0, 0.01, low_open=True),
+        "step": Bound(float, 0.0, low_open=True, optional=True),
+        "step_scale": Bound(float, 0.0, 1.0, low_open=True),
+        "max_steps": Bound(int, 1),
+    }
+    """The range of each setting (the scenario's ``contact`` section is built from it)."""
+
     def __post_init__(self) -> None:
-        e = in_range(self.restitution, "ContactSettings.restitution", 0.0, 1.0, InvalidFieldError)
-        mu = nonnegative(self.friction, "ContactSettings.friction", InvalidFieldError)
-        slop = in_range(self.slop_fraction, "ContactSettings.slop_fraction", 0.0, 0.01, InvalidFieldError,
-                        low_open=True)
-        step = None if self.step is None else positive(self.step, "ContactSettings.step", InvalidFieldError)
-        scale = in_range(self.step_scale, "ContactSettings.step_scale", 0.0, 1.0, InvalidFieldError, low_open=True)
-        integer(self.max_steps, "ContactSettings.max_steps", 1, error=InvalidFieldError)
-        object.__setattr__(self, "restitution", e)
-        object.__setattr__(self, "friction", mu)
-        object.__setattr__(self, "slop_fraction", slop)
-        object.__setattr__(self, "step", step)
-        object.__setattr__(self, "step_scale", scale)
-        object.__setattr__(self, "max_steps", int(self.max_steps))
+        check_bounds(self, "ContactSettings", InvalidFieldError)

@@ -60,7 +60,7 @@ def _field_end(fld: Field) -> float:
 def _decay_factors(x: float) -> tuple[float, float, float]:
     """``e^{-x}``, ``phi1 = (1 - e^{-x})/x`` and ``phi2 = (x - 1 + e^{-x})/x²`` for ``x = a h >= 0``.
 
-    Over a step ``h`` with a held acceleration ``A`` and decay rate ``a`` (NOTES.md, "Model"), the exact
+    Over a step ``h`` with a held acceleration ``A`` and decay rate ``a`` (docs/notes.md, "Model"), the exact
     motion is ``v' = v e^{-x} + A h phi1`` and ``x' = x + h (v phi1 + A h phi2)``.
     """
     if x < 1e-3:
@@ -198,7 +198,7 @@ class _Stepper:
             raise SimulationError(
                 f"simulate_contact: at t = {self.t:.6g} a vertex would move {vmax * h:.3g} in one step of {h:.3g}, "
                 f"more than a quarter of the thinnest convex piece ({engine.thinnest:.3g}); the parts are too fast "
-                "for the contact engine (tunnelling risk, CONTACT.md)")
+                "for the contact engine (tunnelling risk, docs/contact.md)")
         return h, remaining, t_stop
 
     def hold_field(self, h: float) -> list[tuple]:

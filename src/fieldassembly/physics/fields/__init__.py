@@ -7,7 +7,7 @@ about the part's centroid ``c``.
 
 Every spatial law here except :class:`FunctionField` is affine, ``s(p) = A p + b``. On a region of
 area ``S_R``, centroid ``c_R`` and second moments ``J_R`` about ``c_R`` its resultant is exact
-(NOTES.md, "Resultants of affine fields")::
+(docs/notes.md, "Resultants of affine fields")::
 
     F = S_R (A c_R + b)
     T = (c_R - c) × F + A_yx J_Rxx - A_xy J_Ryy + (A_yy - A_xx) J_Rxy

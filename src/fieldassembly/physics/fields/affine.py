@@ -74,7 +74,7 @@ class AffineField(_Confinable, Field):
 class _AffineNode:
     """An affine law in an evaluation plan: ``g(t) (A p + b)`` on the part, or on its piece in a region.
 
-    The resultant is NOTES.md's closed form, ``F = S_R (A c_R + b)`` and
+    The resultant is docs/notes.md's closed form, ``F = S_R (A c_R + b)`` and
     ``T = (c_R - c) × F + A_yx J_Rxx - A_xy J_Ryy + (A_yy - A_xx) J_Rxy``, on the moments of the whole
     part when the region holds it, and of the clipped piece when the part straddles the region's lines.
     """
@@ -176,7 +176,7 @@ _ROT90 = np.array([[0.0, -1.0], [1.0, 0.0]])
 
 @dataclass(frozen=True)
 class Radial(AffineField):
-    """Radial field ``-beta (p - center)``, eq. (6), with stiffness ``beta`` > 0."""
+    """Radial field ``-beta (p - center)``, eq. 6, with stiffness ``beta`` > 0."""
 
     beta: float = 1.0
     center: tuple[float, float] = (0.0, 0.0)
@@ -195,7 +195,7 @@ class Radial(AffineField):
 
 @dataclass(frozen=True)
 class Curl(AffineField):
-    """Curl field ``beta rot90(p - center)``, eq. (11) with the profile as its time factor."""
+    """Curl field ``beta rot90(p - center)``, eq. 11 with the profile as its time factor."""
 
     beta: float = 1.0
     center: tuple[float, float] = (0.0, 0.0)
@@ -214,7 +214,7 @@ class Curl(AffineField):
 
 @dataclass(frozen=True)
 class Push(AffineField):
-    """Uniform push ``gamma n(angle)`` with ``n = (cos angle, sin angle)``, eq. (16)."""
+    """Uniform push ``gamma n(angle)`` with ``n = (cos angle, sin angle)``, eq. 16."""
 
     gamma: float = 1.0
     angle: float = 0.0

@@ -1,5 +1,5 @@
 """What every field is: the resultant (:class:`Wrench`), the :class:`Field` interface, the exact resultant of an
-affine law on a region (:func:`affine_wrench`, NOTES.md "Resultants of affine fields"), confinement, and sums.
+affine law on a region (:func:`affine_wrench`, docs/notes.md "Resultants of affine fields"), confinement, and sums.
 
 Conventions: ``docs/conventions.md``; the overview: :mod:`fieldassembly.physics.fields`.
 
@@ -253,7 +253,7 @@ def affine_wrench(matrix: np.ndarray, offset: np.ndarray, region: Moments, centr
 
     Notes
     -----
-    NOTES.md, "Resultants of affine fields": ``F = S_R (A c_R + b)`` and
+    docs/notes.md, "Resultants of affine fields": ``F = S_R (A c_R + b)`` and
     ``T = (c_R - c) × F + A_yx J_Rxx - A_xy J_Ryy + (A_yy - A_xx) J_Rxy``.
     """
     if region.area == 0.0:

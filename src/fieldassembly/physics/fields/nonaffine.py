@@ -43,7 +43,7 @@ class UnitRadial(_Confinable, Field):
     This is the radial field of Kavraki and Lamiraux (paper ref. [8]) whose "pivot point" the paper
     discusses. Its potential density is ``beta |p - center|``, so a part settles with its *pivot*
     (the point minimizing ``∫ |p - q| dA``, the area's geometric median) on the center. The linear
-    radial field of eq. (6) has the centroid as pivot for every part and exerts no torque, so added
+    radial field of eq. 6 has the centroid as pivot for every part and exerts no torque, so added
     to gravity it cannot orient anything; this one can.
 
     Parameters

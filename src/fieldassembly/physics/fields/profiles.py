@@ -129,7 +129,7 @@ class FadeOut(Profile):
     """The paper's dynamic profile, time-scaled: g(t) = 1 - sin((t - t0)/tau) on [t0, t0 + tau pi/2].
 
     It is zero before ``t0`` and after ``t0 + tau pi/2``. With ``t0 = 0, tau = 1`` this is the profile
-    of eqs. (11) and (16); its integral is G = tau (pi/2 - 1) (NOTES.md, rotation and push laws).
+    of eqs. 11 and (16); its integral is G = tau (pi/2 - 1) (docs/notes.md, rotation and push laws).
 
     Parameters
     ----------

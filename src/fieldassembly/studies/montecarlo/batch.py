@@ -3,15 +3,15 @@
 Conventions: ``docs/conventions.md``. The engine is exact, not a fixed-step approximation:
 
 * While a part lies wholly inside its half plane, every field of the plan is affine there and its
-  resultant is exact (NOTES.md): the torque of a radial field or a push is zero, that of a curl is
+  resultant is exact (docs/notes.md): the torque of a radial field or a push is zero, that of a curl is
   ``beta g(t) I_z / rho`` wherever the part is. The angle then follows the closed-form first-order
   response (eq. 12 and its generalization), and the centroid a linear ODE:
 
-  - radial field or hold: a damped oscillator per axis (eq. 8, corrected in NOTES.md), in closed form;
+  - radial field or hold: a damped oscillator per axis (eq. 8, corrected in docs/notes.md), in closed form;
   - push: the closed-form FadeOut response along the push direction (eq. 17);
   - no field: free exponential decay;
   - curl (with or without the radial hold): with the offset as a complex number z = (x - ox) + i (y - oy),
-    ``z'' = -a z' - (beta_r/rho) z + i (beta g(t)/rho) z`` (the off-centre drift of NOTES.md). Only
+    ``z'' = -a z' - (beta_r/rho) z + i (beta g(t)/rho) z`` (the off-centre drift of docs/notes.md). Only
     during the curl's short active phase is this integrated, by classical RK4 with 256 steps
     vectorized over trials (error far below 1e-12 for the offsets a centered part has); after
     it the closed-form oscillator takes over.

@@ -128,15 +128,18 @@ def check_actuator_pitch(problem: AssemblyProblem, pitch: float) -> None:
                               f"{MAX_ACTUATOR_CELLS} are allowed (a pitch of at least about {smallest:.3g} here)")
 
 
-def wilson_interval(successes: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
-    """Wilson score interval for a binomial proportion (95% by default)."""
+def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval for a binomial proportion (95% by default): scipy's ``binomtest`` interval.
+
+    >>> [round(x, 4) for x in wilson_interval(95, 100)]
+    [0.8882, 0.9785]
+    """
     if n == 0:
         return (0.0, 1.0)
-    p = successes / n
-    denom = 1.0 + z * z / n
-    center = (p + z * z / (2 * n)) / denom
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return (max(0.0, center - half), min(1.0, center + half))
+    from scipy.stats import binomtest
+
+    ci = binomtest(int(successes), int(n)).proportion_ci(confidence_level=confidence, method="wilson")
+    return (float(ci.low), float(ci.high))
 
 
 def spec_to_dict(spec: MonteCarloSpec) -> dict:

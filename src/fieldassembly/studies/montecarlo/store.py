@@ -211,10 +211,6 @@ class ResultStore:
                              "run in another --out")
         return json.loads(row[0])
 
-    def set_meta(self, key: str, value) -> None:
-        with self.con:
-            self.con.execute("INSERT OR REPLACE INTO meta VALUES (?, ?)", (key, json.dumps(value)))
-
     def set_point(self, point: int, parameters: dict) -> None:
         with self.con:
             self.con.execute("INSERT OR REPLACE INTO points VALUES (?, ?)", (point, json.dumps(parameters)))
@@ -227,7 +223,7 @@ class ResultStore:
         n = stop - start
         trial = np.asarray(rows["trial"], dtype=int)
         if len(trial) != n:
-            raise ValueError(f"chunk {chunk}: expected {n} rows, got {len(trial)}")
+            raise StoreError(f"chunk {chunk}: expected {n} rows, got {len(trial)}")
         values = [
             (point, int(trial[i]), *[(str(rows[c][i]) if c in TEXT_COLUMNS else float(rows[c][i])) for c in TRIAL_COLUMNS])
             for i in range(n)
@@ -258,7 +254,7 @@ class ResultStore:
         """
         unknown = sorted(set(columns) - set(TRIAL_COLUMNS))
         if unknown:
-            raise ValueError(f"unknown trial columns {unknown}; expected some of {TRIAL_COLUMNS}")
+            raise StoreError(f"unknown trial columns {unknown}; expected some of {TRIAL_COLUMNS}")
         n = self.count(point)
         out = {"trial": self._column("trial", point, n, int)}
         for c in columns:

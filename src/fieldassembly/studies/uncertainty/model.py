@@ -15,11 +15,11 @@ contacts during the push. The functions below bound how each source of error fee
 explicit numbers, never a plan, so a planner can call them with whatever it chose:
 
 * :func:`rotation_error`, :func:`push_error`: relative errors on beta, gamma and k through the
-  closed-form laws theta = beta G / k and d = gamma G / k (eqs. 15 and 17, NOTES.md);
+  closed-form laws theta = beta G / k and d = gamma G / k (eqs. 15 and 17, docs/notes.md);
 * :func:`centering_residual`: the offset and speed left by a finite-time centering (eq. 8 with the
-  corrected solution of NOTES.md, in every damping regime);
+  corrected solution of docs/notes.md, in every damping regime);
 * :func:`curl_drift`: the translation of an off-center part under a curl, driven by
-  ``F = beta S g(t) rot90(c - o)`` (NOTES.md, "Resultants of affine fields");
+  ``F = beta S g(t) rot90(c - o)`` (docs/notes.md, "Resultants of affine fields");
 * :func:`propagate_uncertainty`: all of the above, plus the sensing error on the initial angles,
   summed into an :class:`UncertaintyModel`.
 
@@ -290,7 +290,7 @@ def centering_residual(initial_offset: float, duration: float, density: float, d
 
         |x(t)| <= |x0| e^{-s t} (1 + s t)        |x'(t)| <= |x0| w0² t e^{-s t}
 
-    Underdamped: ``|cos| <= 1`` and ``|sin(lam t)| <= lam t`` in the corrected eq. (9); critical:
+    Underdamped: ``|cos| <= 1`` and ``|sin(lam t)| <= lam t`` in the corrected eq. 9; critical:
     equality; overdamped: ``x = (f e^{-st} - s e^{-ft}) / (f - s) x0`` and
     ``(1 - e^{-ut}) / u <= t``. Both envelopes decrease with ``s``, and ``s`` is nondecreasing in
     ``w0`` and unimodal in ``a`` (peak at ``a = w0``), so the worst case over the error box is at
@@ -336,7 +336,7 @@ class CurlDrift:
     ----------
     first_order : float
         ``theta |z0|``: the slide under the frozen drift force ``beta S g(t) rot90(z0)``
-        (NOTES.md), from :func:`fieldassembly.physics.closed_form.first_order_response`. Exact only when
+        (docs/notes.md), from :func:`fieldassembly.physics.closed_form.first_order_response`. Exact only when
         the offset barely moves; reported for comparison.
     offset : float
         Bound on ``|c - o|`` at the end of ``duration``.
@@ -407,13 +407,13 @@ def curl_drift(offset: float, beta: float, damping: float, density: float, durat
         Time profile of the curl.
     radial_stiffness : float
         Stiffness of a radial field about the same center kept on during the rotation (0: none).
-        It adds no torque and damps the drift (NOTES.md).
+        It adds no torque and damps the drift (docs/notes.md).
     beta_relative_error, damping_relative_error : float
         Relative errors on beta (applied to both the curl and the radial stiffness) and on k.
 
     Notes
     -----
-    The drift force ``F = beta S g(t) rot90(c - o)`` (NOTES.md) and the per-area damping give
+    The drift force ``F = beta S g(t) rot90(c - o)`` (docs/notes.md) and the per-area damping give
     ``rho z'' + k z' = (i beta g - beta_r) z`` for ``z = c - o``. This has no elementary closed form
     (a Mathieu-like equation), so its transition matrix is integrated (DOP853, rtol 1e-11). Being
     complex-linear, ``|z(T)| <= |Phi_00| |z0| + |Phi_01| |z0'|`` exactly for the worst phases. The

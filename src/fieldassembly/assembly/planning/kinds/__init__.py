@@ -22,9 +22,9 @@ its test. :meth:`FieldKind.from_parameters` rebuilds a kind from its label and r
 unknown label is a :class:`~fieldassembly.errors.PlanningError`.
 
 The closed forms are those of the paper: the radial field's damped oscillator (eq. 8, corrected in
-NOTES.md), the fade-out push (eqs. 16–17) and curl (eqs. 11–15) responses, and free decay. A radial field
+docs/notes.md), the fade-out push (eqs. 16–17) and curl (eqs. 11–15) responses, and free decay. A radial field
 or a push exerts no torque on a part wholly inside it (eq. 10), so only the curl turns a part; a curl
-about an off-centre part adds a translation drift ``F = beta S g(t) rot90(c - o)`` (NOTES.md), integrated
+about an off-centre part adds a translation drift ``F = beta S g(t) rot90(c - o)`` (docs/notes.md), integrated
 during its short active phase.
 """
 

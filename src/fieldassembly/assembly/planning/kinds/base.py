@@ -1,5 +1,5 @@
 """What every field kind is (:class:`FieldKind`, :class:`NoField`), the per-trial value helpers and the
-closed-form pieces the kinds share: the radial oscillator (eq. 8, NOTES.md) and free decay."""
+closed-form pieces the kinds share: the radial oscillator (eq. 8, docs/notes.md) and free decay."""
 
 from __future__ import annotations
 
@@ -137,7 +137,7 @@ def _plain(value):
 
 
 def _radial_translation(c0, v0, a, rho: float, t, beta, center):
-    """The damped oscillator of each axis about ``center`` (eq. 8, corrected in NOTES.md)."""
+    """The damped oscillator of each axis about ``center`` (eq. 8, corrected in docs/notes.md)."""
     a2 = a[:, None]
     o = np.asarray(center, dtype=float)
     w_sq = _col(beta) / rho

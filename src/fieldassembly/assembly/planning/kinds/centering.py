@@ -165,7 +165,7 @@ class CurlKind(FieldKind):
         """The off-centre drift through the active phase (RK4, :data:`RK_STEPS` steps), then the oscillator.
 
         With the offset as a complex number ``z = (x - ox) + i (y - oy)``:
-        ``z'' = -a z' - (beta_r/rho) z + i (beta g(t)/rho) z`` (the drift of NOTES.md). The last sample is the
+        ``z'' = -a z' - (beta_r/rho) z + i (beta g(t)/rho) z`` (the drift of docs/notes.md). The last sample is the
         stage end.
         """
         o = np.asarray(self.center, dtype=float)

@@ -84,7 +84,10 @@ def snapshot(root: Path) -> dict:
             elif p.is_fifo():
                 out[rel] = ("fifo",)
             else:
-                out[rel] = ("file", hashlib.sha256(p.read_bytes()).hexdigest())
+                try:
+                    out[rel] = ("file", hashlib.sha256(p.read_bytes()).hexdigest())
+                except FileNotFoundError:   # a file of a running command that went while the walk passed it
+                    continue
     return out
 
 
@@ -107,4 +110,7 @@ def scratch(tmp_path, monkeypatch):
     (root / "home" / ".bashrc").write_text("# a user's settings\n")
     monkeypatch.chdir(root)
     monkeypatch.setenv("HOME", str(root / "home"))
+    # matplotlib's font cache is the library's, not the command's: it goes beside the user's folder, so that a
+    # worker that first imports matplotlib in this test leaves the user's home as it was
+    monkeypatch.setenv("MPLCONFIGDIR", str(tmp_path / "matplotlib"))
     return root

@@ -525,9 +525,13 @@ def test_a_users_file_that_appears_during_a_montecarlo_run_is_never_replaced(scr
     assert (scratch / "mc" / "summary.json").read_text() == '{"mine": true}\n'
 
 
-def test_a_lock_leaves_nothing_behind(scratch):
+def test_a_lock_leaves_nothing_behind(scratch, monkeypatch):
     from fieldassembly.io.outputs import claim_output_directory, lock_directory
 
+    # a lock folder of this test's own (the shared one also holds the locks of tests running beside it)
+    runtime = scratch.parent / "runtime"
+    runtime.mkdir(mode=0o700)
+    monkeypatch.setenv("XDG_RUNTIME_DIR", str(runtime))
     before = set(lock_directory().iterdir())
     claim = claim_output_directory(scratch / "fresh", "run")
     assert not (scratch / "fresh").exists() and len(set(lock_directory().iterdir()) - before) == 1
@@ -763,3 +767,28 @@ def test_a_part_at_the_limits_plans_and_runs(tmp_path, label, part):
     print(f"{label}: run took {time.monotonic() - started:.1f} s")
     assert done.returncode == 0, done.stderr
     assert "Traceback" not in done.stderr
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+def test_a_stop_whose_exception_a_callback_discarded_still_stops():
+    # Python discards what a weakref callback raises (matplotlib frees its transforms in such callbacks, and a
+    # signal handled there lost its KeyboardInterrupt): the recorded signal raises again at the next check
+    import gc
+    import weakref
+
+    from fieldassembly.interrupts import check_stop, clear_stop, request_stop
+
+    class Node:
+        pass
+
+    clear_stop()
+    check_stop()   # nothing received: no exception
+    node = Node()
+    ref = weakref.ref(node, lambda _: request_stop(signal.SIGTERM, None))
+    del node
+    gc.collect()
+    assert ref() is None   # the callback ran, and its KeyboardInterrupt was discarded ("Exception ignored in")
+    with pytest.raises(KeyboardInterrupt):
+        check_stop()
+    clear_stop()
+    check_stop()

@@ -197,9 +197,9 @@ CASES = [
      "damping: input should be a valid number"),
     # the contact section (issue 11): bad values are bad input, and run writes nothing
     ("restitution above 1", {"s.yaml": example_text("rectangle_in_slot") + "contact: {restitution: 1.5}\n"},
-     ["run", "s.yaml", "--out", "o"], 2, "contact.restitution: input should be less than or equal to 1, got 1.5"),
+     ["run", "s.yaml", "--out", "o"], 2, "contact.restitution: expected a number in [0, 1], got 1.5"),
     ("negative friction", {"s.yaml": example_text("rectangle_in_slot") + "contact: {friction: -0.1}\n"},
-     ["run", "s.yaml", "--out", "o"], 2, "contact.friction: input should be greater than or equal to 0, got -0.1"),
+     ["run", "s.yaml", "--out", "o"], 2, "contact.friction: expected a finite number >= 0, got -0.1"),
     ("restitution NaN", {"s.yaml": example_text("rectangle_in_slot") + "contact: {restitution: .nan}\n"},
      ["run", "s.yaml", "--out", "o"], 2, "contact.restitution: input should be a finite number"),
     ("enabled is a boolean", {"s.yaml": example_text("rectangle_in_slot") + "contact: {enabled: maybe}\n"},

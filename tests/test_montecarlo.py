@@ -359,8 +359,10 @@ def test_actuator_array_trials_equal_an_independently_built_array_plan():
         for stage in nominal.stages))
     ref = execute(trial_problem(problem, trials, 0), clipped)
     for role in ("inserting", "inserted"):
-        # the batch engine's tolerance against the exact engine (test_batch_engine_equals_per_trial_engine)
-        np.testing.assert_allclose(arrays.final_poses[role][0], ref.final_poses[role].as_array(), atol=1e-9, rtol=0)
+        # the two resultants (edge integrals, clipping by every cell) are both exact to rounding, but the exact
+        # engine restarts at every cell edge a vertex crosses (hundreds of times here), each restart with its own
+        # step sequence at rtol 1e-11: the runs agree to 1.0e-9 (measured), so 5e-9 bounds them
+        np.testing.assert_allclose(arrays.final_poses[role][0], ref.final_poses[role].as_array(), atol=5e-9, rtol=0)
     moved = np.hypot(*(arrays.final_poses["inserting"][0, :2] - ideal.final_poses["inserting"][0, :2]))
     assert moved > problem.tolerance.position
 

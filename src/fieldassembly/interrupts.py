@@ -24,10 +24,36 @@ import signal
 import threading
 from typing import Iterator
 
-__all__ = ["SignalLatch", "deferred_signals", "STOPPING_SIGNALS"]
+__all__ = ["SignalLatch", "deferred_signals", "STOPPING_SIGNALS", "request_stop", "check_stop", "clear_stop"]
 
 STOPPING_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
 """The signals that stop a command (README, exit codes)."""
+
+
+_requested: list[int] = []
+"""The stopping signals received since :func:`clear_stop` (the command line's handler records them)."""
+
+
+def request_stop(signum, frame) -> None:
+    """The command line's handler of SIGINT, SIGTERM and SIGHUP: record the signal, then raise KeyboardInterrupt.
+
+    Python runs a handler wherever the main thread happens to be, and some places discard what it raises: a
+    weakref callback or a ``__del__`` (matplotlib frees its transforms in such callbacks), a cffi callback. The
+    record survives: :func:`check_stop`, called between the steps of every long computation, raises again.
+    """
+    _requested.append(int(signum))
+    raise KeyboardInterrupt
+
+
+def check_stop() -> None:
+    """Raise KeyboardInterrupt if a stopping signal was received (its first exception may have been discarded)."""
+    if _requested:
+        raise KeyboardInterrupt
+
+
+def clear_stop() -> None:
+    """Forget the signals received (a command starts with none)."""
+    _requested.clear()
 
 
 class SignalLatch:

@@ -37,7 +37,7 @@ from typer.exceptions import TyperException
 
 from fieldassembly.app import jobs
 from fieldassembly.errors import FieldAssemblyError
-from fieldassembly.interrupts import STOPPING_SIGNALS
+from fieldassembly.interrupts import STOPPING_SIGNALS, clear_stop, request_stop
 
 app = typer.Typer(
     name="fieldassembly",
@@ -419,10 +419,6 @@ def _one_line(message: str) -> str:
     return text if len(text) <= MESSAGE_LIMIT else text[:MESSAGE_LIMIT] + "…"
 
 
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
-
-
 def _numerical(caught: list) -> list:
     return [w for w in caught if issubclass(w.category, RuntimeWarning)]
 
@@ -446,8 +442,13 @@ def _report_warnings(caught: list) -> None:
               f"({Path(numerical[0].filename).name}:{numerical[0].lineno}); check the results", file=sys.stderr)
 
 
-def main(argv: Optional[list[str]] = None) -> int:
-    """Run the command line and return the exit code (see the module docstring for the contract)."""
+def main(argv: Optional[list[str]] = None, *, process: bool = False) -> int:
+    """Run the command line and return the exit code (see the module docstring for the contract).
+
+    ``process`` is true where this is the process's entry point (:func:`entry`): once the command has
+    ended, a stopping signal is ignored instead of the caller's handlers coming back, so that the process
+    exits with the command's own code rather than by the signal's default action.
+    """
     args = list(sys.argv[1:] if argv is None else argv)
     _state["debug"] = "--debug" in args
     previous = {sig: signal.getsignal(sig) for sig in STOPPING_SIGNALS}
@@ -455,10 +456,10 @@ def main(argv: Optional[list[str]] = None) -> int:
     try:
         # Ctrl-C, SIGTERM and SIGHUP all raise KeyboardInterrupt, even when the shell started us with
         # SIGINT ignored (a background job), so that every command stops, cleans up and says so
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+        # (request_stop also records the signal, so that one whose exception a callback discarded still stops)
+        clear_stop()
         for sig in STOPPING_SIGNALS:
-            if sig != signal.SIGINT:
-                signal.signal(sig, _raise_interrupt)
+            signal.signal(sig, request_stop)
     except ValueError:
         on_main_thread = False
     caught: list = []
@@ -511,17 +512,28 @@ def main(argv: Optional[list[str]] = None) -> int:
               file=sys.stderr)
         return EXIT_INTERNAL
     finally:
+        if on_main_thread and process:
+            for sig in STOPPING_SIGNALS:
+                signal.signal(sig, signal.SIG_IGN)
         # the output folders' one-writer locks end with the command (the module is loaded if any was taken)
         outputs = sys.modules.get("fieldassembly.io.outputs")
         if outputs is not None:
             outputs.release_output_locks()
-        if on_main_thread:
-            # called in-process (argv given), the caller's handlers come back; as the process's entry
-            # point, a signal after the command has ended no longer interrupts anything, and the process
-            # exits with the command's own code instead of dying by the signal's default action
+        if on_main_thread and not process:
             for sig, handler in previous.items():
-                signal.signal(sig, handler if argv is not None else signal.SIG_IGN)
+                signal.signal(sig, handler)
+
+
+def entry() -> None:
+    """The ``fieldassembly`` command: :func:`main` as the process's entry point, its code the exit status."""
+    try:
+        code = main(process=True)
+    except KeyboardInterrupt:
+        # a stop before main took its handlers (during start-up): nothing was written
+        print("interrupted; nothing was written", file=sys.stderr)
+        code = EXIT_INTERRUPTED
+    sys.exit(code)
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -377,27 +377,51 @@ def oscillator_response(x0, v0, a, w0_sq, t):
     """``x'' + a x' + w0² x = 0`` from ``(x0, v0)`` in every damping regime, broadcasting: ``(x, x')``.
 
     With ``a = k/rho`` and ``w0² = beta/rho`` this is the centering law of eq. 8 (corrected in
-    docs/notes.md). The roots ``r = -a/2 ± sqrt(a²/4 - w0²)`` are taken complex; within 1e-7 of
-    critical damping the critically damped form is used instead of the ill-conditioned split.
+    docs/notes.md). In real arithmetic, with ``s = -a/2`` and ``D = a²/4 - w0²``:
+
+    * underdamped (``D < 0``, ``l = sqrt(-D)``): ``x = e^{st} [x0 cos lt + B sin lt]``,
+      ``x' = e^{st} [v0 cos lt + (s B - l x0) sin lt]``, ``B = (v0 - s x0) / l``;
+    * overdamped (``D > 0``): ``x = c1 e^{r1 t} + c2 e^{r2 t}`` with the roots ``s ± sqrt(D)``, the slow one
+      taken as ``w0² / r_fast`` (no cancellation of ``-a/2 + sqrt(D)`` when a >> w0);
+    * within 1e-14 relative of critical damping: ``x = e^{st} (x0 + (v0 - s x0) t)``.
+
+    The regimes are decided on the shape of ``(a, w0²)`` and the times enter in the exponentials and
+    the sines only, so a batch of trials with their own time grids costs one exponential per time.
     """
-    x0, v0, a, w0_sq, t = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (x0, v0, a, w0_sq, t)))
+    a, w0_sq = np.broadcast_arrays(np.asarray(a, dtype=float), np.asarray(w0_sq, dtype=float))
+    x0, v0 = (np.asarray(v, dtype=float) for v in (x0, v0))
+    t = np.asarray(t, dtype=float)
     half = a / 2.0
     disc = half * half - w0_sq
-    mu = np.sqrt(disc.astype(complex))
     near = np.abs(disc) <= 1e-14 * np.maximum(w0_sq, 1e-300)
-    mu_safe = np.where(near, 1.0, mu)
-    # r1 r2 = w0²: the slow root from the fast one, without the cancellation of -a/2 + mu when a >> w0
-    r2 = -half - np.where(mu_safe.real < 0, -mu_safe, mu_safe)
-    r1 = np.where(near, -half + mu_safe, w0_sq / np.where(r2 == 0, 1.0, r2))
-    c1 = (v0 - r2 * x0) / (r1 - r2)
-    c2 = x0 - c1
-    e1, e2 = np.exp(r1 * t), np.exp(r2 * t)
-    pos = (c1 * e1 + c2 * e2).real
-    vel = (c1 * r1 * e1 + c2 * r2 * e2).real
-    ec = np.exp(-half * t)
-    pos_c = ec * (x0 + (v0 + half * x0) * t)
-    vel_c = ec * (v0 - half * (v0 + half * x0) * t)
-    return np.where(near, pos_c, pos), np.where(near, vel_c, vel)
+    under = (disc < 0.0) & ~near
+    over = (disc > 0.0) & ~near
+    shape = np.broadcast_shapes(a.shape, x0.shape, v0.shape, t.shape)
+    pos, vel = np.zeros(shape), np.zeros(shape)
+    decay = np.exp(-half * t) if (under.any() or near.any()) else None
+    if under.any():
+        lam = np.sqrt(np.where(under, -disc, 1.0))
+        b = (v0 + half * x0) / lam
+        lt = lam * t
+        cos, sin = np.cos(lt), np.sin(lt)
+        pos_u = decay * (x0 * cos + b * sin)
+        vel_u = decay * (v0 * cos - (half * b + lam * x0) * sin)
+        pos, vel = (pos_u, vel_u) if under.all() else (np.where(under, pos_u, pos), np.where(under, vel_u, vel))
+    if over.any():
+        root = np.sqrt(np.where(over, disc, 1.0))
+        r2 = -half - root
+        r1 = w0_sq / r2
+        c1 = (v0 - r2 * x0) / np.where(over, r1 - r2, 1.0)
+        c2 = x0 - c1
+        e1, e2 = np.exp(r1 * t), np.exp(r2 * t)
+        pos_o, vel_o = c1 * e1 + c2 * e2, c1 * r1 * e1 + c2 * r2 * e2
+        pos, vel = (pos_o, vel_o) if over.all() else (np.where(over, pos_o, pos), np.where(over, vel_o, vel))
+    if near.any():
+        pos = np.where(near, decay * (x0 + (v0 + half * x0) * t), pos)
+        vel = np.where(near, decay * (v0 - half * (v0 + half * x0) * t), vel)
+    if pos.shape != shape:
+        pos, vel = np.broadcast_to(pos, shape).copy(), np.broadcast_to(vel, shape).copy()
+    return pos, vel
 
 
 def _response_by_quadrature(c: float, a: float, t: np.ndarray, profile: Profile):

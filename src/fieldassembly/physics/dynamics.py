@@ -30,6 +30,7 @@ from fieldassembly.errors import InvalidFieldError, InvalidGeometryError, Simula
 from fieldassembly.geometry.part import Part
 from fieldassembly.geometry.polygons import drop_collinear
 from fieldassembly.geometry.pose import Pose, rotation_matrix
+from fieldassembly.interrupts import check_stop
 from fieldassembly.physics.fields.base import Field, resultant_floats
 from fieldassembly.validators import Bound, check_bounds, number, positive
 
@@ -405,6 +406,7 @@ class _Integration:
                 f"the integrator used its budget of {self.settings.max_steps} steps and reached only "
                 f"t = {solver.t:.6g} of {self.t1:.6g}; the time scales of the fields, damping and durations are too "
                 "far apart (IntegratorSettings.max_steps)")
+        check_stop()
         message = solver.step()
         if solver.status == "failed":
             raise SimulationError(f"integration failed at t = {solver.t:.6g}: {message or 'step size too small'}")

@@ -18,6 +18,7 @@ from fieldassembly.assembly.execution import execute
 from fieldassembly.assembly.planning import plan_assembly
 from fieldassembly.assembly.problem import ROLES
 from fieldassembly.errors import MonteCarloError, OutputError
+from fieldassembly.interrupts import check_stop
 from fieldassembly.io.outputs import (
     OutputClaim,
     claim_output_directory,
@@ -279,6 +280,7 @@ def run_montecarlo(job: MonteCarloJob, workers: int = 1, backend: str = "local",
             files.append(plot_error_histograms(store.read(0, ("success", "position_error", "orientation_error")),
                                                spec, out / "histograms.png",
                                                scenario.tolerance.position, scenario.tolerance.orientation))
+        check_stop()
         return MonteCarloOutcome(out / STORE, summary, guarantee, spec.seed, computed, elapsed, tuple(files),
                                  tuple(pages))
 

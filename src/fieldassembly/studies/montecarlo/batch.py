@@ -32,6 +32,7 @@ Everything is vectorized with numpy over the trials of a chunk.
 from __future__ import annotations
 
 import contextlib
+import functools
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -48,9 +49,9 @@ from fieldassembly.assembly.judge import (
 )
 from fieldassembly.assembly.planning import AssemblyPlan, StagePlan
 from fieldassembly.assembly.planning.kinds import FieldKind, Motion, NoField
+from fieldassembly.assembly.planning.policy import FeedbackSettings, IssuedStage
 from fieldassembly.assembly.problem import PAPER_LINE, ROLES, AssemblyProblem, DividingLine, Role, Side
 from fieldassembly.physics.hybrid import handover_margin
-from fieldassembly.assembly.planning.policy import FeedbackSettings, IssuedStage
 from fieldassembly.studies.montecarlo.sampling import (
     TrialSet,
     actuated_plan,
@@ -139,10 +140,21 @@ class _PartState:
         self.c[rows], self.v[rows], self.th[rows], self.om[rows] = part.c, part.v, part.th, part.om
 
 
+@functools.lru_cache(maxsize=64)
+def _hull_vertices(part) -> np.ndarray:
+    """The vertices of the part's shell that are vertices of its convex hull, about the centroid, in ring order."""
+    rel = part.vertices_local - part.centroid
+    hull = shapely.convex_hull(shapely.MultiPoint(rel))
+    corners = {tuple(p) for p in np.asarray(hull.exterior.coords)} if hull.geom_type == "Polygon" else set()
+    keep = [i for i, p in enumerate(rel) if tuple(p) in corners]
+    return rel[keep] if len(keep) >= 3 else rel
+
+
 def _shell_extreme(part, c: np.ndarray, th: np.ndarray, side: Side, line: DividingLine) -> np.ndarray:
     """Signed distance to the dividing line of the shell's vertex nearest the other half plane (largest for a
     part on the left, smallest on the right); on the paper's line ``x = 0`` it is the extreme x."""
-    rel = part.vertices_local - part.centroid
+    # the extreme of a linear function over the shell is taken at a vertex of its convex hull
+    rel = _hull_vertices(part)
     cos, sin = np.cos(th)[..., None], np.sin(th)[..., None]
     x = c[..., 0, None] + cos * rel[:, 0] - sin * rel[:, 1]
     if line != PAPER_LINE:
@@ -159,21 +171,30 @@ def _line_bound(part, side: Side, line: DividingLine, motion: Motion):
     doubled for safety), plus the turn of the vertices, R |dtheta|.
     """
     t_s, c_s, v_s, th_s, om_s = motion
-    depth = side.sign * _shell_extreme(part, c_s, th_s, side, line)
     radius = part.radius
     dt = np.diff(t_s, axis=1)
     acc = (np.hypot(*np.moveaxis(np.diff(v_s, axis=1), -1, 0)) + radius * np.abs(np.diff(om_s, axis=1))) / \
         np.maximum(dt, 1e-300) + radius * np.maximum(om_s[:, 1:] ** 2, om_s[:, :-1] ** 2)
     slack = dt * dt / 8.0 * 2.0 * acc + radius * np.abs(np.diff(th_s, axis=1)) + 1e-9 * radius
+    # every vertex is within the radius of the centroid: a trial whose bound (centroid depth plus radius) and its
+    # upper bound between samples stay below zero throughout is deep in its half plane, and takes that bound as
+    # its depth (every test made on the depth, depth > 0, gives the same answer); the others are measured
+    centroid = c_s[..., 0] if line == PAPER_LINE else line.signed_distance(c_s)
+    depth = side.sign * centroid + radius
+    far = np.all(np.maximum(depth[:, 1:], depth[:, :-1]) + slack < 0.0, axis=1) & (depth[:, -1] < 0.0)
+    near = np.flatnonzero(~far)
+    if near.size:
+        depth[near] = side.sign * _shell_extreme(part, c_s[near], th_s[near], side, line)
     upper = np.maximum(depth[:, 1:], depth[:, :-1]) + slack
     return depth, upper
 
 
-def _side_dependent(stage: StagePlan, t: np.ndarray) -> np.ndarray:
-    """Whether any field of the stage acts in a way that depends on the half plane at times t."""
+def _side_dependent(stage: StagePlan, t: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+    """Whether any field of the stage acts in a way that depends on the half plane at times t (of the trials
+    ``rows`` of the stage's batch, when t holds only those)."""
     out = np.zeros(t.shape, dtype=bool)
     for kind in stage.fields.values():
-        out |= kind.side_dependent(t)
+        out |= (kind if rows is None else kind.take(rows)).side_dependent(t)
     return out
 
 
@@ -441,7 +462,7 @@ class _Sweep:
             th_f, om_f = kr.angle_response(th0, om0, ar, self.rho[role], t_f)
             d_f, u_f = _line_bound(part, side, line, Motion(t_f, moved[0], moved[1], th_f, om_f))
             near_f = np.concatenate([u_f > 0, d_f[:, -1:] > 0], axis=1)
-            keep = np.any(near_f & _side_dependent(stage, t_f), axis=1)
+            keep = np.any(near_f & _side_dependent(stage, t_f, flagged), axis=1)
             flagged, c0, v0, th0, om0, ar = (x[keep] for x in (flagged, c0, v0, th0, om0, ar))
             kr = kr.take(np.flatnonzero(keep))
             if not flagged.size:

@@ -41,6 +41,7 @@ from fieldassembly.assembly.planning.policy import FeedbackSettings
 from fieldassembly.assembly.problem import ROLES, AssemblyProblem, Role
 from fieldassembly.errors import MonteCarloError
 from fieldassembly.geometry.pose import wrap_angles
+from fieldassembly.interrupts import check_stop
 from fieldassembly.studies.montecarlo.batch import centroids_of, run_batch, seen_from_target
 from fieldassembly.studies.montecarlo.sampling import ErrorModel, MonteCarloSpec, draw_trials
 from fieldassembly.studies.montecarlo.store import ResultStore
@@ -304,7 +305,9 @@ def check_scheduler(address: str, timeout: float | None = None) -> None:
     where = f"--scheduler {address[:120]!r}"
 
     async def identity():
-        comm = await connect(address, timeout=limit)
+        # distributed retries a refused connection until its own timeout: half the limit, so that a refusal ends
+        # as one (an OSError) before the whole exchange's limit, whatever the machine's load
+        comm = await connect(address, timeout=0.5 * limit)
         try:
             await comm.write({"op": "identity"})
             return await comm.read()
@@ -441,6 +444,7 @@ def run_points(context: RunContext, store: ResultStore, grids: list | None = Non
         store.write_chunk(task.point, task.chunk, task.start, task.stop, rows)
         if on_chunk is not None:
             on_chunk(task.point, task.stop - task.start)
+        check_stop()
     for p_index in range(len(grid_points(grids))):
         n = store.count(p_index)
         if n != spec.trials:

@@ -138,17 +138,14 @@ def _plain(value):
 
 def _radial_translation(c0, v0, a, rho: float, t, beta, center):
     """The damped oscillator of each axis about ``center`` (eq. 8, corrected in docs/notes.md)."""
-    a2 = a[:, None]
+    # one centre for every trial, or one per trial ((N, 2): a re-aimed dock); both axes in one call, on a last
+    # axis, so that each trial's exponentials are computed once
     o = np.asarray(center, dtype=float)
-    w_sq = _col(beta) / rho
-    out_c, out_v = [], []
-    for axis in (0, 1):
-        # one centre for every trial, or one per trial ((N, 2): a re-aimed dock)
-        o_axis = o[axis] if o.ndim == 1 else o[:, axis]
-        x, v = cf.oscillator_response((c0[:, axis] - o_axis)[:, None], v0[:, axis][:, None], a2, w_sq, t)
-        out_c.append(x + (o_axis if o.ndim == 1 else o_axis[:, None]))
-        out_v.append(v)
-    return np.stack(out_c, -1), np.stack(out_v, -1)
+    o_b = o if o.ndim == 1 else o[:, None, :]
+    w_sq = np.asarray(_col(beta) / rho)[..., None]
+    x, v = cf.oscillator_response((c0 - o)[:, None, :], v0[:, None, :], a[:, None, None], w_sq,
+                                  np.asarray(t)[..., None])
+    return x + o_b, v
 
 
 def _decay_translation(c0, v0, a, t):

@@ -179,29 +179,39 @@ class CurlKind(FieldKind):
         u = v0[:, 0] + 1j * v0[:, 1]
         coef = 1j * beta / rho
 
-        def accel(s, z_, u_):
-            g = 1.0 - np.sin(np.clip(s / tau, 0.0, math.pi / 2))
-            return -a * u_ - w_sq * z_ + coef * g * z_
+        # the curl's complex stiffness i beta g(s) / rho at the step's start, middle and end, for every step at
+        # once (the times accumulate step by step, as the steps do)
+        starts = np.empty((RK_STEPS + 1,) + np.shape(a))
+        starts[0] = 0.0
+        for step in range(RK_STEPS):
+            starts[step + 1] = starts[step] + h
+        def stiffness(times):
+            return coef * (1.0 - np.sin(np.clip(times / tau, 0.0, math.pi / 2)))
+        at_start, at_middle = stiffness(starts), stiffness(starts[:-1] + 0.5 * h)
+        half_h, sixth_h = 0.5 * h, h / 6.0
+
+        def accel(stiff, z_, u_):
+            return -a * u_ - w_sq * z_ + stiff * z_
 
         keep = max(1, RK_STEPS // 64)
         times, zs, us = [np.zeros_like(a)], [z.copy()], [u.copy()]
-        s = np.zeros_like(a)
         for step in range(RK_STEPS):
-            k1z, k1u = u, accel(s, z, u)
-            k2z, k2u = u + 0.5 * h * k1u, accel(s + 0.5 * h, z + 0.5 * h * k1z, u + 0.5 * h * k1u)
-            k3z, k3u = u + 0.5 * h * k2u, accel(s + 0.5 * h, z + 0.5 * h * k2z, u + 0.5 * h * k2u)
-            k4z, k4u = u + h * k3u, accel(s + h, z + h * k3z, u + h * k3u)
-            z = z + h / 6.0 * (k1z + 2 * k2z + 2 * k3z + k4z)
-            u = u + h / 6.0 * (k1u + 2 * k2u + 2 * k3u + k4u)
-            s = s + h
+            mid = at_middle[step]
+            k1z, k1u = u, accel(at_start[step], z, u)
+            k2z, k2u = u + half_h * k1u, accel(mid, z + half_h * k1z, u + half_h * k1u)
+            k3z, k3u = u + half_h * k2u, accel(mid, z + half_h * k2z, u + half_h * k2u)
+            k4z, k4u = u + h * k3u, accel(at_start[step + 1], z + h * k3z, u + h * k3u)
+            z = z + sixth_h * (k1z + 2 * k2z + 2 * k3z + k4z)
+            u = u + sixth_h * (k1u + 2 * k2u + 2 * k3u + k4u)
             if (step + 1) % keep == 0:
-                times.append(s.copy())
+                times.append(starts[step + 1].copy())
                 zs.append(z.copy())
                 us.append(u.copy())
         rest = np.maximum(duration - t_active, 0.0)
         t_after = rest[:, None] * np.linspace(0.0, 1.0, count)[None, 1:]
-        xr, vr = cf.oscillator_response(z.real[:, None], u.real[:, None], a[:, None], w_sq[:, None], t_after)
-        xi, vi = cf.oscillator_response(z.imag[:, None], u.imag[:, None], a[:, None], w_sq[:, None], t_after)
+        x, v = cf.oscillator_response(np.stack([z.real, z.imag], -1)[:, None, :], np.stack([u.real, u.imag], -1)[:, None, :],
+                                      a[:, None, None], w_sq[:, None, None], t_after[..., None])
+        xr, xi, vr, vi = x[..., 0], x[..., 1], v[..., 0], v[..., 1]
         t_all = np.concatenate([np.stack(times, -1), t_active[:, None] + t_after], axis=1)
         z_all = np.concatenate([np.stack(zs, -1), xr + 1j * xi], axis=1)
         u_all = np.concatenate([np.stack(us, -1), vr + 1j * vi], axis=1)

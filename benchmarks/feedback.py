@@ -5,8 +5,9 @@ closed loop beside the same trials run open loop, with Wilson 95% intervals and 
 the closed loop's success against the sensing error and against the gain error on one example; and the
 throughput of closed-loop trials on one worker (contact-free and with contact).
 
-    python benchmarks/feedback.py --trials 1000            # the acceptance tables (slow with contact)
-    python benchmarks/feedback.py --trials 100 --quick     # a quick look
+    python benchmarks/feedback.py --trials 1000 --open-trials 200   # the acceptance tables (slow with contact)
+    python benchmarks/feedback.py --trials 100 --quick              # the closed-loop table only
+    python benchmarks/feedback.py --trials 2000 --only throughput   # the throughput alone
 """
 
 from __future__ import annotations
@@ -73,48 +74,45 @@ def table(header, rows) -> str:
                                     for r in rows])
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--trials", type=int, default=200)
-    ap.add_argument("--seed", type=int, default=2026)
-    ap.add_argument("--examples", default=",".join(list_examples()))
-    ap.add_argument("--quick", action="store_true", help="skip the open-loop runs and the sweeps")
-    args = ap.parse_args()
-    feedback = FeedbackSettings(sensing=SensingModel("gaussian", SENSING, SENSING))
-
+def comparison(args, feedback, with_closed: bool, with_open: bool) -> None:
+    """The closed loop beside the open loop on every example (contact on)."""
     print(f"## Closed loop against open loop: gains 5% (radial, curl, push), sensing 2e-4, contact on, "
-          f"{args.trials} trials each, seed {args.seed}\n")
+          f"{args.trials} closed-loop and {args.open_trials or args.trials} open-loop trials each, seed {args.seed}\n")
     rows = []
     for name in args.examples.split(","):
         extra = {"damping": 0.05, "direction": 0.008727} if name == "realistic_array" else {}
-        mc = spec(args.trials, args.seed, **extra)
-        closed = run(name, mc, feedback)
-        open_ = None if args.quick else run(name, mc, None)
-        c = closed["corrections"]
-        rows.append([name, rate(closed), causes(closed), f"{c.mean():.2f} / {c.max()}",
-                     f"{closed['cpu'] / closed['n'] * 1e3:.1f}",
+        closed = run(name, spec(args.trials, args.seed, **extra), feedback) if with_closed else None
+        open_ = run(name, spec(args.open_trials or args.trials, args.seed, **extra), None) if with_open else None
+        c = None if closed is None else closed["corrections"]
+        rows.append([name, "-" if closed is None else rate(closed), "-" if closed is None else causes(closed),
+                     "-" if c is None else f"{c.mean():.2f} / {c.max()}",
+                     "-" if closed is None else f"{closed['cpu'] / closed['n'] * 1e3:.1f}",
                      "-" if open_ is None else rate(open_), "-" if open_ is None else causes(open_)])
-        print(f"  {name}: closed {rate(closed)} ({causes(closed)}); open "
-              f"{'-' if open_ is None else rate(open_)}", flush=True)
+        print(f"  {name}: closed {rows[-1][1]} ({rows[-1][2]}); open {rows[-1][5]} ({rows[-1][6]})", flush=True)
     print()
     print(table(["example", "closed loop", "causes", "corrections mean / max", "CPU ms / trial", "open loop",
                  "open-loop causes"], rows))
-    if args.quick:
-        return
 
-    name = "rectangle_in_slot"
+
+def sweep(args, feedback, name: str = "rectangle_in_slot") -> None:
+    """Success against the sensing error and against the gain error, closed loop."""
     print(f"\n## Where the closed loop stops helping ({name}, contact on, {args.trials} trials per point)\n")
     rows = []
     for sensing in (1e-5, 1e-4, 2e-4, 5e-4, 1e-3, 1e-2):
         fb = FeedbackSettings(sensing=SensingModel("gaussian", sensing, sensing))
         r = run(name, spec(args.trials, args.seed, sensing=sensing), fb)
         rows.append([f"{sensing:g}", f"{GAIN:.0%}", rate(r), causes(r), f"{r['corrections'].mean():.2f}"])
+        print(f"  sensing {sensing:g}: {rate(r)}", flush=True)
     for gain in (0.0, 0.02, 0.05, 0.08, 0.10):
         r = run(name, spec(args.trials, args.seed, gain=gain), feedback)
         rows.append([f"{SENSING:g}", f"{gain:.0%}", rate(r), causes(r), f"{r['corrections'].mean():.2f}"])
+        print(f"  gain {gain:.0%}: {rate(r)}", flush=True)
     print(table(["sensing sigma", "gain error", "closed loop", "causes", "corrections"], rows))
 
-    print("\n## Throughput of closed-loop trials, one worker (in process, CPU time)\n")
+
+def throughput(args, feedback, name: str = "rectangle_in_slot") -> None:
+    """Closed- and open-loop trials per CPU second on one worker, contact-free and with contact."""
+    print(f"\n## Throughput of closed-loop trials ({name}), one worker (in process, CPU time)\n")
     rows = []
     for contact in (False, True):
         r = run(name, spec(args.trials, args.seed), feedback, contact=contact)
@@ -123,6 +121,31 @@ def main() -> None:
                      f"{o['n'] / o['cpu']:.0f}", f"{r['cpu'] / max(o['cpu'], 1e-9):.2f}", r["contact"], o["contact"]])
     print(table(["", "closed loop trials/s", "open loop trials/s", "closed / open cost", "contact trials (closed)",
                  "contact trials (open)"], rows))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--trials", type=int, default=200)
+    ap.add_argument("--seed", type=int, default=2026)
+    ap.add_argument("--examples", default=",".join(list_examples()))
+    ap.add_argument("--quick", action="store_true", help="the closed-loop table only (no open loop, no sweeps)")
+    ap.add_argument("--open-trials", type=int, default=None,
+                    help="trials of each open-loop run (default: --trials)")
+    ap.add_argument("--only", choices=("open", "sweep", "throughput"), default=None,
+                    help="one part only: the open-loop column, the sweep or the throughput")
+    args = ap.parse_args()
+    feedback = FeedbackSettings(sensing=SensingModel("gaussian", SENSING, SENSING))
+    if args.only == "open":
+        comparison(args, feedback, with_closed=False, with_open=True)
+    elif args.only == "sweep":
+        sweep(args, feedback)
+    elif args.only == "throughput":
+        throughput(args, feedback)
+    else:
+        comparison(args, feedback, with_closed=True, with_open=not args.quick)
+        if not args.quick:
+            sweep(args, feedback)
+            throughput(args, feedback)
 
 
 if __name__ == "__main__":

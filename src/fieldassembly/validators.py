@@ -27,6 +27,7 @@ __all__ = [
     "in_range",
     "integer",
     "pair",
+    "points",
     "cone_half_angle",
     "relative_error",
     "Bound",
@@ -89,6 +90,17 @@ def _finite_or(value: Any, where: str, error: ErrorType, bound: str) -> float:
     if not math.isfinite(out):
         raise error(f"{where}: expected a finite number {bound}, got {describe(value)}")
     return out
+
+
+def points(value: Any, where: str, error: ErrorType = InvalidFieldError) -> np.ndarray:
+    """Points as a float array of shape (..., 2), or the layer's ``error`` naming ``where`` and what came."""
+    try:
+        pts = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise error(f"{where}: expected (..., 2) numbers, got {describe(value)}") from None
+    if pts.ndim == 0 or pts.shape[-1] != 2:
+        raise error(f"{where}: expected an array of shape (..., 2), got shape {pts.shape}")
+    return pts
 
 
 def in_range(value: Any, where: str, low: float, high: float, error: ErrorType = InvalidFieldError, *,

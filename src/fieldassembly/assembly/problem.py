@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from typing import ClassVar
 from enum import StrEnum
+from typing import ClassVar
 
 import numpy as np
 import shapely

@@ -11,7 +11,7 @@ from typing import Sequence
 import numpy as np
 
 from fieldassembly.errors import InvalidGeometryError
-from fieldassembly.validators import describe, number
+from fieldassembly.validators import describe, number, points
 
 __all__ = ["Pose", "to_world", "to_local", "rotation_matrix", "wrap_angle", "wrap_angles", "angle_in_period"]
 
@@ -68,15 +68,8 @@ def rotation_matrix(theta: float) -> np.ndarray:
     return np.array([[c, -s], [s, c]])
 
 
-def _points(points, where: str) -> np.ndarray:
-    """Points as a float array of shape (..., 2), or InvalidGeometryError naming what came."""
-    try:
-        pts = np.asarray(points, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidGeometryError(f"{where}: expected (..., 2) numbers, got {describe(points)}") from None
-    if pts.ndim == 0 or pts.shape[-1] != 2:
-        raise InvalidGeometryError(f"{where}: expected an array of shape (..., 2), got shape {pts.shape}")
-    return pts
+def _points(value, where: str) -> np.ndarray:
+    return points(value, where, InvalidGeometryError)
 
 
 @dataclass(frozen=True)

@@ -235,6 +235,16 @@ class _Composer12(Composer):
             self.depth -= 1
 
 
+def _start_counting(loader) -> None:
+    """The composer, constructor and resolver of a loader set up, its alias, node and depth counts at zero."""
+    _Composer12.__init__(loader)
+    _Constructor12.__init__(loader)
+    _Resolver12.__init__(loader)
+    loader.alias_count = 0
+    loader.node_count = 0
+    loader.depth = 0
+
+
 class _Loader12(Reader, Scanner, Parser, _Composer12, _Constructor12, _Resolver12):
     """Safe YAML loader: YAML 1.2 scalars, limited aliases, nodes and depth, no Python tags."""
 
@@ -242,12 +252,7 @@ class _Loader12(Reader, Scanner, Parser, _Composer12, _Constructor12, _Resolver1
         Reader.__init__(self, stream)
         Scanner.__init__(self)
         Parser.__init__(self)
-        _Composer12.__init__(self)
-        _Constructor12.__init__(self)
-        _Resolver12.__init__(self)
-        self.alias_count = 0
-        self.node_count = 0
-        self.depth = 0
+        _start_counting(self)
 
 
 try:
@@ -261,12 +266,7 @@ else:
 
         def __init__(self, stream):
             CParser.__init__(self, stream)
-            _Composer12.__init__(self)
-            _Constructor12.__init__(self)
-            _Resolver12.__init__(self)
-            self.alias_count = 0
-            self.node_count = 0
-            self.depth = 0
+            _start_counting(self)
 
 _YAML_LOADER = _CLoader12 or _Loader12
 

@@ -8,6 +8,7 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+from fieldassembly.assembly.execution import ExecutionResult, execute
 from fieldassembly.assembly.planning import AssemblyPlan, plan_assembly
 from fieldassembly.assembly.problem import AssemblyProblem
 from fieldassembly.errors import MonteCarloError, ScenarioError
@@ -120,3 +121,14 @@ def monte_carlo_spec(scenario: Scenario, **overrides) -> MonteCarloSpec:
 def _integrator(scenario: Scenario, problem: AssemblyProblem) -> IntegratorSettings:
     return IntegratorSettings(rtol=scenario.integrator.rtol, atol=scenario.integrator.atol,
                               overlap_tolerance=problem.tolerance.overlap)
+
+
+def plan_and_execute(scenario: Scenario, problem: AssemblyProblem, say) -> tuple[AssemblyPlan, ExecutionResult]:
+    """Plan the scenario's problem and execute the plan (as a policy where the scenario has ``feedback``),
+    telling ``say`` what it does: the one way ``run`` and ``view`` compute a run."""
+    say("planning")
+    plan = plan_assembly(problem, scenario.planner_settings())
+    result = execute(problem, plan, _integrator(scenario, problem),
+                     progress=lambda i, name: say(f"simulating stage {i + 1}: {name}"),
+                     feedback=scenario.feedback_settings())
+    return plan, result

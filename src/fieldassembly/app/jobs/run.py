@@ -9,9 +9,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from fieldassembly.app.jobs.common import _integrator, scenario_uncertainty
-from fieldassembly.assembly.execution import ExecutionResult, execute
-from fieldassembly.assembly.planning import AssemblyPlan, plan_assembly
+from fieldassembly.app.jobs.common import plan_and_execute, scenario_uncertainty
+from fieldassembly.assembly.execution import ExecutionResult
+from fieldassembly.assembly.planning import AssemblyPlan
 from fieldassembly.assembly.problem import AssemblyProblem
 from fieldassembly.io.outputs import (
     OutputClaim,
@@ -88,11 +88,7 @@ def run_assembly(scenario: Scenario, out: OutputClaim | str | Path | None, figur
     claim = None if out is None else as_claim(out, "run")
     with claim or contextlib.nullcontext():
         problem = scenario.to_problem()
-        say("planning")
-        plan = plan_assembly(problem, scenario.planner_settings())
-        result = execute(problem, plan, _integrator(scenario, problem),
-                         progress=lambda i, name: say(f"simulating stage {i + 1}: {name}"),
-                         feedback=scenario.feedback_settings())
+        plan, result = plan_and_execute(scenario, problem, say)
         report = build_report(scenario, plan, result)
         uncertainty = None
         if scenario.uncertainty is not None:

@@ -15,10 +15,10 @@ from typing import Callable
 
 import numpy as np
 
-from fieldassembly.app.jobs.common import _integrator
+from fieldassembly.app.jobs.common import plan_and_execute
 from fieldassembly.app.jobs.run import VIEWER_PAGE
-from fieldassembly.assembly.execution import ExecutionResult, execute
-from fieldassembly.assembly.planning import AssemblyPlan, plan_assembly
+from fieldassembly.assembly.execution import ExecutionResult
+from fieldassembly.assembly.planning import AssemblyPlan
 from fieldassembly.assembly.problem import ROLES, AssemblyProblem
 from fieldassembly.errors import OutputError, ScenarioError, ViewerDataError
 from fieldassembly.io.loading import MAX_DEPTH, check_tree
@@ -199,11 +199,7 @@ def _rebuild(path: Path, report: dict, page: Path, claim, say) -> ViewOutcome:
     """Re-execute the report's scenario, compare, and write the page (into the claimed run folder, or a new file)."""
     scenario = parse_scenario(report["scenario"], source=f"{path}: scenario")
     problem = scenario.to_problem()
-    say("planning")
-    plan = plan_assembly(problem, scenario.planner_settings())
-    result = execute(problem, plan, _integrator(scenario, problem),
-                     progress=lambda i, name: say(f"simulating stage {i + 1}: {name}"),
-                     feedback=scenario.feedback_settings())
+    plan, result = plan_and_execute(scenario, problem, say)
     difference = _replay_difference(path, report, problem, result)
     from fieldassembly.app.viz.viewer import build_viewer_data, render_viewer_html
 

@@ -31,20 +31,14 @@ from fieldassembly.geometry.part import Part, PartAtPose
 from fieldassembly.geometry.pose import Pose
 from fieldassembly.physics.fields.profiles import Profile, _time
 from fieldassembly.physics.fields.regions import Region, _intersect
-from fieldassembly.validators import describe
+from fieldassembly.validators import points
 
 __all__ = ["Wrench", "Field", "FieldSum", "affine_wrench", "resultant_floats"]
 
 
-def _points_world(points) -> np.ndarray:
+def _points_world(value) -> np.ndarray:
     """World points as a float array of shape (..., 2), or InvalidFieldError naming what came."""
-    try:
-        pts = np.asarray(points, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidFieldError(f"points_world: expected (..., 2) numbers, got {describe(points)}") from None
-    if pts.ndim == 0 or pts.shape[-1] != 2:
-        raise InvalidFieldError(f"points_world: expected an array of shape (..., 2), got shape {pts.shape}")
-    return pts
+    return points(value, "points_world", InvalidFieldError)
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> float:

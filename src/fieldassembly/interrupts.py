@@ -99,6 +99,7 @@ def deferred_signals() -> Iterator[SignalLatch]:
     Examples
     --------
     >>> import os, signal
+    >>> before = signal.signal(signal.SIGINT, signal.default_int_handler)   # Python's own Ctrl-C handler
     >>> try:
     ...     with deferred_signals() as latch:
     ...         os.kill(os.getpid(), signal.SIGINT)   # recorded, not raised here
@@ -107,6 +108,7 @@ def deferred_signals() -> Iterator[SignalLatch]:
     ... except KeyboardInterrupt:
     ...     print(reached)
     True
+    >>> _ = signal.signal(signal.SIGINT, before)
     """
     latch = SignalLatch()
     if threading.current_thread() is threading.main_thread():

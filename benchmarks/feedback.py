@@ -115,8 +115,10 @@ def throughput(args, feedback, name: str = "rectangle_in_slot") -> None:
     print(f"\n## Throughput of closed-loop trials ({name}), one worker (in process, CPU time)\n")
     rows = []
     for contact in (False, True):
-        r = run(name, spec(args.trials, args.seed), feedback, contact=contact)
-        o = run(name, spec(args.trials, args.seed), None, contact=contact)
+        # with contact, the open loop's failed trials meet P2 and run on the contact engine: fewer trials
+        n = args.trials if not contact else (args.open_trials or args.trials)
+        r = run(name, spec(n, args.seed), feedback, contact=contact)
+        o = run(name, spec(n, args.seed), None, contact=contact)
         rows.append(["contact on" if contact else "contact off", f"{r['n'] / r['cpu']:.0f}",
                      f"{o['n'] / o['cpu']:.0f}", f"{r['cpu'] / max(o['cpu'], 1e-9):.2f}", r["contact"], o["contact"]])
     print(table(["", "closed loop trials/s", "open loop trials/s", "closed / open cost", "contact trials (closed)",

@@ -24,9 +24,9 @@ def test_the_code_cites_docs_inside_the_repository():
     root = CONVENTIONS.parents[1]
     cited = set()
     for path in (root / "src" / "fieldassembly").rglob("*.py"):
-        cited |= set(re.findall(r"docs/([a-z_]+\.md)", path.read_text(encoding="utf-8")))
-        assert "NOTES.md" not in path.read_text(encoding="utf-8") and "shared/reference" not in path.read_text(
-            encoding="utf-8"), path
+        text = path.read_text(encoding="utf-8")
+        cited |= set(re.findall(r"docs/([a-z_]+\.md)", text))
+        assert "NOTES.md" not in text and "shared/reference" not in text, path
     assert {"notes.md", "contact.md", "conventions.md"} <= cited
     missing = sorted(name for name in cited if not (root / "docs" / name).is_file())
     assert not missing, f"the code cites docs that do not exist: {missing}"

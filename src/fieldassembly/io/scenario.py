@@ -74,16 +74,6 @@ Point = Annotated[list[Finite], Field(min_length=2, max_length=2)]
 NonNegativeFinite = Annotated[float, Field(ge=0, allow_inf_nan=False, strict=True)]
 
 
-def _within(low: float, high: float):
-    """A check that a number lies in [low, high], with a message that prints both ends in %g."""
-    def check(value: float) -> float:
-        if not low <= value <= high:
-            raise ValueError(f"expected a number in [{low:g}, {high:g}], got {value:.6g}")
-        return value
-    return AfterValidator(check)
-
-
-Angle = Annotated[float, Field(allow_inf_nan=False, strict=True), _within(-MAX_ANGLE, MAX_ANGLE)]
 
 
 def _pose_angle(pose: list[float]) -> list[float]:
@@ -119,6 +109,10 @@ def _bound_check(bound: Bound):
         except ValueError as exc:
             raise ValueError(str(exc).removeprefix("value: ")) from None
     return check
+
+
+Angle = Annotated[float, Field(allow_inf_nan=False, strict=True),
+                  AfterValidator(_bound_check(Bound(float, -MAX_ANGLE, MAX_ANGLE)))]
 
 
 def spec_key(settings: type, name: str) -> Any:

@@ -592,6 +592,31 @@ def test_an_edited_store_is_refused_on_resume(scratch, capsys, finished_run, lab
     assert snapshot(scratch) == before
 
 
+def test_a_stop_while_the_store_is_created_leaves_a_store_that_resumes(tmp_path, monkeypatch):
+    """CI found it: SIGINT just after results.sqlite appeared left a store without settings, refused by --resume."""
+    from fieldassembly.studies.montecarlo import store as store_module
+
+    connect = sqlite3.connect
+
+    def connect_then_signal(*args, **kwargs):
+        con = connect(*args, **kwargs)
+        os.kill(os.getpid(), signal.SIGINT)   # the file exists, its tables and settings do not yet
+        return con
+
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        monkeypatch.setattr(store_module.sqlite3, "connect", connect_then_signal)
+        with pytest.raises(KeyboardInterrupt):
+            store_module.ResultStore(tmp_path / "results.sqlite", {"trials": 40}, resume=False)
+    finally:
+        monkeypatch.undo()
+        signal.signal(signal.SIGINT, before)
+    assert store_module.ResultStore.read_settings(tmp_path / "results.sqlite") == {"trials": 40}
+    resumed = store_module.ResultStore(tmp_path / "results.sqlite", {"trials": 40}, resume=True)
+    assert resumed.count() == 0
+    resumed.close()
+
+
 @pytest.mark.parametrize("link", ["symbolic", "hard"])
 def test_a_store_replaced_by_a_link_is_refused(scratch, capsys, finished_run, link):
     args = _copy_run(finished_run, scratch)
@@ -792,3 +817,75 @@ def test_a_stop_whose_exception_a_callback_discarded_still_stops():
         check_stop()
     clear_stop()
     check_stop()
+
+
+EXEC_STOP_PROGRAM = '''
+import os, signal, sys, time
+from fieldassembly.interrupts import request_stop
+
+signal.signal(signal.SIGINT, request_stop)
+
+
+def main():
+    made = {}
+    try:
+        # text run by exec, as dataclasses and namedtuple run it while a module is imported
+        exec("import os, signal\\nos.kill(os.getpid(), signal.SIGINT)\\nfor i in range(10000): pass\\ndone = 1", made)
+        time.sleep(5.0)
+        print("not stopped")
+    except KeyboardInterrupt:
+        print("stopped, the text ran to its end:", made.get("done"))
+    return 130
+
+
+sys.exit(main())
+'''
+
+
+def test_a_signal_inside_text_run_by_exec_stops_after_it_and_the_exit_code_is_kept(tmp_path):
+    # CI saw "interrupted: 6 of 6 trials are stored" and then the process killed by SIGINT (returncode -2, not
+    # 130): a KeyboardInterrupt that leaves code exec ran from text (a dataclass being made while matplotlib is
+    # imported) marks the interpreter as ended by Ctrl-C, and it kills itself at exit whatever sys.exit said
+    (tmp_path / "exec_stop.py").write_text(EXEC_STOP_PROGRAM)
+    done = subprocess.run([sys.executable, "-m", "exec_stop"], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=60, env=dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path)))
+    assert done.stdout.strip() == "stopped, the text ran to its end: 1", done.stderr
+    assert done.returncode == 130, done.stderr
+
+
+def test_a_signal_while_a_figure_is_drawn_acts_after_it_and_never_inside_a_callback(monkeypatch):
+    # the signal loop saw 1 stop in 200 print "Exception ignored in: <function TransformNode.set_children...>":
+    # matplotlib frees its transforms in weakref callbacks (also when the garbage collector gets to a figure's
+    # cycles, at any later instant), and a KeyboardInterrupt raised there is discarded and printed
+    import gc
+    import weakref
+
+    from fieldassembly.interrupts import clear_stop, request_stop, signals_held
+
+    class Node:
+        pass
+
+    discarded, ran = [], []
+    monkeypatch.setattr(sys, "unraisablehook", lambda info: discarded.append(info))
+
+    @signals_held
+    def draw():
+        node = Node()
+        node.cycle = node   # freed only by the collector, as a figure is
+        weakref.finalize(node, lambda: ran.append("freed"))
+        del node
+        os.kill(os.getpid(), signal.SIGINT)
+        ran.append("drawn")
+        return "figure"
+
+    before = signal.signal(signal.SIGINT, request_stop)
+    try:
+        gc.disable()
+        with pytest.raises(KeyboardInterrupt):
+            draw()
+    finally:
+        gc.enable()
+        signal.signal(signal.SIGINT, before)
+        clear_stop()
+    assert ran == ["drawn", "freed"]   # the whole function ran, its garbage was collected, then the stop came
+    assert discarded == []

@@ -19,12 +19,16 @@ acted on within one engine step, and never inside a callback.
 
 from __future__ import annotations
 
+import _thread
 import contextlib
+import functools
+import gc
+import inspect
 import signal
 import threading
 from typing import Iterator
 
-__all__ = ["SignalLatch", "deferred_signals", "STOPPING_SIGNALS", "request_stop", "check_stop", "clear_stop"]
+__all__ = ["SignalLatch", "deferred_signals", "signals_held", "STOPPING_SIGNALS", "request_stop", "check_stop", "clear_stop"]
 
 STOPPING_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
 """The signals that stop a command (README, exit codes)."""
@@ -34,14 +38,40 @@ _requested: list[int] = []
 """The stopping signals received since :func:`clear_stop` (the command line's handler records them)."""
 
 
+REDELIVER_S = 0.01
+"""Delay (s) after which a signal that came while generated code ran is handed to the main thread again."""
+
+
+def _in_generated_code(frame) -> bool:
+    """Whether ``frame`` runs inside text that ``exec`` or ``eval`` is running (a frame of it, or called from it;
+    a function such text defined and that is called later is not; nor is the program's own root frame)."""
+    while frame is not None:
+        # (the root frame is the program itself, as with ``python -c``: what leaves it has nowhere else to go)
+        if frame.f_code.co_filename == "<string>" and frame.f_code.co_name == "<module>" and frame.f_back is not None:
+            return True
+        frame = frame.f_back
+    return False
+
+
 def request_stop(signum, frame) -> None:
     """The command line's handler of SIGINT, SIGTERM and SIGHUP: record the signal, then raise KeyboardInterrupt.
 
     Python runs a handler wherever the main thread happens to be, and some places discard what it raises: a
     weakref callback or a ``__del__`` (matplotlib frees its transforms in such callbacks), a cffi callback. The
     record survives: :func:`check_stop`, called between the steps of every long computation, raises again.
+
+    One place must not see the exception at all: code that ``exec`` or ``eval`` compiled from a string (the
+    methods ``dataclasses`` and ``namedtuple`` generate while a module is imported). A KeyboardInterrupt that
+    leaves such code marks the interpreter as ended by an unhandled Ctrl-C, and it then kills itself with
+    SIGINT at exit, whatever exit code the command chose (CI saw it once in about 60 stops). There the signal
+    is only recorded, and handed to the main thread again :data:`REDELIVER_S` later, until it arrives outside.
     """
     _requested.append(int(signum))
+    if _in_generated_code(frame):
+        retry = threading.Timer(REDELIVER_S, _thread.interrupt_main, args=(int(signum),))
+        retry.daemon = True
+        retry.start()
+        return
     raise KeyboardInterrupt
 
 
@@ -81,7 +111,8 @@ class SignalLatch:
         handler = self._previous.get(signum)
         self._restore()
         if callable(handler):
-            handler(signum, frame)
+            # acted on here, where the block chose to: the frame is this one, not the one the signal came in
+            handler(signum, inspect.currentframe())
         else:
             raise KeyboardInterrupt
 
@@ -123,3 +154,21 @@ def deferred_signals() -> Iterator[SignalLatch]:
         if latch.pending is not None:
             latch.deliver()
         latch._restore()
+
+
+def signals_held(func):
+    """Run ``func`` with stopping signals held (:func:`deferred_signals`), its garbage collected before they act.
+
+    For code whose library frees objects in weakref callbacks, which discard an exception (Python prints
+    "Exception ignored in ..."): matplotlib frees its transforms that way, and a figure's reference cycles may be
+    collected at any later instant. The cycles are collected inside the block, so that a signal is acted on once
+    ``func`` has returned, never inside a callback.
+    """
+    @functools.wraps(func)
+    def held(*args, **kwargs):
+        with deferred_signals():
+            try:
+                return func(*args, **kwargs)
+            finally:
+                gc.collect()
+    return held

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from fieldassembly.app.jobs.common import scenario_uncertainty
 from fieldassembly.assembly.planning import AssemblyPlan, plan_assembly
+from fieldassembly.interrupts import signals_held
 from fieldassembly.io.outputs import (
     OutputClaim,
     as_claim,
@@ -97,6 +98,6 @@ def run_orient(part, target: float, damping: float, out: OutputClaim | str | Pat
         with output_directory(claim) as tmp:
             write_text_atomic(tmp / "strategies.md", strategies_markdown({part.name: comparison}))
             write_json_atomic(tmp / "strategies.json", outcome.to_dict())
-            plot_orientation_landscapes(part).savefig(tmp / "orientation.png")
+            signals_held(lambda: plot_orientation_landscapes(part).savefig(tmp / "orientation.png"))()
     files = tuple(claim.path / n for n in ("strategies.md", "strategies.json", "orientation.png"))
     return OrientOutcome(comparison, rows, files)

@@ -6,6 +6,7 @@ backend change). Conventions: ``docs/conventions.md``.
 
 from __future__ import annotations
 
+import gc
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,7 @@ from fieldassembly.assembly.planning import AssemblyPlan, StageKind
 from fieldassembly.assembly.problem import ROLES, SIDES, AssemblyProblem, Role, Side
 from fieldassembly.geometry.part import Part
 from fieldassembly.geometry.pose import Pose
+from fieldassembly.interrupts import deferred_signals, signals_held
 from fieldassembly.physics.dynamics import pose_from_state
 
 __all__ = ["plot_snapshots", "plot_fields", "plot_trajectory", "animate_assembly", "part_patch"]
@@ -96,6 +98,7 @@ def _draw_contacts(ax, result: ExecutionResult, scale: float) -> None:
             transform=ax.transAxes, fontsize=6.5, va="top", color="#e31a1c")
 
 
+@signals_held
 def plot_snapshots(problem: AssemblyProblem, plan: AssemblyPlan, result: ExecutionResult, path: str | Path) -> Path:
     """The paper's Figure 1 panels (a)–(f): initial, centered, curl applied, oriented, push applied, assembled."""
     # the result's stages are the plan's, with a closed loop's corrections between them
@@ -132,6 +135,7 @@ def plot_snapshots(problem: AssemblyProblem, plan: AssemblyPlan, result: Executi
     return Path(path)
 
 
+@signals_held
 def plot_fields(problem: AssemblyProblem, plan: AssemblyPlan, path: str | Path) -> Path:
     """Quiver plots of each stage's fields at the stage start, as in the paper's Figure 2."""
     fig = _figure(4.2 * len(plan.stages), 3.4)
@@ -148,6 +152,7 @@ def plot_fields(problem: AssemblyProblem, plan: AssemblyPlan, path: str | Path) 
     return Path(path)
 
 
+@signals_held
 def plot_trajectory(problem: AssemblyProblem, plan: AssemblyPlan, result: ExecutionResult, path: str | Path) -> Path:
     """Centroid paths in the workspace, and x, y, theta of both parts against time."""
     fig = _figure(12, 6.5)
@@ -241,6 +246,17 @@ def animate_assembly(problem: AssemblyProblem, plan: AssemblyPlan, result: Execu
         _draw_parts(ax, problem, _poses_at(result, index, t, problem))
         return []
 
-    anim = animation.FuncAnimation(fig, draw, frames=len(schedule), blit=False)
-    anim.save(str(path), writer=animation.PillowWriter(fps=fps))
+    # matplotlib frees its transforms in weakref callbacks, which would discard a stop: signals are held while the
+    # frames are drawn and acted on between two frames
+    with deferred_signals() as latch:
+        def frame_checked(frame: int):
+            latch.deliver()
+            return draw(frame)
+
+        anim = animation.FuncAnimation(fig, frame_checked, frames=len(schedule), blit=False)
+        try:
+            anim.save(str(path), writer=animation.PillowWriter(fps=fps))
+        finally:
+            del anim
+            gc.collect()
     return Path(path)

@@ -8,6 +8,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from fieldassembly.interrupts import signals_held
+
 __all__ = ["plot_error_histograms", "plot_robustness_map"]
 
 
@@ -17,6 +19,7 @@ def _figure(width: float, height: float) -> Figure:
     return fig
 
 
+@signals_held
 def plot_error_histograms(data: dict, spec, path: str | Path, position_tolerance: float,
                           orientation_tolerance: float) -> Path:
     """Histograms of the final position and orientation errors (log scale), tolerances marked."""
@@ -45,6 +48,7 @@ def plot_error_histograms(data: dict, spec, path: str | Path, position_tolerance
     return Path(path)
 
 
+@signals_held
 def plot_robustness_map(axes_values: list[tuple[str, np.ndarray]], rates: np.ndarray, path: str | Path,
                         title: str) -> Path:
     """A heatmap of the success rate over a 2-D grid (a line for a 1-D grid)."""

@@ -12,6 +12,8 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, PathPatch
 from matplotlib.path import Path as MplPath
 
+from fieldassembly.interrupts import signals_held
+
 __all__ = ["plot_figure6"]
 
 
@@ -29,6 +31,7 @@ def _patch(geometry, **style) -> list[PathPatch]:
     return out
 
 
+@signals_held
 def plot_figure6(report, path: str | Path, title: str = "") -> Path:
     """Draw an :class:`~fieldassembly.studies.uncertainty.assembly.UncertaintyReport` like the paper's Figure 6.
 

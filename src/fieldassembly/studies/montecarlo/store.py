@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from fieldassembly.errors import StoreError
+from fieldassembly.interrupts import deferred_signals
 
 __all__ = ["ResultStore", "TRIAL_COLUMNS", "chunk_checksum", "check_store_file"]
 
@@ -143,9 +144,19 @@ class ResultStore:
                                  "options, or start a new run in another --out")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         try:
-            self.con = sqlite3.connect(self.path, timeout=60.0)
-            self.con.execute("PRAGMA journal_mode=DELETE")
-            self.con.execute("PRAGMA synchronous=FULL")
+            # A new store gets its tables and settings in one transaction, with signals held: a stop between
+            # the file's creation and its settings would leave a store that neither --resume nor --overwrite
+            # accepts (it appears as soon as the run starts).
+            with deferred_signals():
+                self.con = sqlite3.connect(self.path, timeout=60.0)
+                self.con.execute("PRAGMA journal_mode=DELETE")
+                self.con.execute("PRAGMA synchronous=FULL")
+                if not resume:
+                    with self.con:
+                        self.con.execute("BEGIN")
+                        for statement in filter(str.strip, _SCHEMA.split(";")):
+                            self.con.execute(statement)
+                        self.con.execute("INSERT OR REPLACE INTO meta VALUES ('settings', ?)", (text,))
             if resume:
                 columns = {r[1] for r in self.con.execute("PRAGMA table_info(chunks)")}
                 if "checksum" not in columns:
@@ -153,10 +164,7 @@ class ResultStore:
                     raise StoreError(f"--resume: {self.path} has no chunk checksums (written by an earlier version); "
                                      "start a new run in another --out")
                 self.verify()   # before anything is written
-            self.con.executescript(_SCHEMA)
-            if not resume:
-                with self.con:
-                    self.con.execute("INSERT OR REPLACE INTO meta VALUES ('settings', ?)", (text,))
+                self.con.executescript(_SCHEMA)
         except sqlite3.Error as exc:
             raise self._failed("create", exc) from None
         except StoreError:

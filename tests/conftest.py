@@ -59,14 +59,23 @@ random_star = st.builds(
 """Random simple non-convex polygons (star-shaped about the origin)."""
 
 
+def open_loop_text(name: str) -> str:
+    """A built-in example's scenario text without its ``feedback`` section (the plan runs open loop)."""
+    import yaml
+
+    data = yaml.safe_load(example_text(name))
+    data.pop("feedback", None)
+    return yaml.safe_dump(data, sort_keys=False)
+
+
 def contact_free_example(folder, name: str):
-    """A built-in example written to ``folder/NAME.yaml`` with ``contact: {enabled: false}`` appended.
+    """A built-in example written to ``folder/NAME.yaml``, open loop, with ``contact: {enabled: false}`` appended.
 
     For tests of the Monte Carlo machinery (resume, chunks, signals), which need many fast trials and
-    a mix of successes and failures, not the contact engine.
+    a mix of successes and failures, not the contact engine or the closed loop.
     """
     path = folder / f"{name}.yaml"
-    path.write_text(example_text(name) + "contact: {enabled: false}\n")
+    path.write_text(open_loop_text(name) + "contact: {enabled: false}\n")
     return path
 
 

@@ -10,6 +10,7 @@ error is of the order of the sensing error, not of the gain error times the turn
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -144,6 +145,59 @@ def test_a_corrective_curl_turns_by_the_sensed_error_over_the_measured_gain():
     assert result.errors.orientation < 1e-2 * problem.tolerance.orientation
 
 
+def test_before_a_seat_p1s_relative_angle_is_corrected_down_to_the_floor():
+    # docs/feedback.md: before a seat P1 meets P2's face at its relative angle, turns flush about the contact and
+    # shifts across the push by about its half-width times the angle, so P1 is turned beyond 0.2 tol (2e-4 rad)
+    # instead of the 3e-4 of the capped threshold (sigma 2e-4: 3 sqrt(2) sigma = 8.5e-4, capped at 0.3 tol)
+    for name, seated in (("rectangle_pair", True), ("rectangle_in_slot", False)):
+        problem, plan = _case(name, contact=True)
+        trials = draw_trials(problem, plan, _spec(3), 0, 3)
+        policy = trial_policy(plan, problem, trials, FEEDBACK, seed=1)
+        assert policy.seated is seated
+        assert policy.thresholds.orientation == pytest.approx(3e-4)
+        assert policy.thresholds.seat_orientation == pytest.approx(2e-4)
+        targets = plan.targets
+        policy.sensed = {r: np.tile([*problem.part(r).centroid_world(targets[r]), targets[r].theta], (3, 1))
+                         for r in ROLES}
+        policy.sensed[Role.INSERTING][:, 2] += [1.5e-4, 2.5e-4, 3.5e-4]   # P1 off by these, relative to P2
+        rotation = next(s for s in plan.stages if s.kind.value == "rotation")
+        correction = rotation.planner.correct(rotation, policy)
+        turn = np.asarray(correction.fields[rotation.side_of(Role.INSERTING)].turn) * np.ones(3)
+        expected = [False, seated, True]
+        np.testing.assert_array_equal(turn != 0, expected)
+        np.testing.assert_allclose(turn[np.array(expected)], -np.array([2.5e-4, 3.5e-4])[-sum(expected):], rtol=1e-12)
+
+
+def test_the_push_direction_is_measured_on_the_vertical_push_and_commanded_against():
+    # an array turned by delta turns every push by it; at the vertical push's checkpoint (its active phase over, the
+    # alignment hold not yet on) P1 has moved along * tan(delta) across it, so delta is measured there to the noise
+    # of two sensings over the travel, sqrt(2) sigma / along, and the final push is commanded at -delta
+    problem, plan = _case("asymmetric_pair", contact=True)
+    vertical = next(s for s in plan.stages if s.kind.value == "vertical push")
+    assert vertical.checkpoint == pytest.approx(math.pi / 2 * vertical.acting(Role.INSERTING).tau)
+    spec = MonteCarloSpec(trials=6, seed=4, sensing_error=ErrorModel(SENSING), push_direction_error=ErrorModel(0.02))
+    trials = draw_trials(problem, plan, spec, 0, 6)
+    measured = 0
+    for row in range(6):
+        policy = trial_policy(plan, problem, trials, FEEDBACK, spec.seed).take([row])
+        result = execute(trial_problem(problem, trials, row), trial_plan(plan, problem, trials, row), policy=policy)
+        true_turn = float(trials.push_angle[row])
+        along = float(policy.gain_weight["push_angle"][0])   # the travel it was measured over (0: not measured)
+        if along == 0.0:
+            # kept only beyond 3 sqrt(2) sigma / along of noise (along about 0.2 here: 4e-3 rad)
+            assert abs(true_turn) < 2 * 3 * math.sqrt(2) * SENSING / 0.15
+        else:
+            measured += 1
+            assert policy.gain["push_angle"][0] == pytest.approx(true_turn, abs=4 * math.sqrt(2) * SENSING / along)
+        final = next(s for s in result.stages if s.name == "horizontal push")
+        commanded = float(np.asarray(final.stage.acting(Role.INSERTING).angle).reshape(-1)[0])
+        nominal = float(plan.final_push.acting(Role.INSERTING).angle)
+        # the stage run is perturbed by the array's own turn: commanded - measured + true
+        assert commanded == pytest.approx(nominal - float(policy.gain["push_angle"][0]) + true_turn, abs=1e-12)
+        assert result.success, result.failure
+    assert measured >= 4
+
+
 def test_a_free_space_overshoot_is_braked_at_the_checkpoint():
     problem, plan = _case()
     assert plan.final_push.checkpoint == pytest.approx(plan.final_push.acting(Role.INSERTING).tau * math.pi / 2)
@@ -207,6 +261,61 @@ def test_each_trial_draws_its_sensings_from_its_own_generator():
     assert np.std(many) == pytest.approx(SENSING, rel=0.05)
 
 
+def test_the_frames_a_sensing_averages_follow_the_lever_arm_formula():
+    # hand derivation (docs/feedback.md): across the push P1's aim errs by s = sqrt((2 sp^2 + L^2 so^2) / k) for
+    # estimates of k frames each; k is the least with s <= tol / 3.29. rectangle_pair: L = 3 exactly (P1's
+    # assembled centroid 3 from P2's), tol 1e-3, sigma 2e-4 in both: (8e-8 + 3.6e-7) / (1e-3 / 3.29)^2 = 4.76 -> 5
+    from fieldassembly.assembly.planning.policy import AIM_MISS_SIGMAS, aim_lever_arm
+
+    problem, _ = _case("rectangle_pair")
+    assert aim_lever_arm(problem) == pytest.approx(3.0, abs=1e-12)
+    assert AIM_MISS_SIGMAS == pytest.approx(3.29, abs=0.005)   # a two-sided gaussian tail of 0.1 %
+    assert FEEDBACK.frames(problem) == 5
+    assert FeedbackSettings(sensing=SensingModel("gaussian", 2e-4, 2e-4), max_frames=3).frames(problem) == 3
+    assert FeedbackSettings(sensing=SensingModel("gaussian", 0.0, 0.0)).frames(problem) == 0
+    # a bound b is a standard deviation of b / sqrt 3: (8e-8 + 3.6e-7) / 3 / 9.24e-8 = 1.59 -> 2
+    assert FeedbackSettings(sensing=SensingModel("bounded", 2e-4, 2e-4)).frames(problem) == 2
+    # sigma 5e-4: 2.75e-6 / 9.24e-8 = 29.8, capped at the default 8
+    assert FeedbackSettings(sensing=SensingModel("gaussian", 5e-4, 5e-4)).frames(problem) == 8
+
+
+def test_a_sensing_averages_its_frames():
+    # a sensing at a stage's end averages k frames of each part where the stage left it: the estimate is the mean
+    # of its first frame and the table's frame rows (in the part's own column), and its spread falls as 1 / sqrt(k)
+    problem, plan = _case("rectangle_pair")
+    n = 4000
+    trials = draw_trials(problem, plan, _spec(n), 0, n)
+    policy = trial_policy(plan, problem, trials, FEEDBACK, seed=1)
+    k = policy.frame_count
+    points = FEEDBACK.sensing_points(plan)
+    assert k == 5 and policy.frame_errors.shape[1:] == (points * (FEEDBACK.max_frames - 1), 2, 3)
+    true = {r: np.tile([*plan.targets[r].as_array()[:2], plan.targets[r].theta], (n, 1)) for r in ROLES}
+    centering = plan.stages[0]
+    assert all(centering.acting(r).remaining(np.ones(n), 1.0, 1.0) is None for r in ROLES)   # nothing ahead
+    policy._sense(true, np.ones(n, dtype=bool), centering)
+    for r in ROLES:
+        assert (policy.samples[r] == k).all() and (policy.frames_used[r] == k - 1).all()
+        expected = (policy.errors[:, 0, r.index] + policy.frame_errors[:, :k - 1, r.index].sum(axis=1)) / k
+        np.testing.assert_allclose(policy.sensed[r] - true[r], expected, atol=1e-12)
+        assert np.std(policy.sensed[r] - true[r]) == pytest.approx(SENSING / math.sqrt(k), rel=0.05)
+    # one frame per sensing (max_frames 1) is the estimate of the sensings alone: the first frame
+    single = trial_policy(plan, problem, trials, replace(FEEDBACK, max_frames=1), seed=1)
+    single._sense(true, np.ones(n, dtype=bool), centering)
+    np.testing.assert_allclose(single.sensed[Role.INSERTED] - true[Role.INSERTED], single.errors[:, 0, 1], atol=1e-15)
+
+
+def test_a_run_reports_how_many_frames_each_estimate_averages():
+    problem, plan = _case("rectangle_pair")
+    result = execute(problem, plan, feedback=FEEDBACK)
+    ends = [s["averaged"] for s in result.feedback.sensings if s["at"] == "end"]
+    assert ends and all(c["inserting"] >= 5 and c["inserted"] >= 5 for c in ends)
+    # a sensing inside a stage (the checkpoint of a moving P1) is one frame
+    assert all(s["averaged"]["inserting"] == 1 for s in result.feedback.sensings if s["at"] == "checkpoint")
+    # P2 at rest through P1's stages is sensed again and again: one more frame each time, none wasted
+    inserted = [c["inserted"] for c in ends]
+    assert inserted[-1] > 5 and all(b - a in (0, 1) for a, b in zip(inserted[2:], inserted[3:]))
+
+
 # ---- bad input on the command line (one line, exit 2, nothing written) -------------------------------
 
 FEEDBACK_CASES = [
@@ -214,6 +323,10 @@ FEEDBACK_CASES = [
      "feedback.sense_after.0: input should be 'centering', 'rotation' or 'push'"),
     ("too many corrections", "feedback: {max_corrections: 50}\n", ["validate", "s.yaml"],
      "feedback.max_corrections: expected an integer in [0, 10], got 50"),
+    ("too many frames", "feedback: {max_frames: 65}\n", ["validate", "s.yaml"],
+     "feedback.max_frames: expected an integer in [1, 64], got 65"),
+    ("no frame at all", "feedback: {max_frames: 0}\n", ["validate", "s.yaml"],
+     "feedback.max_frames: expected an integer in [1, 64], got 0"),
     ("a NaN sensing error", "feedback: {sensing_error: {position: .nan}}\n", ["validate", "s.yaml"],
      "feedback.sensing_error.position: input should be a finite number"),
     ("feedback is not a mapping", "feedback: yes\n", ["validate", "s.yaml"], "feedback: input should be"),
@@ -231,10 +344,10 @@ FEEDBACK_CASES = [
 @pytest.mark.parametrize("label, extra, argv, words", FEEDBACK_CASES, ids=[c[0] for c in FEEDBACK_CASES])
 def test_bad_feedback_input_is_one_line_and_exit_2(scratch, capsys, label, extra, argv, words):
     from fieldassembly.cli import main
-    from fieldassembly.io.scenario import example_text
-    from tests.conftest import snapshot
+    from tests.conftest import open_loop_text, snapshot
 
-    (scratch / "s.yaml").write_text(example_text("rectangle_in_slot") + "contact: {enabled: false}\n" + extra)
+    # the default example without its own feedback section, so that the case's section is the only one
+    (scratch / "s.yaml").write_text(open_loop_text("rectangle_in_slot") + "contact: {enabled: false}\n" + extra)
     before = snapshot(scratch)
     assert main(argv) == 2
     captured = capsys.readouterr()

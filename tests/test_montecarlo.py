@@ -250,7 +250,8 @@ def test_dask_backend_equals_local_even_after_a_killed_worker(tmp_path):
 
 
 def test_sweep_writes_map_and_table(tmp_path):
-    sc = load_example("rectangle_in_slot")
+    # open loop: the initial sensing error then shows in the success rate (the closed loop corrects it)
+    sc = load_example("rectangle_in_slot").model_copy(update={"feedback": None})
     spec = MonteCarloSpec(trials=40, seed=3, chunk_size=40)
     grids = [parse_grid("damping=0.3:0.6:2"), parse_grid("sensing_sigma=0,0.002")]
     outcome = run_sweep(prepare_sweep(sc, grids, tmp_path / "sw", spec))

@@ -43,9 +43,12 @@ REDELIVER_S = 0.01
 
 
 def _in_generated_code(frame) -> bool:
-    """Whether ``frame`` runs inside text that ``exec`` or ``eval`` is running (a frame of it, or called from it;
-    a function such text defined and that is called later is not; nor is the program's own root frame)."""
+    """Whether a KeyboardInterrupt raised in ``frame`` would leave text that ``exec`` or ``eval`` is running before
+    it reaches this package's code (which passes it on to the command line's handler): a frame of such text lies
+    between ``frame`` and the nearest frame of this package."""
     while frame is not None:
+        if frame.f_globals.get("__name__", "").partition(".")[0] == __name__.partition(".")[0]:
+            return False
         # (the root frame is the program itself, as with ``python -c``: what leaves it has nowhere else to go)
         if frame.f_code.co_filename == "<string>" and frame.f_code.co_name == "<module>" and frame.f_back is not None:
             return True

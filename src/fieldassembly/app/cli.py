@@ -149,6 +149,11 @@ def run(scenario: Optional[Path] = ScenarioArg, example: Optional[str] = Example
         out.print(f"\nresult: {verdict}; final error {res.errors.position:.3e} (position), "
                   f"{res.errors.orientation:.3e} rad (orientation); tolerance "
                   f"{outcome.problem.tolerance.position:g} / {outcome.problem.tolerance.orientation:g}", markup=False)
+        loop = res.feedback
+        if loop is not None:
+            names = ", ".join(c["name"] for c in loop.corrections) or "none"
+            out.print(f"closed loop: {len(loop.sensings)} sensings, {loop.correction_count} corrections ({names}) "
+                      f"taking {loop.correction_time:.4g} of the total {loop.total_time:.4g}", markup=False)
         for w in outcome.report["warnings"]:
             out.print(f"warning: {w}", markup=False)
         out.print(f"wrote {', '.join(str(f) for f in outcome.files)}", markup=False)

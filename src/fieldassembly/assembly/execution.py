@@ -138,7 +138,8 @@ class FeedbackSummary:
         Each sensing: ``after`` (the stage), ``at`` (``end``, or ``checkpoint`` within it), ``correction`` (0: the
         plan's stage; k > 0: its k-th correction; k < 0: a correction before it), ``stage_index`` and ``time``
         (the stage among the run's stages and the time on its clock), and for each part its ``true`` pose and what
-        the policy estimated from its sensings (``sensed``; centroid and angle).
+        the policy estimated from its sensings (``sensed``; centroid and angle) and how many frames that estimate
+        averages (``averaged``: the frames of this sensing and of those since the part last moved).
     corrections : tuple of dict
         Each corrective stage run: ``name``, ``duration`` and its ``magnitudes``.
     correction_time : float
@@ -158,7 +159,8 @@ class FeedbackSummary:
         sensings = tuple({"after": e["after"], "at": e["at"], "correction": e["correction"],
                           "stage_index": e.get("stage_index"), "time": e.get("time"),
                           "true": {str(r): np.asarray(v)[0].tolist() for r, v in e["true"].items()},
-                          "sensed": {str(r): np.asarray(v)[0].tolist() for r, v in e["sensed"].items()}}
+                          "sensed": {str(r): np.asarray(v)[0].tolist() for r, v in e["sensed"].items()},
+                          "averaged": {str(r): int(np.asarray(v)[0]) for r, v in e["averaged"].items()}}
                          for e in policy.log if e["rows"][0])
         corrections = tuple({"name": r.name, "duration": r.duration, "magnitudes": r.magnitudes}
                             for r in results if r.correction)

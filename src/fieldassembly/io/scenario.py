@@ -266,6 +266,7 @@ class FeedbackSpec(_Strict):
     sensing_error: SensingErrorSpec = SensingErrorSpec()
     max_corrections: spec_key(FeedbackSettings, "max_corrections")
     seed: spec_key(FeedbackSettings, "seed")
+    max_frames: spec_key(FeedbackSettings, "max_frames")
 
     @field_validator("sense_after")
     @classmethod
@@ -416,7 +417,7 @@ class Scenario(_Strict):
             return None
         f = self.feedback
         sensing = SensingModel(**f.sensing_error.model_dump())
-        return FeedbackSettings(tuple(f.sense_after), sensing, f.max_corrections, f.seed)
+        return FeedbackSettings(tuple(f.sense_after), sensing, f.max_corrections, f.seed, f.max_frames)
 
     def echo(self) -> dict:
         """The scenario as plain data, for report.json."""

@@ -49,6 +49,9 @@ __all__ = [
     "SENSE_POINTS",
     "SENSING_STREAM",
     "MIN_GAIN_MOTION_SIGMAS",
+    "AIM_MISS_SIGMAS",
+    "THRESHOLD_SIGMAS",
+    "aim_lever_arm",
     "PolicyRun",
     "IssuedStage",
 ]
@@ -78,6 +81,17 @@ JUMP_FACTOR = 2.0
 
 MIN_GAIN_MOTION_SIGMAS = 10.0
 """A stage's measured gain is used only when its commanded motion is this many sensing sigmas or more."""
+
+AIM_MISS_SIGMAS = 3.29
+"""A sensing averages frames until the predicted lateral error of the final push's aim is below the position
+tolerance over this many of its standard deviations (a two-sided gaussian tail of 0.1 %)."""
+
+
+def aim_lever_arm(problem: AssemblyProblem) -> float:
+    """The lever arm of P2's angle estimate on P1's aim: the distance (length) from P2's centroid to P1's
+    centroid when assembled, which an angle error of P2's estimate turns P1's target about."""
+    local = problem.assembly.relative_pose.to_world(problem.inserting.centroid[None])[0]
+    return float(np.hypot(*(local - np.asarray(problem.inserted.centroid, dtype=float))))
 
 
 @dataclass(frozen=True)
@@ -136,6 +150,8 @@ class Thresholds:
     beyond the noise of its sensing."""
     noise_position: float = 0.0
     """The position threshold without the cap."""
+    seat_orientation: float = 0.0
+    """The orientation threshold of P1 relative to P2 before a seat: the floor alone (:attr:`PolicyRun.seated`)."""
 
 
 @dataclass(frozen=True)
@@ -151,15 +167,20 @@ class FeedbackSettings:
         Corrective stages after each sensed stage, in [0, 10].
     seed : int
         Seed of a single run's sensing generator (Monte Carlo trials use their own, from the run's seed).
+    max_frames : int
+        The most frames a sensing at a stage's end averages, in [1, 64] (:meth:`frames`; 1: one frame, each
+        estimate the mean of the sensings since the part last moved).
     """
 
     sense_after: tuple[str, ...] = ("centering", "rotation", "push")
     sensing: SensingModel = field(default_factory=SensingModel)
     max_corrections: int = 3
     seed: int = 0
+    max_frames: int = 8
 
     BOUNDS: ClassVar[dict[str, Bound]] = {
         "max_corrections": Bound(int, 0, 10),
+        "max_frames": Bound(int, 1, 64),
         "seed": Bound(int, 0, 2 ** 63, high_open=True),
     }
     """The range of the scalar settings (the scenario's ``feedback`` section is built from it)."""
@@ -188,11 +209,37 @@ class FeedbackSettings:
                           max(min(spread * so, THRESHOLD_CAP * tol.orientation), THRESHOLD_TOLERANCE * tol.orientation),
                           THRESHOLD_TOLERANCE * tol.position,
                           max(spread * so, THRESHOLD_TOLERANCE * tol.orientation),
-                          max(spread * sp, THRESHOLD_TOLERANCE * tol.position))
+                          max(spread * sp, THRESHOLD_TOLERANCE * tol.position),
+                          THRESHOLD_TOLERANCE * tol.orientation)
+
+    def sensing_points(self, plan: AssemblyPlan) -> int:
+        """The most sensings of one trial: one after each stage and each correction."""
+        return (len(plan.stages) + 1) * (self.max_corrections + 2)
 
     def sensings(self, plan: AssemblyPlan) -> int:
-        """The budget of sensings of one trial: one after each stage and each correction."""
-        return (len(plan.stages) + 1) * (self.max_corrections + 2)
+        """The rows of a trial's error table: the first frame of each sensing, then the further frames that bring
+        each estimate to :meth:`frames` frames (at most ``max_frames - 1`` per sensing), last so that
+        the first frames do not depend on them."""
+        return self.sensing_points(plan) * self.max_frames
+
+    def frames(self, problem: AssemblyProblem) -> int:
+        """How many frames a sensing at a stage's end averages (each with its own error; the part is where the
+        stage left it).
+
+        The most exacting use of an estimate is the aim of the final push: P1 is aimed at its target relative to
+        P2's estimate, and across the push its error per axis is ``s = sqrt((2 sigma_p^2 + L^2 sigma_o^2) / k)``
+        for estimates of ``k`` frames each (P1's centroid, P2's centroid, and P2's angle times the lever arm
+        ``L`` from P2's centroid to P1's assembled centroid, :func:`aim_lever_arm`). ``k`` is the least that
+        brings ``s`` under ``tol / AIM_MISS_SIGMAS``, at most ``max_frames`` (``docs/feedback.md``); 0 without
+        sensing errors.
+        """
+        sp, so = self.sensing.sigmas
+        lever = aim_lever_arm(problem)
+        variance = 2.0 * sp * sp + (lever * so) ** 2
+        if variance == 0.0:
+            return 0
+        allowed = (problem.tolerance.position / AIM_MISS_SIGMAS) ** 2
+        return int(min(self.max_frames, math.ceil(variance / allowed)))
 
     def draw_errors(self, plan: AssemblyPlan, seed: int, trials) -> np.ndarray:
         """The sensing errors of the trials ``trials`` (indices): (N, S, 2, 3), each from its own generator."""
@@ -251,8 +298,23 @@ class PolicyRun:
     def __init__(self, problem: AssemblyProblem, plan: AssemblyPlan, stages: list, settings: FeedbackSettings,
                  errors: np.ndarray, believed: dict, true_gains=None, jitter: np.ndarray | None = None):
         self.problem, self.plan, self.stages, self.settings = problem, plan, list(stages), settings
-        self.errors = np.asarray(errors, dtype=float)
+        errors = np.asarray(errors, dtype=float)
+        first = settings.sensing_points(plan)
+        if errors.ndim != 4 or errors.shape[1] != settings.sensings(plan):
+            raise PlanningError(f"PolicyRun.errors: expected an (N, {settings.sensings(plan)}, 2, 3) table "
+                                f"(FeedbackSettings.draw_errors), got shape {errors.shape}")
+        # a sensing's first frame, then the frames that average a part at rest (FeedbackSettings.sensings)
+        self.errors, self.frame_errors = errors[:, :first], errors[:, first:]
         self.n = n = len(self.errors)
+        self.frame_count = settings.frames(problem)
+        final = next((s for s in plan.stages if s.crossing_after is not None), None)
+        push = None if final is None else final.fields.get(final.side_of(Role.INSERTING))
+        self.seated = getattr(push, "dock", None) is not None
+        """Whether the final push ends on a seat (its dock presses P1 home), where P1's angle relative to P2 is
+        corrected down to the floor of the threshold: meeting P2's face at an angle, P1 turns flush about the
+        contact and its centroid shifts across the push by about its half-width times the angle (1.24 times it
+        on rectangle_pair, measured), which friction then holds."""
+        self.frames_used = {r: np.zeros(n, dtype=int) for r in ROLES}
         self.true_gains = true_gains if true_gains is not None else FieldGains()
         self.jitter_table = np.zeros((n, len(plan.stages))) if jitter is None else np.asarray(jitter, dtype=float)
         self.thresholds = settings.thresholds(problem)
@@ -264,8 +326,8 @@ class PolicyRun:
         self.looping = np.ones(n, dtype=bool)
         self.sensed: dict | None = None
         self.believed_angle = {r: np.asarray(believed[r], dtype=float) * np.ones(n) for r in ROLES}
-        self.gain = {"curl": {r: np.ones(n) for r in ROLES}, "push": np.ones(n)}
-        self.gain_weight = {"curl": {r: np.zeros(n) for r in ROLES}, "push": np.zeros(n)}
+        self.gain = {"curl": {r: np.ones(n) for r in ROLES}, "push": np.ones(n), "push_angle": np.zeros(n)}
+        self.gain_weight = {"curl": {r: np.zeros(n) for r in ROLES}, "push": np.zeros(n), "push_angle": np.zeros(n)}
         self.corrections = np.zeros(n, dtype=int)
         self.correction_time = np.zeros(n)
         self.log: list[dict] = []
@@ -335,7 +397,29 @@ class PolicyRun:
             delta[:, 2] = wrap_angles(delta[:, 2])
             self.sensed[r][rows] = np.where(first, raw, old + delta / count[:, None])
             self.samples[r][rows] = count
+            if not within:
+                self._add_frames(r, np.asarray(true[r], dtype=float)[rows], rows, ahead)
         self.used[rows] += 1
+
+    def _add_frames(self, r: Role, true_rows: np.ndarray, rows: np.ndarray, ahead: np.ndarray) -> None:
+        """Further frames of a sensing at a stage's end, until each estimate averages ``frame_count`` of them
+        (:meth:`FeedbackSettings.frames`): the part lies where the stage left it, each frame adds its own
+        error. A part's n-th frame is the n-th of the table's frame rows in its column, so its frames depend on
+        its own history only."""
+        index = np.flatnonzero(rows)
+        width = self.frame_errors.shape[1]
+        for _ in range(self.frame_count - 1):
+            want = (self.samples[r][index] < self.frame_count) & (self.frames_used[r][index] < width)
+            if not want.any():
+                return
+            chosen = index[want]
+            raw = true_rows[want] + self.frame_errors[chosen, self.frames_used[r][chosen], r.index] + ahead[want]
+            count = self.samples[r][chosen] + 1
+            delta = raw - self.sensed[r][chosen]
+            delta[:, 2] = wrap_angles(delta[:, 2])
+            self.sensed[r][chosen] += delta / count[:, None]
+            self.samples[r][chosen] = count
+            self.frames_used[r][chosen] += 1
 
     # -- the stages ----------------------------------------------------------------------------
 
@@ -442,6 +526,7 @@ class PolicyRun:
         self.log.append({"after": issued.stage.name, "at": where, "plan_index": issued.plan_index,
                          "correction": issued.correction, "rows": ran.copy(),
                          "sensed": {r: v.copy() for r, v in self.sensed.items()},
+                         "averaged": {r: v.copy() for r, v in self.samples.items()},
                          "true": {r: np.asarray(v, dtype=float).copy() for r, v in true_end.items()}})
 
     def _advance(self) -> None:
@@ -457,6 +542,8 @@ class PolicyRun:
         out.__dict__.update(self.__dict__)
         out.stages = [s.take(rows) for s in self.stages]
         out.errors = self.errors[rows]
+        out.frame_errors = self.frame_errors[rows]
+        out.frames_used = {r: v[rows].copy() for r, v in self.frames_used.items()}
         out.n = len(rows)
         out.used = self.used[rows].copy()
         out.samples = {r: v[rows].copy() for r, v in self.samples.items()}
@@ -466,9 +553,10 @@ class PolicyRun:
         out.looping = self.looping[rows].copy()
         out.sensed = None if self.sensed is None else {r: v[rows].copy() for r, v in self.sensed.items()}
         out.believed_angle = {r: v[rows] for r, v in self.believed_angle.items()}
-        out.gain = {"curl": {r: v[rows] for r, v in self.gain["curl"].items()}, "push": self.gain["push"][rows]}
+        out.gain = {"curl": {r: v[rows] for r, v in self.gain["curl"].items()}, "push": self.gain["push"][rows],
+                    "push_angle": self.gain["push_angle"][rows]}
         out.gain_weight = {"curl": {r: v[rows] for r, v in self.gain_weight["curl"].items()},
-                           "push": self.gain_weight["push"][rows]}
+                           "push": self.gain_weight["push"][rows], "push_angle": self.gain_weight["push_angle"][rows]}
         out.true_gains = _take(self.true_gains, rows)
         out.jitter_table = self.jitter_table[rows]
         out.cache = self.cache

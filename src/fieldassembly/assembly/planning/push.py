@@ -31,7 +31,7 @@ from fieldassembly.assembly.planning.kinds import (
     RadialKind,
 )
 from fieldassembly.assembly.planning.plan import PartMotion, StageKind, StagePlan
-from fieldassembly.assembly.planning.policy import MIN_GAIN_MOTION_SIGMAS
+from fieldassembly.assembly.planning.policy import MIN_GAIN_MOTION_SIGMAS, THRESHOLD_SIGMAS
 from fieldassembly.assembly.planning.seating import (
     CORRIDOR_PAD,
     corridor_clearance,
@@ -238,6 +238,8 @@ class PushPlanner(StagePlanner):
              state.side(Role.INSERTED): RadialKind(state.stiffness[Role.INSERTED], state.origin(Role.INSERTED),
                                                    hold=True)},
             magnitudes, profile_text, duration, state.poses(), planner=self,
+            # a closed loop senses when the push is over (the hold not yet on): P1's path shows the push's direction
+            checkpoint=profile.duration,
         ))
 
     # -- the closed loop (fieldassembly.assembly.planning.policy) --------------------------------
@@ -292,6 +294,9 @@ class PushPlanner(StagePlanner):
         """At the end of a final push's active phase (P1 coasting, still in its half plane): the push gain from the
         travel so far, P1's predicted stop, and for the trials where it misses the sensed target by more than the
         threshold a correction from there on (:func:`_brake`), so that an overshoot is braked before it reaches P2."""
+        if stage.crossing_after is None:
+            _measure_push(stage, before, run)
+            return None
         push = _plain_push(stage.acting(Role.INSERTING))
         if push is None or stage.checkpoint is None:
             return None
@@ -336,11 +341,54 @@ def _plain_push(kind):
 
 
 def _corrective_push(run, distance: np.ndarray, angle) -> PushKind:
-    """A push for ``distance`` (N,) along ``angle`` divided by the measured push gain (eq. 17 inverted)."""
+    """A push for ``distance`` (N,) along ``angle`` divided by the measured push gain (eq. 17 inverted), commanded
+    against the measured push direction (:func:`_direction_turn`)."""
     profile = FadeOut(tau=run.plan.settings.push_tau)
     commanded = distance / run.gain["push"]
     gamma = commanded / cf.damping_reciprocal(run.problem.damping, profile)
-    return PushKind(gamma, np.asarray(angle, dtype=float) * np.ones(run.n), commanded, profile.tau)
+    angle = np.asarray(angle, dtype=float) * np.ones(run.n)
+    return PushKind(gamma, angle - _direction_turn(run, commanded), commanded, profile.tau)
+
+
+def _measure_push(stage, before, run) -> None:
+    """The push gain and direction of the array, from P1's path at the checkpoint of a push before the final one.
+
+    At the checkpoint (the end of the push's active phase, before an alignment hold pulls P1 back) P1 has moved
+    ``along`` the push and ``across`` it. The gain is ``along`` over the travel of eq. 17's fade-out response there
+    at gain 1 (a push with a hold ends in the hold's equilibrium and tells nothing of it at its end). An array turned
+    by ``delta`` turns every push by it (``FieldGains.push_angle``), and ``across = along tan(delta)``:
+    ``delta = atan2(across, along)`` is kept where it stands out of the noise of two sensings,
+    ``THRESHOLD_SIGMAS sqrt(2) sigma / along``. Both need ``along`` of at least ``MIN_GAIN_MOTION_SIGMAS`` sensing
+    sigmas, and a longer travel than the one they were last measured on.
+    """
+    if before is None:
+        return
+    kind = stage.acting(Role.INSERTING)
+    p1, k = run.problem.inserting, run.problem.damping
+    angle = float(kind.angle)
+    n = np.array([math.cos(angle), math.sin(angle)])
+    moved = run.sensed[Role.INSERTING][:, :2] - before[Role.INSERTING][:, :2]
+    along, across = moved @ n, moved @ np.array([-n[1], n[0]])
+    sigma = run.settings.sensing.sigmas[0]
+    long_enough = along >= MIN_GAIN_MOTION_SIGMAS * sigma
+    nominal, _ = cf.fadeout_response(float(kind.gamma) / p1.density, k / p1.density, float(kind.tau),
+                                     float(stage.checkpoint))
+    gain = long_enough & (along > run.gain_weight["push"])
+    run.gain["push"] = np.where(gain, along / float(nominal), run.gain["push"])
+    run.gain_weight["push"] = np.where(gain, along, run.gain_weight["push"])
+    usable = long_enough & (along > run.gain_weight["push_angle"])
+    safe = np.where(usable, along, 1.0)
+    turn = np.arctan2(across, safe)
+    usable &= np.abs(turn) > THRESHOLD_SIGMAS * math.sqrt(2.0) * sigma / safe
+    run.gain["push_angle"] = np.where(usable, turn, run.gain["push_angle"])
+    run.gain_weight["push_angle"] = np.where(usable, along, run.gain_weight["push_angle"])
+
+
+def _direction_turn(run, distance) -> np.ndarray:
+    """The measured turn of the array's pushes, where it would move P1 across a push of ``distance`` by more than
+    the aim threshold (0 elsewhere, and where none was measured): what a push is commanded against."""
+    turn = run.gain["push_angle"]
+    return np.where(np.abs(turn) * np.abs(np.asarray(distance, dtype=float)) > run.thresholds.aim, turn, 0.0)
 
 
 def _push_duration(run, push: PushKind, need: np.ndarray) -> np.ndarray:
@@ -401,7 +449,8 @@ def _reaim_final_push(planner, stage, run):
     planned_target = p1.centroid_world(run.plan.targets[Role.INSERTING])
     planned_start = p1.centroid_world(run.plan.stages[run.plan_index_of(stage) - 1].predicted_end[Role.INSERTING])
     aim = run.thresholds.aim
-    moved = (np.hypot(*(target - planned_target).T) > aim) | (np.hypot(*(c1 - planned_start).T) > aim)
+    turn = _direction_turn(run, float(push.distance))
+    moved = (np.hypot(*(target - planned_target).T) > aim) | (np.hypot(*(c1 - planned_start).T) > aim) | (turn != 0)
     if not moved.any():
         return stage
     budget = run.plan.settings.seating_budget
@@ -414,7 +463,7 @@ def _reaim_final_push(planner, stage, run):
     if push.dock is not None:
         depth = np.asarray(push.dock.center) - planned_target
         dock = dataclasses.replace(push.dock, center=target + depth)
-    aimed = dataclasses.replace(push, gamma=gamma, distance=np.maximum(distance, 0.0), dock=dock)
+    aimed = dataclasses.replace(push, gamma=gamma, angle=angle - turn, distance=np.maximum(distance, 0.0), dock=dock)
     fields = {side1: aimed.perturbed(run.true_gains)}
     if dock is not None:
         other = nominal.side_of(Role.INSERTED)
@@ -441,7 +490,12 @@ def _brake(planner, stage, push: PushKind, before: dict, run):
     gain = np.where(np.isfinite(gain) & (gain > 0.0), gain, 1.0)
     stop = start + (gain * float(push.distance))[:, None] * n
     miss = run.sensed_inserting_target() - stop
-    cut = np.hypot(miss[:, 0], miss[:, 1]) > run.thresholds.position
+    # the predicted stop carries the sensing noise of the travel so far (two sensings of P1, the one here a single
+    # frame of a moving part) scaled up to the whole push: a miss within THRESHOLD_SIGMAS of it is left to the
+    # correction after the push, where P1 at rest is sensed better (on the default example at sigma 2e-4 the
+    # noise is 1e-3, three times the threshold, and the push would be cut in most trials with nothing wrong)
+    noise = THRESHOLD_SIGMAS * math.sqrt(2.0) * run.settings.sensing.sigmas[0] * float(push.distance) / nominal_travel
+    cut = np.hypot(miss[:, 0], miss[:, 1]) > max(run.thresholds.position, noise)
     if not cut.any():
         return None
     run.gain["push"] = np.where(cut, gain, run.gain["push"])

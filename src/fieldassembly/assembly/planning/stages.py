@@ -493,7 +493,9 @@ class RotationPlanner(StagePlanner):
             error = run.sensed_angle_error(r, turned)
             # P2's own angle is not judged, only P1's relative to it (and P1 follows P2's estimate): turning P2 on a
             # sensing within the noise would trade a known error for a fresh one, so P2 is turned only beyond it
-            threshold = run.thresholds.orientation if r is Role.INSERTING else run.thresholds.noise_orientation
+            # (and P1 before a seat down to the floor: PolicyRun.seated)
+            threshold = run.thresholds.noise_orientation if r is Role.INSERTED else \
+                run.thresholds.seat_orientation if run.seated else run.thresholds.orientation
             need = np.abs(error) > threshold
             turned = need if r is Role.INSERTED else turned
             any_need |= bool(need.any())

@@ -22,3 +22,6 @@ uncertainty:                  # section 4 at the final push (gross assembly; the
   orientation_uncertainty: 5.0e-4   # phi
   velocity_uncertainty: 2.0e-5  # eps
   friction: 0.0               # mu
+feedback:                     # sense between the stages and correct (docs/feedback.md); delete it to run open loop
+  sensing_error: {distribution: gaussian, position: 2.0e-4, orientation: 2.0e-4}
+  max_corrections: 3

@@ -14,6 +14,7 @@ from fieldassembly.io.outputs import MANIFEST
 from fieldassembly.io.scenario import DEFAULT_EXAMPLE, example_text, list_examples, load_scenario
 
 BASE = yaml.safe_load(example_text("rectangle_in_slot"))
+BASE.pop("feedback")   # the default example open loop: these cases need its failures under errors
 
 
 def write(tmp_path: Path, data, name: str = "scenario.yaml") -> Path:

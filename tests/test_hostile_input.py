@@ -29,6 +29,7 @@ from fieldassembly.io.scenario import MAX_VERTICES, example_text
 from tests.conftest import contact_free_example, snapshot
 
 BASE = yaml.safe_load(example_text("rectangle_in_slot"))
+BASE.pop("feedback")   # the default example open loop: these cases need its failures under errors
 HANG_GUARD_S = 60
 """Liveness guard per case: a case still running after this is a hang (no case needs a second)."""
 

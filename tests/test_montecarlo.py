@@ -148,7 +148,7 @@ def test_wilson_interval_reference_values():
 
 @pytest.mark.slow
 def test_run_writes_summary_store_and_histograms(tmp_path):
-    sc = load_example("rectangle_in_slot")
+    sc = load_example("rectangle_in_slot").model_copy(update={"feedback": None})   # open loop (the derivation's)
     spec = MonteCarloSpec(trials=300, seed=1, chunk_size=100, sensing_error=ErrorModel(0.0004))
     outcome = _mc(sc, spec, tmp_path / "mc")
     s = outcome.to_dict()

@@ -335,6 +335,11 @@ FEEDBACK_CASES = [
     ("a fractional max_corrections in a sweep", "feedback: {}\n",
      ["sweep", "s.yaml", "--grid", "max_corrections=0.5,1", "--trials", "2", "--out", "sw"],
      "--grid max_corrections: expected whole numbers, got 0.5"),
+    ("a fractional max_frames in a sweep", "feedback: {}\n",
+     ["sweep", "s.yaml", "--grid", "max_frames=1,2.5", "--trials", "2", "--out", "sw"],
+     "--grid max_frames: expected whole numbers, got 2.5"),
+    ("no frame in a sweep", "feedback: {}\n",
+     ["sweep", "s.yaml", "--grid", "max_frames=0,2", "--trials", "2", "--out", "sw"], "--grid max_frames"),
     ("a feedback grid without feedback", "",
      ["sweep", "s.yaml", "--grid", "sensing_position=0,1e-4", "--trials", "2", "--out", "sw"],
      "the scenario has no feedback section to vary"),
@@ -355,3 +360,17 @@ def test_bad_feedback_input_is_one_line_and_exit_2(scratch, capsys, label, extra
     assert len(lines) == 1 and lines[0].startswith("error: ") and "Traceback" not in captured.err, captured.err
     assert words in lines[0], lines[0]
     assert snapshot(scratch) == before
+
+
+def test_a_sweep_over_max_frames_sets_the_closed_loops_frames(tmp_path):
+    # a point's closed loop averages at most that many frames per sensing; the sweep's rows name the value
+    from fieldassembly.app.jobs.montecarlo import prepare_sweep, run_sweep
+    from fieldassembly.studies.montecarlo.runner import parse_grid, point_context
+
+    sc = load_example("rectangle_in_slot")
+    grid = parse_grid("max_frames=1,8")
+    job = prepare_sweep(sc, [grid], tmp_path / "sw", MonteCarloSpec(trials=4, seed=1, chunk_size=4))
+    assert [point_context(job.context, {"max_frames": v}).feedback.max_frames for v in grid[1]] == [1, 8]
+    rows = run_sweep(job).points
+    assert sorted(r["max_frames"] for r in rows) == [1.0, 8.0]
+    assert all(r["success_rate"] == 1.0 for r in rows)

@@ -28,7 +28,8 @@ import signal
 import threading
 from typing import Iterator
 
-__all__ = ["SignalLatch", "deferred_signals", "signals_held", "STOPPING_SIGNALS", "request_stop", "check_stop", "clear_stop"]
+__all__ = ["SignalLatch", "deferred_signals", "signals_held", "STOPPING_SIGNALS", "request_stop", "check_stop",
+           "clear_stop"]
 
 STOPPING_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
 """The signals that stop a command (README, exit codes)."""

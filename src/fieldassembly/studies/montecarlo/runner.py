@@ -86,9 +86,9 @@ MAX_GRID_AXIS = 1000
 
 SWEEP_PARAMETERS = ("damping", "sensing_sigma", "radial_error", "curl_error", "push_error", "damping_error",
                     "timing_jitter", "actuator_pitch", "push_direction_error", "sensing_position",
-                    "sensing_orientation", "max_corrections")
-FEEDBACK_PARAMETERS = ("sensing_position", "sensing_orientation", "max_corrections")
-"""Sweep parameters of the closed loop (``feedback``): its sensing error's scales and its corrections."""
+                    "sensing_orientation", "max_corrections", "max_frames")
+FEEDBACK_PARAMETERS = ("sensing_position", "sensing_orientation", "max_corrections", "max_frames")
+"""Sweep parameters of the closed loop (``feedback``): its sensing error's scales, its corrections and frames."""
 GRID_RANGES = {
     "damping": (0.0, math.inf, False),
     "sensing_sigma": (0.0, math.pi, True),
@@ -102,8 +102,11 @@ GRID_RANGES = {
     "sensing_position": (0.0, math.inf, True),
     "sensing_orientation": (0.0, math.pi, True),
     "max_corrections": (0.0, 10.0, True),
+    "max_frames": (1.0, 64.0, True),
 }
 """Allowed values of each sweep parameter: (low, high, low included)."""
+WHOLE_PARAMETERS = ("max_corrections", "max_frames")
+"""Sweep parameters that take whole numbers only."""
 
 
 MAX_ACTUATOR_CELLS = 40_000
@@ -193,10 +196,8 @@ class PointContext:
 def _with_feedback(feedback: FeedbackSettings | None, name: str, value: float) -> FeedbackSettings:
     if feedback is None:
         raise MonteCarloError(f"--grid {name}: the scenario has no feedback section to vary (add 'feedback:')")
-    if name == "max_corrections":
-        if value != int(value):
-            raise MonteCarloError(f"--grid max_corrections: expected whole numbers, got {value:g}")
-        return replace(feedback, max_corrections=int(value))
+    if name in WHOLE_PARAMETERS:
+        return replace(feedback, **{name: int(value)})   # whole numbers (check_grids)
     sensing = feedback.sensing
     key = "position" if name == "sensing_position" else "orientation"
     return replace(feedback, sensing=replace(sensing, **{key: float(value)}))
@@ -518,6 +519,13 @@ def check_grids(grids: list[tuple[str, np.ndarray]]) -> None:
     points = math.prod(len(v) for _, v in grids)
     if points > MAX_GRID_POINTS:
         raise MonteCarloError(f"--grid: {points} grid points; a sweep has at most {MAX_GRID_POINTS}")
+    for name, values in grids:
+        # checked before any point runs, so that a bad value late in the grid leaves no partial store
+        if name not in WHOLE_PARAMETERS:
+            continue
+        fractional = [float(v) for v in np.asarray(values, dtype=float) if v != int(v)]
+        if fractional:
+            raise MonteCarloError(f"--grid {name}: expected whole numbers, got {fractional[0]:g}")
 
 
 # ----------------------------------------------------------------------------------------------

@@ -151,7 +151,7 @@ class Thresholds:
     noise_position: float = 0.0
     """The position threshold without the cap."""
     seat_orientation: float = 0.0
-    """The orientation threshold of P1 relative to P2 before a seat: the floor alone (:attr:`PolicyRun.seated`)."""
+    """The orientation threshold of P1 relative to P2 before a seat: the floor alone (``PolicyRun.seated``)."""
 
 
 @dataclass(frozen=True)
@@ -307,13 +307,13 @@ class PolicyRun:
         self.errors, self.frame_errors = errors[:, :first], errors[:, first:]
         self.n = n = len(self.errors)
         self.frame_count = settings.frames(problem)
+        # whether the final push ends on a seat (its dock presses P1 home), where P1's angle relative to P2 is
+        # corrected down to the floor of the threshold: meeting P2's face at an angle, P1 turns flush about the
+        # contact and its centroid shifts across the push by about its half-width times the angle (1.24 times it
+        # on rectangle_pair, measured), which friction then holds
         final = next((s for s in plan.stages if s.crossing_after is not None), None)
         push = None if final is None else final.fields.get(final.side_of(Role.INSERTING))
         self.seated = getattr(push, "dock", None) is not None
-        """Whether the final push ends on a seat (its dock presses P1 home), where P1's angle relative to P2 is
-        corrected down to the floor of the threshold: meeting P2's face at an angle, P1 turns flush about the
-        contact and its centroid shifts across the push by about its half-width times the angle (1.24 times it
-        on rectangle_pair, measured), which friction then holds."""
         self.frames_used = {r: np.zeros(n, dtype=int) for r in ROLES}
         self.true_gains = true_gains if true_gains is not None else FieldGains()
         self.jitter_table = np.zeros((n, len(plan.stages))) if jitter is None else np.asarray(jitter, dtype=float)

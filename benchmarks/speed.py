@@ -30,6 +30,9 @@ Sections
     these executions make (recorded in a separate pass, then replayed through the entry point the
     engines use: ``resultant_floats`` where the checkout has it, else ``wrench`` on a pose built
     beforehand, which leaves the baseline's pose construction out of its figure).
+``batch``
+    Contact-free Monte Carlo trials per second on one worker (in-process ``run_batch`` in chunks of the default
+    500 trials, the first chunk untimed), closed loop and open loop, gain errors 5 % and sensing 2e-4.
 ``contact``
     Monte Carlo trials with contact: every flush example, gaussian push-gain error 2 %, in-process
     ``run_batch`` (one worker); trials/s for all of them and per example, and the resultant's time per
@@ -270,7 +273,36 @@ def section_contact(options) -> list[Figure]:
     return out
 
 
-SECTIONS = {"resultant": section_resultant, "execute": section_execute, "contact": section_contact}
+def section_batch(options) -> list[Figure]:
+    """Contact-free Monte Carlo trials per second on one worker, closed and open loop, in chunks of the default
+    size (500), every gain error 5 % and sensing 2e-4 (the closed-loop acceptance of issue 18); the first chunk of
+    each run warms the caches (and any compiled kernel) and is not timed."""
+    from fieldassembly.assembly.planning.policy import FeedbackSettings, SensingModel
+    from fieldassembly.studies.montecarlo.batch import run_batch
+    from fieldassembly.studies.montecarlo.sampling import ErrorModel, MonteCarloSpec, draw_trials
+
+    chunk, out = 500, []
+    for name in options.batch_examples.split(","):
+        problem, plan = _example(name)
+        problem = problem.with_changes(contact=None)
+        spec = MonteCarloSpec(trials=chunk * (options.chunks + 1), seed=2026, sensing_error=ErrorModel(2e-4),
+                              radial_error=ErrorModel(0.05), curl_error=ErrorModel(0.05), push_error=ErrorModel(0.05))
+        for label, feedback in (("closed", FeedbackSettings(sensing=SensingModel("gaussian", 2e-4, 2e-4))),
+                                ("open", None)):
+            chunks = [draw_trials(problem, plan, spec, a, a + chunk) for a in range(0, spec.trials, chunk)]
+            run_batch(problem, plan, chunks[0], feedback=feedback, seed=spec.seed)
+            w0, c0 = _clock()
+            for trials in chunks[1:]:
+                run_batch(problem, plan, trials, feedback=feedback, seed=spec.seed)
+            w1, c1 = _clock()
+            n = chunk * options.chunks
+            out.append(Figure("batch", f"{name}, {label} loop, contact off", "trials/s", n / (w1 - w0), n / (c1 - c0),
+                              rate=True))
+    return out
+
+
+SECTIONS = {"resultant": section_resultant, "execute": section_execute, "contact": section_contact,
+            "batch": section_batch}
 
 
 def _worker(options) -> None:
@@ -292,7 +324,8 @@ def _measure(checkout: Path, options, section: str) -> list[dict]:
         env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(checkout / "src"), os.environ.get("PYTHONPATH", "")]),
                    MPLBACKEND="Agg")
         cmd = [sys.executable, str(Path(__file__).resolve()), "--worker-out", out.name, "--section", section,
-               "--trials", str(options.trials), "--calls", str(options.calls), "--replay", str(options.replay)]
+               "--trials", str(options.trials), "--calls", str(options.calls), "--replay", str(options.replay),
+               "--chunks", str(options.chunks), "--batch-examples", options.batch_examples]
         subprocess.run(cmd, check=True, env=env, cwd=str(checkout))
         return json.loads(Path(out.name).read_text())
 
@@ -341,6 +374,9 @@ def main(argv=None) -> None:
     ap.add_argument("--trials", type=int, default=4, help="contact trials per flush example and repeat (default 4)")
     ap.add_argument("--calls", type=int, default=2000, help="calls per timing loop in the resultant section")
     ap.add_argument("--replay", type=int, default=5000, help="recorded resultant calls replayed, at most")
+    ap.add_argument("--chunks", type=int, default=4, help="timed chunks of 500 trials per run in the batch section")
+    ap.add_argument("--batch-examples", default="rectangle_in_slot",
+                    help="the examples of the batch section (comma-separated)")
     ap.add_argument("--worker-out", help=argparse.SUPPRESS)
     options = ap.parse_args(argv)
     options.section = options.section or list(SECTIONS)

@@ -27,7 +27,7 @@ LAYERS = {
 LAYER_OF = {name: layer for layer, names in LAYERS.items() for name in names}
 MAX_MODULE_LINES = 800
 MAX_FUNCTION_LINES = 100
-HEAVY = ("scipy", "matplotlib", "shapely", "pymunk")
+HEAVY = ("scipy", "matplotlib", "shapely", "pymunk", "numba")
 
 
 def module_name(path: Path) -> str:

@@ -51,6 +51,8 @@ from fieldassembly.assembly.planning import AssemblyPlan, StagePlan
 from fieldassembly.assembly.planning.kinds import FieldKind, Motion, NoField
 from fieldassembly.assembly.planning.policy import FeedbackSettings, IssuedStage
 from fieldassembly.assembly.problem import PAPER_LINE, ROLES, AssemblyProblem, DividingLine, Role, Side
+from fieldassembly.geometry.polygons import convex_decomposition
+from fieldassembly.physics import kernels
 from fieldassembly.physics.hybrid import handover_margin
 from fieldassembly.studies.montecarlo.sampling import (
     TrialSet,
@@ -150,43 +152,19 @@ def _hull_vertices(part) -> np.ndarray:
     return rel[keep] if len(keep) >= 3 else rel
 
 
-def _shell_extreme(part, c: np.ndarray, th: np.ndarray, side: Side, line: DividingLine) -> np.ndarray:
-    """Signed distance to the dividing line of the shell's vertex nearest the other half plane (largest for a
-    part on the left, smallest on the right); on the paper's line ``x = 0`` it is the extreme x."""
-    # the extreme of a linear function over the shell is taken at a vertex of its convex hull
-    rel = _hull_vertices(part)
-    cos, sin = np.cos(th)[..., None], np.sin(th)[..., None]
-    x = c[..., 0, None] + cos * rel[:, 0] - sin * rel[:, 1]
-    if line != PAPER_LINE:
-        y = c[..., 1, None] + sin * rel[:, 0] + cos * rel[:, 1]
-        x = line.signed_distance(np.stack([x, y], axis=-1))
-    return x.max(axis=-1) if side is Side.LEFT else x.min(axis=-1)
-
-
 def _line_bound(part, side: Side, line: DividingLine, motion: Motion):
     """Depth of the shell over the dividing line at samples, and an upper bound between samples.
 
     Depth > 0 means some vertex is over the line. Between two samples the extreme distance departs from
     the chord by at most dt²/8 times its largest acceleration (estimated from the sampled rates and
-    doubled for safety), plus the turn of the vertices, R |dtheta|.
+    doubled for safety), plus the turn of the vertices, R |dtheta|. A trial whose centroid bound (centroid depth
+    plus the radius) and its upper bound between samples stay below zero throughout is deep in its half plane and
+    takes that bound as its depth (every test made on the depth, depth > 0, gives the same answer); the others are
+    measured at their hull's extreme vertex (:func:`fieldassembly.physics.kernels.line_bound`).
     """
-    t_s, c_s, v_s, th_s, om_s = motion
-    radius = part.radius
-    dt = np.diff(t_s, axis=1)
-    acc = (np.hypot(*np.moveaxis(np.diff(v_s, axis=1), -1, 0)) + radius * np.abs(np.diff(om_s, axis=1))) / \
-        np.maximum(dt, 1e-300) + radius * np.maximum(om_s[:, 1:] ** 2, om_s[:, :-1] ** 2)
-    slack = dt * dt / 8.0 * 2.0 * acc + radius * np.abs(np.diff(th_s, axis=1)) + 1e-9 * radius
-    # every vertex is within the radius of the centroid: a trial whose bound (centroid depth plus radius) and its
-    # upper bound between samples stay below zero throughout is deep in its half plane, and takes that bound as
-    # its depth (every test made on the depth, depth > 0, gives the same answer); the others are measured
-    centroid = c_s[..., 0] if line == PAPER_LINE else line.signed_distance(c_s)
-    depth = side.sign * centroid + radius
-    far = np.all(np.maximum(depth[:, 1:], depth[:, :-1]) + slack < 0.0, axis=1) & (depth[:, -1] < 0.0)
-    near = np.flatnonzero(~far)
-    if near.size:
-        depth[near] = side.sign * _shell_extreme(part, c_s[near], th_s[near], side, line)
-    upper = np.maximum(depth[:, 1:], depth[:, :-1]) + slack
-    return depth, upper
+    line_floats = None if line == PAPER_LINE else (float(line.normal[0]), float(line.normal[1]), float(line.offset))
+    return kernels.line_bound(motion.t, motion.c, motion.v, motion.th, motion.om, _hull_vertices(part), part.radius,
+                              side.sign, side is Side.LEFT, line_floats)
 
 
 def _side_dependent(stage: StagePlan, t: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
@@ -214,46 +192,34 @@ def _polygons(part, poses: np.ndarray):
     return shapely.polygons(shells, holes=np.stack(holes, axis=1))
 
 
-def _moved(c_s: np.ndarray, th_s: np.ndarray, step: float, turn: float) -> np.ndarray:
-    """Mask of samples (N, M) at least ``step`` (or ``turn`` rad) from the previous kept one, plus the last."""
-    n, m = th_s.shape
-    keep = np.zeros((n, m), dtype=bool)
-    keep[:, 0] = keep[:, -1] = True
-    ref_c, ref_th = c_s[:, 0].copy(), th_s[:, 0].copy()
-    for j in range(1, m - 1):
-        far = (np.hypot(*(c_s[:, j] - ref_c).T) >= step) | (np.abs(th_s[:, j] - ref_th) >= turn)
-        keep[:, j] = far
-        ref_c[far] = c_s[far, j]
-        ref_th[far] = th_s[far, j]
-    return keep
+@functools.lru_cache(maxsize=64)
+def _convex_pieces(part) -> tuple[np.ndarray, ...]:
+    """The part's polygon (holes cut out) as convex pieces in its own frame."""
+    return tuple(convex_decomposition(shapely.Polygon(part.vertices_local, list(part.holes_local))))
 
 
 def _overlap_areas(part1, part2, poses1: np.ndarray, poses2: np.ndarray) -> np.ndarray:
     """Overlap areas of part1 and part2 at K pairs of frame poses (K, 3), vectorized.
 
-    P1 is placed in P2's own frame so one prepared P2 serves every sample; bounding boxes and the
-    prepared ``intersects`` / ``touches`` predicates leave only true interior overlaps to measure.
+    P1 is placed in P2's own frame, where P2 is a fixed set of convex pieces; bounding boxes leave the samples
+    that may overlap, and P1's rings clipped by each piece (:func:`fieldassembly.physics.kernels.overlap_areas`)
+    give their areas.
     """
     rel_theta = poses1[:, 2] - poses2[:, 2]
     d = poses1[:, :2] - poses2[:, :2]
     cos2, sin2 = np.cos(poses2[:, 2]), np.sin(poses2[:, 2])
     rel = np.stack([cos2 * d[:, 0] + sin2 * d[:, 1], -sin2 * d[:, 0] + cos2 * d[:, 1], rel_theta], axis=-1)
-    p2 = shapely.Polygon(part2.vertices_local, list(part2.holes_local))
-    shapely.prepare(p2)
-    xmin, ymin, xmax, ymax = p2.bounds
+    xmin, ymin = part2.vertices_local.min(axis=0)
+    xmax, ymax = part2.vertices_local.max(axis=0)
     v = part1.vertices_local
     cos, sin = np.cos(rel[:, 2])[:, None], np.sin(rel[:, 2])[:, None]
     x = rel[:, :1] + cos * v[:, 0] - sin * v[:, 1]
     y = rel[:, 1:2] + sin * v[:, 0] + cos * v[:, 1]
     areas = np.zeros(len(rel))
     cand = np.flatnonzero((x.max(1) > xmin) & (x.min(1) < xmax) & (y.max(1) > ymin) & (y.min(1) < ymax))
-    if cand.size == 0:
-        return areas
-    polys = _polygons(part1, rel[cand])
-    hit = shapely.intersects(p2, polys) & ~shapely.touches(p2, polys)
-    idx = cand[hit]
-    if idx.size:
-        areas[idx] = shapely.area(shapely.intersection(p2, polys[hit]))
+    if cand.size:
+        areas[cand] = kernels.overlap_areas([part1.vertices_local, *part1.holes_local], _convex_pieces(part2),
+                                            rel[cand])
     return areas
 
 
@@ -477,7 +443,7 @@ class _Sweep:
         """
         p1, p2 = self.parts[Role.INSERTING], self.parts[Role.INSERTED]
         crossed = depth > 0.0
-        crossed &= _moved(motion.c, motion.th, 0.01 * p1.radius, 1e-3)
+        crossed &= kernels.moved_mask(motion.c, motion.th, 0.01 * p1.radius, 1e-3)
         rows, cols = np.nonzero(crossed)
         if rows.size:
             p1_poses = _frame_poses(p1, motion.c[rows, cols], motion.th[rows, cols])

@@ -169,17 +169,17 @@ def draw_trials(problem: AssemblyProblem, plan: AssemblyPlan, spec: MonteCarloSp
     push_angle = np.empty(n)
     nominal_durations = np.array([s.duration for s in plan.stages])
     ws = problem.workspace
+    uniform, fixed_angle = spec.initial_positions == "uniform", spec.initial_orientations == "fixed"
+    start_pose = {role: problem.pose(role) for role in ROLES}
+    # a uniform position is drawn as rng.uniform(low, high) would draw it, low + (high - low) u, with u drawn here
+    # and the box (which depends on the drawn angle) computed for every trial at once after the loop
+    unit = {role: np.empty((n, 2)) for role in ROLES}
     for row, index in enumerate(range(start, stop)):
         rng = np.random.default_rng([spec.seed, index])
         for role in ROLES:
-            part = problem.part(role)
-            true_pose = problem.pose(role)
-            th = true_pose.theta if spec.initial_orientations == "fixed" else float(rng.uniform(-math.pi, math.pi))
-            if spec.initial_positions == "uniform":
-                xmin, xmax, ymin, ymax = allowed_centroids(part, th, ws.half_bounds(problem.side_of(role)))
-                centroid[role][row] = rng.uniform([xmin, ymin], [xmax, ymax])
-            else:
-                centroid[role][row] = part.centroid_world(true_pose)
+            th = start_pose[role].theta if fixed_angle else float(rng.uniform(-math.pi, math.pi))
+            if uniform:
+                unit[role][row] = rng.random(2)
             theta[role][row] = th
             sensed[role][row] = th + spec.sensing_error.draw(rng)
         gains[row] = 1.0 + np.array([spec.radial_error.draw(rng), spec.curl_error.draw(rng),
@@ -189,10 +189,34 @@ def draw_trials(problem: AssemblyProblem, plan: AssemblyPlan, spec: MonteCarloSp
                                     0.1 * nominal_durations)
         # drawn last, so that the draws above are those of a run without it
         push_angle[row] = spec.push_direction_error.draw(rng)
+    for role in ROLES:
+        part = problem.part(role)
+        if not uniform:
+            centroid[role][:] = part.centroid_world(start_pose[role])
+            continue
+        bounds = ws.half_bounds(problem.side_of(role))
+        if fixed_angle:
+            xmin, xmax, ymin, ymax = allowed_centroids(part, start_pose[role].theta, bounds)
+            low, high = np.array([xmin, ymin]), np.array([xmax, ymax])
+        else:
+            low, high = _allowed_boxes(part, theta[role], bounds)
+        centroid[role][:] = low + (high - low) * unit[role]
     if np.any(damping <= 0) or np.any(gains <= 0):
         raise MonteCarloError("monte_carlo: an error draw made a damping or a field gain <= 0; use smaller scales")
     return TrialSet(np.arange(start, stop), centroid, theta, sensed, gains[:, 0], gains[:, 1], gains[:, 2],
                     damping, durations, push_angle)
+
+
+def _allowed_boxes(part, theta: np.ndarray, bounds) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`~fieldassembly.assembly.problem.allowed_centroids` for many angles: the boxes' low and high corners
+    (N, 2)."""
+    rel = part.vertices_local - part.centroid
+    cos, sin = np.cos(theta)[:, None], np.sin(theta)[:, None]
+    x = cos * rel[:, 0] - sin * rel[:, 1]
+    y = sin * rel[:, 0] + cos * rel[:, 1]
+    xmin, xmax, ymin, ymax = bounds
+    return (np.stack([xmin - x.min(axis=1), ymin - y.min(axis=1)], axis=-1),
+            np.stack([xmax - x.max(axis=1), ymax - y.max(axis=1)], axis=-1))
 
 
 def trial_stages(plan: AssemblyPlan, problem: AssemblyProblem, trials: TrialSet) -> list[StagePlan]:

@@ -13,6 +13,7 @@ import numpy as np
 
 from fieldassembly.errors import PlanningError
 from fieldassembly.physics import closed_form as cf
+from fieldassembly.physics import kernels
 from fieldassembly.physics.fields.base import Field
 from fieldassembly.physics.fields.regions import Region
 
@@ -142,14 +143,13 @@ def _radial_translation(c0, v0, a, rho: float, t, beta, center):
     # axis, so that each trial's exponentials are computed once
     o = np.asarray(center, dtype=float)
     o_b = o if o.ndim == 1 else o[:, None, :]
-    w_sq = np.asarray(_col(beta) / rho)[..., None]
-    x, v = cf.oscillator_response((c0 - o)[:, None, :], v0[:, None, :], a[:, None, None], w_sq,
-                                  np.asarray(t)[..., None])
+    w_sq = np.asarray(_col(beta) / rho)
+    x, v = kernels.oscillator_response((c0 - o)[:, None, :], v0[:, None, :], a[:, None], w_sq, np.asarray(t))
     return x + o_b, v
 
 
 def _decay_translation(c0, v0, a, t):
-    disp0, vel0 = cf.decay_response(v0[:, None, :], a[:, None][..., None], t[..., None])
+    disp0, vel0 = kernels.decay_response(v0[:, None, :], a[:, None], t)
     return c0[:, None, :] + disp0, vel0
 
 

@@ -23,6 +23,7 @@ from fieldassembly.assembly.planning.kinds.base import (
     _value,
 )
 from fieldassembly.physics import closed_form as cf
+from fieldassembly.physics import kernels
 from fieldassembly.physics.fields.affine import Curl, Radial
 from fieldassembly.physics.fields.base import Field
 from fieldassembly.physics.fields.profiles import Constant, FadeOut
@@ -154,7 +155,7 @@ class CurlKind(FieldKind):
 
     def angle_response(self, th0, om0, a, rho, t):
         th, om = super().angle_response(th0, om0, a, rho, t)
-        disp, rate = cf.fadeout_response(_col(self.beta) / rho, a[:, None], self.tau, t)
+        disp, rate = kernels.fadeout_response(_col(self.beta) / rho, a[:, None], self.tau, t)
         return th + disp, om + rate
 
     def translation(self, c0, v0, a, rho, t):
@@ -174,47 +175,21 @@ class CurlKind(FieldKind):
             else np.zeros_like(a)
         tau = float(self.tau)
         t_active = np.minimum(duration, tau * math.pi / 2)
-        h = t_active / RK_STEPS
         z = (c0[:, 0] - o[0]) + 1j * (c0[:, 1] - o[1])
         u = v0[:, 0] + 1j * v0[:, 1]
-        coef = 1j * beta / rho
-
-        # the curl's complex stiffness i beta g(s) / rho at the step's start, middle and end, for every step at
-        # once (the times accumulate step by step, as the steps do)
-        starts = np.empty((RK_STEPS + 1,) + np.shape(a))
-        starts[0] = 0.0
-        for step in range(RK_STEPS):
-            starts[step + 1] = starts[step] + h
-        def stiffness(times):
-            return coef * (1.0 - np.sin(np.clip(times / tau, 0.0, math.pi / 2)))
-        at_start, at_middle = stiffness(starts), stiffness(starts[:-1] + 0.5 * h)
-        half_h, sixth_h = 0.5 * h, h / 6.0
-
-        def accel(stiff, z_, u_):
-            return -a * u_ - w_sq * z_ + stiff * z_
-
-        keep = max(1, RK_STEPS // 64)
-        times, zs, us = [np.zeros_like(a)], [z.copy()], [u.copy()]
-        for step in range(RK_STEPS):
-            mid = at_middle[step]
-            k1z, k1u = u, accel(at_start[step], z, u)
-            k2z, k2u = u + half_h * k1u, accel(mid, z + half_h * k1z, u + half_h * k1u)
-            k3z, k3u = u + half_h * k2u, accel(mid, z + half_h * k2z, u + half_h * k2u)
-            k4z, k4u = u + h * k3u, accel(at_start[step + 1], z + h * k3z, u + h * k3u)
-            z = z + sixth_h * (k1z + 2 * k2z + 2 * k3z + k4z)
-            u = u + sixth_h * (k1u + 2 * k2u + 2 * k3u + k4u)
-            if (step + 1) % keep == 0:
-                times.append(starts[step + 1].copy())
-                zs.append(z.copy())
-                us.append(u.copy())
+        # the curl's complex stiffness i beta g(s) / rho at each step's start, middle and end (compiled: 30 numpy
+        # calls per step on one chunk's trials were 44 % of a closed-loop trial, benchmarks/speed.py)
+        t_rk, z_rk, u_rk = kernels.curl_drift(z, u, a, w_sq, beta, rho, tau, t_active, RK_STEPS,
+                                              max(1, RK_STEPS // 64))
+        z, u = z_rk[:, -1], u_rk[:, -1]
         rest = np.maximum(duration - t_active, 0.0)
         t_after = rest[:, None] * np.linspace(0.0, 1.0, count)[None, 1:]
-        x, v = cf.oscillator_response(np.stack([z.real, z.imag], -1)[:, None, :], np.stack([u.real, u.imag], -1)[:, None, :],
-                                      a[:, None, None], w_sq[:, None, None], t_after[..., None])
+        x, v = kernels.oscillator_response(np.stack([z.real, z.imag], -1)[:, None, :],
+                                           np.stack([u.real, u.imag], -1)[:, None, :], a[:, None], w_sq[:, None], t_after)
         xr, xi, vr, vi = x[..., 0], x[..., 1], v[..., 0], v[..., 1]
-        t_all = np.concatenate([np.stack(times, -1), t_active[:, None] + t_after], axis=1)
-        z_all = np.concatenate([np.stack(zs, -1), xr + 1j * xi], axis=1)
-        u_all = np.concatenate([np.stack(us, -1), vr + 1j * vi], axis=1)
+        t_all = np.concatenate([t_rk, t_active[:, None] + t_after], axis=1)
+        z_all = np.concatenate([z_rk, xr + 1j * xi], axis=1)
+        u_all = np.concatenate([u_rk, vr + 1j * vi], axis=1)
         c_s = np.stack([z_all.real + o[0], z_all.imag + o[1]], axis=-1)
         v_s = np.stack([u_all.real, u_all.imag], axis=-1)
         th, om = self.angle_response(th0, om0, a, rho, t_all)

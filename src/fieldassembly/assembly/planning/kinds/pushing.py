@@ -25,6 +25,7 @@ from fieldassembly.assembly.planning.kinds.base import (
 from fieldassembly.assembly.planning.kinds.centering import RadialHold
 from fieldassembly.errors import PlanningError
 from fieldassembly.physics import closed_form as cf
+from fieldassembly.physics import kernels
 from fieldassembly.physics.fields.affine import Push, Radial
 from fieldassembly.physics.fields.base import Field, FieldSum
 from fieldassembly.physics.fields.profiles import Constant, FadeOut
@@ -190,7 +191,7 @@ class PushKind(FieldKind):
         c, v = _decay_translation(c0, v0, a, t)
         n = np.stack([np.cos(self.angle), np.sin(self.angle)], axis=-1) if np.ndim(self.angle) else \
             np.array([math.cos(self.angle), math.sin(self.angle)])
-        d, r = cf.fadeout_response(_col(self.gamma) / rho, a[:, None], self.tau, t)
+        d, r = kernels.fadeout_response(_col(self.gamma) / rho, a[:, None], self.tau, t)
         n = n[:, None, :] if n.ndim == 2 else n
         return c + d[..., None] * n, v + r[..., None] * n
 

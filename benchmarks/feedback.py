@@ -45,8 +45,10 @@ def run(name: str, mc: MonteCarloSpec, feedback: FeedbackSettings | None, contac
     plan = plan_assembly(problem, sc.planner_settings())
     start_cpu, start = time.process_time(), time.perf_counter()
     out = []
-    for a in range(0, mc.trials, 100):
-        trials = draw_trials(problem, plan, mc, a, min(a + 100, mc.trials))
+    # chunks of the scenario default (500 trials), as montecarlo runs them; the first call of a process also
+    # loads the compiled kernels (physics/kernels.py), which the throughput section warms up before timing
+    for a in range(0, mc.trials, mc.chunk_size):
+        trials = draw_trials(problem, plan, mc, a, min(a + mc.chunk_size, mc.trials))
         out.append(run_batch(problem, plan, trials, feedback=feedback, seed=mc.seed))
     cpu, wall = time.process_time() - start_cpu, time.perf_counter() - start
     success = np.concatenate([b.success for b in out])
@@ -113,6 +115,7 @@ def sweep(args, feedback, name: str = "rectangle_in_slot") -> None:
 def throughput(args, feedback, name: str = "rectangle_in_slot") -> None:
     """Closed- and open-loop trials per CPU second on one worker, contact-free and with contact."""
     print(f"\n## Throughput of closed-loop trials ({name}), one worker (in process, CPU time)\n")
+    run(name, spec(50, args.seed + 1), feedback, contact=True)
     rows = []
     for contact in (False, True):
         # with contact, the open loop's failed trials meet P2 and run on the contact engine: fewer trials

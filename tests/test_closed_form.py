@@ -190,3 +190,25 @@ def test_vectorized_fadeout_response_broadcasts_over_trials():
                         method="DOP853")
         assert disp[i] == pytest.approx(off.y[0, -1], rel=1e-10)
         assert rate[i] == pytest.approx(off.y[1, -1], rel=1e-10)
+
+
+@pytest.mark.parametrize("rho, k, tau", [(1.0, 0.3, 1.0), (1.0, 0.255, 1.0), (2.5, 0.4, 0.5), (0.3, 1.2, 2.0)])
+def test_the_damping_is_recovered_from_two_points_of_a_fadeout_response(rho, k, tau):
+    # the ratio of the response at the end of the active phase and when it is over, from an independent ODE solution
+    # of u'' + (k/rho) u' = g(t)/rho (eq. 12); the bisection starts from a damping 20% off
+    t_c = tau * math.pi / 2
+    profile = FadeOut(tau=tau)
+    sol = solve_ivp(lambda s, y: [y[1], (float(profile(s)) - k * y[1]) / rho], (0, t_c), [0.0, 0.0],
+                    rtol=1e-12, atol=1e-14, method="DOP853")
+    u_c, v_c = sol.y[0, -1], sol.y[1, -1]
+    whole = u_c + v_c * rho / k            # the free decay after the active phase coasts v rho / k
+    found, slope = cf.fadeout_damping(whole / u_c, rho, tau, t_c, math.inf, 1.2 * k)
+    assert float(found) == pytest.approx(k, rel=1e-9)
+    # the slope d ln(ratio) / d ln k against a central difference of the ratio itself
+    def ratio(kk):
+        return float(cf.fadeout_response(1.0, kk / rho, tau, math.inf)[0] / cf.fadeout_response(1.0, kk / rho, tau,
+                                                                                                 t_c)[0])
+    h = 1e-5
+    assert float(slope) == pytest.approx((math.log(ratio(k * math.exp(h))) - math.log(ratio(k * math.exp(-h))))
+                                         / (2 * h), rel=1e-5)
+    assert float(slope) < 0

@@ -65,7 +65,7 @@ def test_with_every_error_zero_the_policy_is_the_open_loop_plan():
     # (the curl's remaining turn, eq. 12's free decay), so P2's estimate after the rotation is its assembly angle
     # while its true angle there is still a settle residual (below settle_fraction of the tolerance) short of it
     assert len(closed.feedback.sensings) >= len(plan.stages)
-    after_rotation = next(s for s in closed.feedback.sensings if s["after"] == "rotation")
+    after_rotation = next(s for s in closed.feedback.sensings if s["after"] == "rotation" and s["at"] == "end")
     target = plan.targets[Role.INSERTED].theta
     assert abs(after_rotation["true"]["inserted"][2] - target) > 1e-6
     assert after_rotation["sensed"]["inserted"][2] == pytest.approx(target, abs=1e-9)
@@ -374,3 +374,26 @@ def test_a_sweep_over_max_frames_sets_the_closed_loops_frames(tmp_path):
     rows = run_sweep(job).points
     assert sorted(r["max_frames"] for r in rows) == [1.0, 8.0]
     assert all(r["success_rate"] == 1.0 for r in rows)
+
+
+def test_the_damping_is_measured_on_the_rotation_and_the_final_push_travels_its_distance():
+    # a surface damped 12% less than planned makes every push travel 1/0.88 of its distance (eq. 17), which a push
+    # gain measured at the vertical push's checkpoint does not see (rho/k = 3.3 against tau = 1: P1 moves on its
+    # inertia there); the rotation's turn at its checkpoint over its whole turn measures k, and the final push is
+    # then planned to travel its distance
+    problem, plan = _case("realistic_array", contact=True)
+    rotation = next(s for s in plan.stages if s.kind.value == "rotation")
+    assert rotation.checkpoint == pytest.approx(math.pi / 2 * rotation.acting(Role.INSERTING).tau)
+    for error in (-0.12, 0.1):
+        spec = MonteCarloSpec(trials=1, seed=5, sensing_error=ErrorModel(SENSING),
+                              damping_error=ErrorModel(abs(error), "bounded"))
+        trials = draw_trials(problem, plan, spec, 0, 1)
+        trials.damping[0] = problem.damping * (1.0 + error)
+        policy = trial_policy(plan, problem, trials, FEEDBACK, spec.seed).take([0])
+        result = execute(trial_problem(problem, trials, 0), trial_plan(plan, problem, trials, 0), policy=policy)
+        # the noise of one frame at the checkpoint over P1's turn there (about 0.11 rad): k within 1%
+        assert policy.damping[0] == pytest.approx(trials.damping[0], rel=0.01)
+        # the push gain held for a whole travel: the array's own (1 here) times k_plan / k; measured at the checkpoint
+        # under the plan's k it would be within 3% of 1 (the checkpoint's travel changes by 3% for 17% of k)
+        assert policy.gain["push"][0] == pytest.approx(problem.damping / trials.damping[0], rel=0.015)
+        assert result.success, result.failure

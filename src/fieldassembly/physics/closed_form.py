@@ -50,6 +50,7 @@ __all__ = [
     "decay_response",
     "oscillator_response",
     "active_phase_fraction",
+    "fadeout_damping",
     "first_order_settle_time",
     "slowest_decay_rate",
 ]
@@ -460,6 +461,43 @@ def active_phase_fraction(density: float, damping: float, tau: float = 1.0) -> f
     numerator = (math.pi / (2 * a) + (1 - a) / (1 + a * a)
                  - (1 / a + 1 / (1 + a * a)) * (-math.expm1(-a * math.pi / 2)) / a)
     return numerator / ((math.pi / 2 - 1) / a)
+
+
+def fadeout_damping(ratio, density: float, tau: float, t_early: float, t_late, damping: float,
+                    span: float = 4.0, iterations: int = 60):
+    """The damping ``k`` under which eq. 12's fade-out response from rest covers ``ratio`` times at ``t_late``
+    what it covers at ``t_early``, and ``d ln ratio / d ln k`` there.
+
+    ``u(t_late) / u(t_early)`` does not depend on the field's magnitude (the response is linear in it) and falls
+    monotonically with ``k`` (:func:`fadeout_response`; checked for ``a tau`` from 0.01 to 100): bisection on
+    ``ln k`` within ``[damping / span, damping span]``, every argument but ``density``, ``tau`` and ``t_early``
+    broadcasting. Where the ratio lies outside what that interval reaches, the nearer end is returned.
+
+    >>> k, _ = fadeout_damping(fadeout_response(1.0, 0.35, 1.0, 30.0)[0] / fadeout_response(1.0, 0.35, 1.0,
+    ...                        math.pi / 2)[0], 1.0, 1.0, math.pi / 2, 30.0, 0.3)
+    >>> round(float(k), 12)
+    0.35
+    """
+    ratio = np.asarray(ratio, dtype=float)
+    t_late = np.asarray(t_late, dtype=float)
+
+    def log_ratio(k):
+        a = k / density
+        late = fadeout_response(1.0, a, tau, t_late)[0]
+        early = fadeout_response(1.0, a, tau, t_early)[0]
+        return np.log(late / early)
+
+    target = np.log(np.maximum(ratio, np.finfo(float).tiny))
+    lo = np.full(np.broadcast(ratio, t_late).shape, math.log(damping / span))
+    hi = np.full(lo.shape, math.log(damping * span))
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        above = log_ratio(np.exp(mid)) > target     # the ratio falls with k: the root lies higher
+        lo, hi = np.where(above, mid, lo), np.where(above, hi, mid)
+    k = np.exp(0.5 * (lo + hi))
+    step = 1e-4
+    slope = (log_ratio(k * math.exp(step)) - log_ratio(k * math.exp(-step))) / (2.0 * step)
+    return k, slope
 
 
 def first_order_settle_time(magnitude, density, damping, profile: Profile, tolerance: float,

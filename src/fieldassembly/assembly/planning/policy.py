@@ -11,6 +11,10 @@ What is sensed and corrected (``feedback.sense_after`` names the stages after wh
 
 * **after the centering**: the rotation is re-planned from the sensed angles (the curls of eq. 15) for a
   trial whose sensed angle differs from the one the plan was made from by more than the threshold;
+* **during the rotation**: at its checkpoint (the curls' active phase over) the turn so far, which against the
+  whole turn measures the surface's damping k (``RotationPlanner.measure``; a push gain measured at a checkpoint
+  does not see k where the part moves on its inertia, and the push planners turn it into a whole-travel gain
+  with it);
 * **after the rotation**: a corrective curl for each part whose sensed angle error is above the threshold
   (P2 against its assembly angle, P1 against the assembly angle relative to P2's *sensed* angle), planned
   by :meth:`RotationPlanner.correct` with the curl gain measured on the turns so far, repeated up to
@@ -328,6 +332,10 @@ class PolicyRun:
         self.believed_angle = {r: np.asarray(believed[r], dtype=float) * np.ones(n) for r in ROLES}
         self.gain = {"curl": {r: np.ones(n) for r in ROLES}, "push": np.ones(n), "push_angle": np.zeros(n)}
         self.gain_weight = {"curl": {r: np.zeros(n) for r in ROLES}, "push": np.zeros(n), "push_angle": np.zeros(n)}
+        # the damping k of each trial's surface, measured on the rotation (RotationPlanner.measure; the plan's until
+        # a measurement stands out of its noise), and the angles at the rotation's start and checkpoint it uses
+        self.damping = np.full(n, float(problem.damping))
+        self.midway: dict = {}
         self.corrections = np.zeros(n, dtype=int)
         self.correction_time = np.zeros(n)
         self.log: list[dict] = []
@@ -557,6 +565,8 @@ class PolicyRun:
                     "push_angle": self.gain["push_angle"][rows]}
         out.gain_weight = {"curl": {r: v[rows] for r, v in self.gain_weight["curl"].items()},
                            "push": self.gain_weight["push"][rows], "push_angle": self.gain_weight["push_angle"][rows]}
+        out.damping = self.damping[rows].copy()
+        out.midway = {key: {r: v[rows].copy() for r, v in value.items()} for key, value in self.midway.items()}
         out.true_gains = _take(self.true_gains, rows)
         out.jitter_table = self.jitter_table[rows]
         out.cache = self.cache

@@ -355,7 +355,8 @@ def _measure_push(stage, before, run) -> None:
 
     At the checkpoint (the end of the push's active phase, before an alignment hold pulls P1 back) P1 has moved
     ``along`` the push and ``across`` it. The gain is ``along`` over the travel of eq. 17's fade-out response there
-    at gain 1 (a push with a hold ends in the hold's equilibrium and tells nothing of it at its end). An array turned
+    at gain 1 under the measured damping (a push with a hold ends in the hold's equilibrium and tells nothing of it at
+    its end), kept as the gain of a whole travel (:func:`_whole_travel_gain`). An array turned
     by ``delta`` turns every push by it (``FieldGains.push_angle``), and ``across = along tan(delta)``:
     ``delta = atan2(across, along)`` is kept where it stands out of the noise of two sensings,
     ``THRESHOLD_SIGMAS sqrt(2) sigma / along``. Both need ``along`` of at least ``MIN_GAIN_MOTION_SIGMAS`` sensing
@@ -364,17 +365,17 @@ def _measure_push(stage, before, run) -> None:
     if before is None:
         return
     kind = stage.acting(Role.INSERTING)
-    p1, k = run.problem.inserting, run.problem.damping
+    p1 = run.problem.inserting
     angle = float(kind.angle)
     n = np.array([math.cos(angle), math.sin(angle)])
     moved = run.sensed[Role.INSERTING][:, :2] - before[Role.INSERTING][:, :2]
     along, across = moved @ n, moved @ np.array([-n[1], n[0]])
     sigma = run.settings.sensing.sigmas[0]
     long_enough = along >= MIN_GAIN_MOTION_SIGMAS * sigma
-    nominal, _ = cf.fadeout_response(float(kind.gamma) / p1.density, k / p1.density, float(kind.tau),
+    nominal, _ = cf.fadeout_response(float(kind.gamma) / p1.density, run.damping / p1.density, float(kind.tau),
                                      float(stage.checkpoint))
     gain = long_enough & (along > run.gain_weight["push"])
-    run.gain["push"] = np.where(gain, along / float(nominal), run.gain["push"])
+    run.gain["push"] = np.where(gain, _whole_travel_gain(run, along / nominal), run.gain["push"])
     run.gain_weight["push"] = np.where(gain, along, run.gain_weight["push"])
     usable = long_enough & (along > run.gain_weight["push_angle"])
     safe = np.where(usable, along, 1.0)
@@ -382,6 +383,13 @@ def _measure_push(stage, before, run) -> None:
     usable &= np.abs(turn) > THRESHOLD_SIGMAS * math.sqrt(2.0) * sigma / safe
     run.gain["push_angle"] = np.where(usable, turn, run.gain["push_angle"])
     run.gain_weight["push_angle"] = np.where(usable, along, run.gain_weight["push_angle"])
+
+
+def _whole_travel_gain(run, gain: np.ndarray) -> np.ndarray:
+    """A push gain measured on the response under each trial's measured damping (``run.damping``), as the gain of
+    the push's whole travel that the plan's laws (eq. 17 with the plan's ``k``) are divided by: the travel is
+    ``gain gamma G / k`` on the surface and ``gamma G / k_plan`` in the plan."""
+    return gain * run.problem.damping / run.damping
 
 
 def _direction_turn(run, distance) -> np.ndarray:
@@ -474,20 +482,20 @@ def _reaim_final_push(planner, stage, run):
 def _brake(planner, stage, push: PushKind, before: dict, run):
     """``(cut, correction)`` at the checkpoint of a plain final push (see ``PushPlanner.checkpoint``).
 
-    The travel so far over the nominal travel at the checkpoint (eq. 17's fade-out response at gain 1) is the
-    push gain ``g``; P1 then stops at ``start + g d n`` (its free coast). Where that misses the sensed target by
+    The travel so far over the nominal travel at the checkpoint (eq. 17's fade-out response at gain 1, under the
+    measured damping) is the push gain, ``g`` as a whole-travel gain (:func:`_whole_travel_gain`); P1 then stops at
+    ``start + g d n`` (its free coast). Where that misses the sensed target by
     more than the threshold, a push in P1's corridor for the difference (over ``g``) starts at once; it lasts until
     both its own response and the coast it adds to have settled to the push tolerance.
     """
-    p1, k = run.problem.inserting, run.problem.damping
+    p1, k = run.problem.inserting, run.damping
     rho, t_c = p1.density, float(stage.checkpoint)
     n = np.array([math.cos(float(push.angle)), math.sin(float(push.angle))])
-    nominal_travel, nominal_speed = (float(v) for v in cf.fadeout_response(
-        float(push.gamma) / rho, k / rho, push.tau, t_c))
+    nominal_travel, nominal_speed = cf.fadeout_response(float(push.gamma) / rho, k / rho, push.tau, t_c)
     start = before[Role.INSERTING][:, :2]
     now = run.sensed[Role.INSERTING][:, :2]
     gain = ((now - start) @ n) / nominal_travel
-    gain = np.where(np.isfinite(gain) & (gain > 0.0), gain, 1.0)
+    gain = _whole_travel_gain(run, np.where(np.isfinite(gain) & (gain > 0.0), gain, 1.0))
     stop = start + (gain * float(push.distance))[:, None] * n
     miss = run.sensed_inserting_target() - stop
     # the predicted stop carries the sensing noise of the travel so far (two sensings of P1, the one here a single
@@ -495,7 +503,7 @@ def _brake(planner, stage, push: PushKind, before: dict, run):
     # correction after the push, where P1 at rest is sensed better (on the default example at sigma 2e-4 the
     # noise is 1e-3, three times the threshold, and the push would be cut in most trials with nothing wrong)
     noise = THRESHOLD_SIGMAS * math.sqrt(2.0) * run.settings.sensing.sigmas[0] * float(push.distance) / nominal_travel
-    cut = np.hypot(miss[:, 0], miss[:, 1]) > max(run.thresholds.position, noise)
+    cut = np.hypot(miss[:, 0], miss[:, 1]) > np.maximum(run.thresholds.position, noise)
     if not cut.any():
         return None
     run.gain["push"] = np.where(cut, gain, run.gain["push"])
@@ -508,7 +516,7 @@ def _brake(planner, stage, push: PushKind, before: dict, run):
     kind = CorridorKind(correction, corridor).perturbed(run.true_gains)
     tol = run.plan.settings.settle_fraction * run.problem.tolerance.position
     a = k / rho
-    coast = np.log(np.maximum(gain * nominal_speed / (a * tol), 1.0)) / a
+    coast = np.log(np.maximum(gain * run.damping / run.problem.damping * nominal_speed / (a * tol), 1.0)) / a
     duration = np.maximum(_push_duration(run, correction, cut), np.where(cut, coast, 0.0))
     side1, side2 = stage.side_of(Role.INSERTING), stage.side_of(Role.INSERTED)
     parts = {Role.INSERTING: PartMotion(side1, 0.0), Role.INSERTED: PartMotion(side2, None, NoField())}

@@ -57,7 +57,7 @@ from fieldassembly.assembly.planning.plan import (
     StageKind,
     StagePlan,
 )
-from fieldassembly.assembly.planning.policy import MIN_GAIN_MOTION_SIGMAS
+from fieldassembly.assembly.planning.policy import MIN_GAIN_MOTION_SIGMAS, THRESHOLD_SIGMAS
 from fieldassembly.assembly.problem import (
     PAPER_LINE,
     ROLES,
@@ -430,7 +430,9 @@ class RotationPlanner(StagePlanner):
         state.add_stage(state.stage("rotation", StageKind.ROTATION, fields,
                                   {key: magnitudes[key] for key in sorted(magnitudes)},
                                   f"FadeOut(tau={settings.rotation_tau:g})", max(durations), state.poses(),
-                                  planner=self))
+                                  # a closed loop senses when the curls are over: the turn so far against the
+                                  # turn at the end measures the damping (RotationPlanner.measure)
+                                  planner=self, checkpoint=profile.duration))
 
     def replan(self, stage: StagePlan, problem: AssemblyProblem, plan: AssemblyPlan, sensed: dict) -> StagePlan:
         """Each trial's curls from its sensed angles: ``beta = turn / eta`` (eq. 15 inverted with the plan's
@@ -463,15 +465,28 @@ class RotationPlanner(StagePlanner):
                                   duration=np.maximum(fresh.duration + run.jitter(stage), 0.1 * fresh.duration))
         return stage.blend(fresh, moved)
 
+    def checkpoint(self, stage: StagePlan, before: dict | None, run):
+        """At the end of the curls' active phase: the angles there and at the stage's start, kept for
+        :meth:`measure`; no trial is cut."""
+        run.midway["rotation"] = {r: (run.believed_angle[r] if before is None else before[r][:, 2]).copy()
+                                  for r in ROLES}
+        run.midway["rotation checkpoint"] = {r: run.sensed[r][:, 2].copy() for r in ROLES}
+        return None
+
     def measure(self, stage: StagePlan, before: dict | None, run) -> None:
-        """The curl gain of each half plane: the sensed turn over the commanded one (the largest turn so far)."""
+        """The curl gain of each half plane: the sensed turn over the commanded one (the largest turn so far); and
+        after the plan's rotation the damping (:func:`_measure_damping`)."""
         sigma = run.settings.sensing.sigmas[1]
+        started = run.midway.pop("rotation", None)
+        midway = run.midway.pop("rotation checkpoint", None)
+        if started is not None:
+            _measure_damping(stage, started, midway, run)
         for r in ROLES:
             kind = stage.acting(r)
             if not isinstance(kind, CurlKind):
                 continue
             commanded = np.asarray(kind.turn, dtype=float) * np.ones(run.n)
-            start = run.believed_angle[r] if before is None else before[r][:, 2]
+            start = started[r] if started is not None else run.believed_angle[r] if before is None else before[r][:, 2]
             turned = wrap_angles(run.sensed[r][:, 2] - start)
             usable = (np.abs(commanded) >= MIN_GAIN_MOTION_SIGMAS * sigma) & \
                 (np.abs(commanded) > run.gain_weight["curl"][r]) & run.active
@@ -513,3 +528,50 @@ class RotationPlanner(StagePlanner):
         return StagePlan(f"{stage.name} correction", StageKind.CORRECTION, fields,
                          {f"beta_{r.key}": fields[stage.side_of(r)].beta for r in ROLES}, stage.profile, duration,
                          {}, stage.parts, stage.line, self)
+
+def _measure_damping(stage: StagePlan, started: dict, midway: dict, run) -> None:
+    """The damping ``k`` of each trial's surface, from the turn of the plan's rotation at its checkpoint and at its end.
+
+    A curl's turn obeys eq. 12 with ``a = k / rho`` whatever the part's shape (its torque, inertia and damping torque
+    are all proportional to the polar moment): its gain scales the turn, the damping also shapes it in time. The turn
+    at the end of the active phase over the whole turn (the estimate at the stage's end holds the turn still to
+    come, :meth:`PolicyRun._sense`) is a function of ``k`` alone
+    (:func:`~fieldassembly.physics.closed_form.fadeout_damping`), taken from the part that turned most by then. A push
+    gain measured at a checkpoint does not see ``k`` where ``rho / k`` is long against the push's ``tau`` (the part
+    moves on its inertia there, and coasts ``1 / k`` after), although the push's whole travel is ``1 / k``
+    (eq. 17): the push planners turn the gains they measure into whole-travel gains with this ``k``. A measurement
+    is kept where it stands out of its noise: ``|ln(k / k_plan)| > (THRESHOLD_SIGMAS sqrt(2) sigma + f) / (|turn| |S|)``,
+    with ``|turn|`` the turn at the checkpoint, ``S = d ln(ratio) / d ln k``, ``sqrt(2) sigma`` the noise of the turn
+    there (a single frame against the start's estimate) and ``f`` the floor of the orientation threshold, twice the
+    plan's own residual (on the default example without sensing errors the exact engine's turns give ``k`` 5e-5 off).
+    """
+    sigma = run.settings.sensing.sigmas[1]
+    best = np.zeros(run.n)
+    ratio = np.ones(run.n)
+    density = np.ones(run.n)
+    for r in ROLES:
+        if not isinstance(stage.acting(r), CurlKind):
+            continue
+        early = wrap_angles(midway[r] - started[r])
+        late = wrap_angles(run.sensed[r][:, 2] - started[r])
+        better = np.abs(early) > best
+        ratio = np.where(better, late / np.where(early == 0.0, 1.0, early), ratio)
+        density = np.where(better, run.problem.part(r).density, density)
+        best = np.maximum(best, np.abs(early))
+    k_plan = run.problem.damping
+    usable = (best >= MIN_GAIN_MOTION_SIGMAS * sigma) & (ratio > 1.0) & run.active
+    if not usable.any():
+        return
+    kind = next(stage.acting(r) for r in ROLES if isinstance(stage.acting(r), CurlKind))
+    k = np.full(run.n, k_plan)
+    slope = np.ones(run.n)
+    for rho in np.unique(density[usable]):
+        rows = usable & (density == rho)
+        k[rows], slope[rows] = cf.fadeout_damping(ratio[rows], float(rho), float(kind.tau), float(stage.checkpoint),
+                                                  math.inf, k_plan)
+    # the turns also carry the plan's own residual, below the floor of the orientation threshold (seat_orientation)
+    spread = THRESHOLD_SIGMAS * math.sqrt(2.0) * sigma + run.thresholds.seat_orientation
+    noise = spread / (np.maximum(best, 1e-300) * np.maximum(np.abs(slope), 1e-12))
+    keep = usable & (np.abs(np.log(k / k_plan)) > noise)
+    run.damping = np.where(keep, k, run.damping)
+

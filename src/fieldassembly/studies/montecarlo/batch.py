@@ -366,12 +366,18 @@ class _Sweep:
         there = {}
         for role in ROLES:
             st, kind = self.states[role], stage.acting(role)
+            a, rho = self.a[role], self.rho[role]
             t = np.full((self.n, 1), t_c)
-            moved = kind.translation(st.c, st.v, self.a[role], self.rho[role], t)
-            th, _ = kind.angle_response(st.th, st.om, self.a[role], self.rho[role], t)
-            if moved is None:
+            moved = kind.translation(st.c, st.v, a, rho, t)
+            if moved is not None:
+                th, _ = kind.angle_response(st.th, st.om, a, rho, t)
+                there[role] = np.column_stack([moved[0][:, 0], th[:, 0]])
+                continue
+            # no closed form at an arbitrary time (a curl's off-centre drift): its samples up to the checkpoint
+            motion = kind.samples(st.c, st.v, st.th, st.om, a, rho, np.full(self.n, t_c), 2)
+            if motion is None:
                 return stage
-            there[role] = np.column_stack([moved[0][:, 0], th[:, 0]])
+            there[role] = np.column_stack([motion.c[:, -1], motion.th[:, -1]])
         cut = self.policy.checkpoint(issued, there)
         if not cut.any():
             return stage

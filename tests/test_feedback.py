@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from fieldassembly.assembly.execution import execute
+from fieldassembly.assembly.judge import assembly_errors
 from fieldassembly.assembly.planning import CurlKind, plan_assembly
 from fieldassembly.assembly.planning.policy import FeedbackSettings, SensingModel
 from fieldassembly.assembly.problem import ROLES, Role
@@ -397,3 +398,27 @@ def test_the_damping_is_measured_on_the_rotation_and_the_final_push_travels_its_
         # under the plan's k it would be within 3% of 1 (the checkpoint's travel changes by 3% for 17% of k)
         assert policy.gain["push"][0] == pytest.approx(problem.damping / trials.damping[0], rel=0.015)
         assert result.success, result.failure
+
+
+def test_a_jam_on_a_seat_is_backed_off_and_seated_again():
+    # t_slot trial 58 of the closed-loop benchmark (benchmarks/feedback.py: seed 2026, gains 5 %, sensing 2e-4): the
+    # seating push leaves P1 flush on the slot's floor but 1.3e-3 across it, held there by friction, with P2 pressed
+    # on by 1e-3 and turned by 1e-3; the policy senses the jam, backs P1 out of the slot with P2 held, and the dock
+    # seats it again in a corridor cut around P2's sensed pose
+    problem, plan = _case("t_slot", contact=True)
+    spec = _spec(59, seed=2026)
+    trials = draw_trials(problem, plan, spec, 58, 59)
+    policy = trial_policy(plan, problem, trials, FEEDBACK, spec.seed)
+    result = execute(trial_problem(problem, trials, 0), trial_plan(plan, problem, trials, 0), policy=policy)
+    names = [s.name for s in result.stages]
+    seat = names.index("horizontal push")
+    assert names[seat + 1:] == ["back-off", "re-seat"]
+    tol = problem.tolerance.position
+    assert assembly_errors(problem, result.stages[seat].end_poses).position > tol
+    backed = result.stages[seat + 1]
+    p1, p2 = (backed.end_poses[r].as_array() for r in ROLES)
+    # backed off clear of P2 (its front a handover margin behind P2's rear) and P2 held near its target
+    assert p1[0] < result.stages[seat].end_poses[Role.INSERTING].as_array()[0] - 1.0
+    assert assembly_errors(problem, backed.end_poses).inserted_position < 2 * tol
+    assert result.success, result.failure
+    assert result.errors.position < 0.5 * tol

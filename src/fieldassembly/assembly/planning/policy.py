@@ -23,7 +23,8 @@ What is sensed and corrected (``feedback.sense_after`` names the stages after wh
   correct` with the push gain measured on the pushes so far: before the final push a lateral offset from
   the line through P1's sensed target is taken out; after a final push into a free-space target the
   remaining error, with a push confined to P1's approach corridor (P2 lies outside it); on a seat the dock
-  already presses P1 home.
+  already presses P1 home, and a sensed jam (P1 at rest more than the tolerance from its seat) is backed off with
+  P2 held and seated again (``PushPlanner.correct``).
 
 Every sensing draws its error from a per-trial table drawn once from the trial's own generator
 (:meth:`FeedbackSettings.draw_errors`), so a trial's sensings do not depend on chunks, workers or backend.
@@ -336,6 +337,8 @@ class PolicyRun:
         # a measurement stands out of its noise), and the angles at the rotation's start and checkpoint it uses
         self.damping = np.full(n, float(problem.damping))
         self.midway: dict = {}
+        # the trials another engine has taken over (the batch engine's handed-over trials): never corrected here
+        self.detached = np.zeros(n, dtype=bool)
         self.corrections = np.zeros(n, dtype=int)
         self.correction_time = np.zeros(n)
         self.log: list[dict] = []
@@ -346,6 +349,16 @@ class PolicyRun:
         self._prepared = 0
         self._cut = np.zeros(n, dtype=bool)
         self._brake = None
+
+    def detach(self, rows) -> None:
+        """Leave the trials ``rows`` (indices) to another engine: they run no more corrections here (the batch
+        engine hands a trial that nears contact to the exact engine, which goes on from a :meth:`take` of it)."""
+        self.detached[np.asarray(rows, dtype=int)] = True
+
+    @property
+    def corrections_left(self) -> int:
+        """How many more corrections the stage being corrected may have (``max_corrections`` per stage)."""
+        return self.settings.max_corrections - self._correction
 
     def jitter(self, stage: StagePlan) -> np.ndarray:
         """Each trial's timing jitter of the plan stage being issued."""
@@ -373,9 +386,12 @@ class PolicyRun:
         if self.sensed is None:
             self.sensed = {r: np.zeros((self.n, 3)) for r in ROLES}
         duration = np.asarray(stage.duration, dtype=float) * np.ones(self.n)
+        # where P1 may enter P2's half plane and the parts touch, contact may move P2 whatever its field: on a seat
+        # the dock presses it on by the press depth, a jam by a few tolerances, less than a jump (t_slot: 1e-3)
+        touching = self.problem.contact is not None and stage.crossing_after is not None
         for r in ROLES:
             kind = stage.acting(r)
-            moved = np.asarray(kind.moves(), dtype=bool) * np.ones(self.n, dtype=bool)
+            moved = np.logical_or(kind.moves(), touching) * np.ones(self.n, dtype=bool)
             self.samples[r][rows & moved] = 0
             # what the stage that moved the part leaves to come, decaying as the part coasts (eq. 12)
             a = self.problem.damping / self.problem.part(r).density
@@ -466,7 +482,7 @@ class PolicyRun:
             self.looping[:] = False
             return None
         duration = np.asarray(stage.duration, dtype=float) * np.ones(self.n)
-        self.looping &= duration > 0
+        self.looping &= (duration > 0) & ~self.detached
         if not self.looping.any():
             return None
         duration = np.where(self.looping, duration, 0.0)
@@ -566,6 +582,7 @@ class PolicyRun:
         out.gain_weight = {"curl": {r: v[rows] for r, v in self.gain_weight["curl"].items()},
                            "push": self.gain_weight["push"][rows], "push_angle": self.gain_weight["push_angle"][rows]}
         out.damping = self.damping[rows].copy()
+        out.detached = self.detached[rows].copy()
         out.midway = {key: {r: v[rows].copy() for r, v in value.items()} for key, value in self.midway.items()}
         out.true_gains = _take(self.true_gains, rows)
         out.jitter_table = self.jitter_table[rows]

@@ -25,6 +25,7 @@ from fieldassembly.assembly.planning.kinds import (
     CorridorKind,
     Dock,
     DockKind,
+    HeldKind,
     NoField,
     PushKind,
     RadialHold,
@@ -34,6 +35,7 @@ from fieldassembly.assembly.planning.plan import PartMotion, StageKind, StagePla
 from fieldassembly.assembly.planning.policy import MIN_GAIN_MOTION_SIGMAS, THRESHOLD_SIGMAS
 from fieldassembly.assembly.planning.seating import (
     CORRIDOR_PAD,
+    backoff_distance,
     corridor_clearance,
     corridor_pieces,
     design_seating,
@@ -41,9 +43,10 @@ from fieldassembly.assembly.planning.seating import (
 )
 from fieldassembly.assembly.planning.stages import PlanningState, StagePlanner, design_push
 from fieldassembly.assembly.problem import ROLES, Role, Side, allowed_centroids
-from fieldassembly.geometry.polygons import extents, swept_translation
+from fieldassembly.geometry.polygons import convex_decomposition, extents, swept_translation
 from fieldassembly.physics import closed_form as cf
 from fieldassembly.physics.fields.profiles import FadeOut
+from fieldassembly.physics.hybrid import handover_margin
 
 __all__ = ["PushPlanner", "approach_corridor", "CORRIDOR_REACH"]
 
@@ -310,8 +313,9 @@ class PushPlanner(StagePlanner):
     def correct(self, stage, run):
         """After a final push into a free-space target: a push toward the sensed target (relative to P2's sensed
         pose) where the error is above the threshold, confined to P1's approach corridor (P2 outside it). On a
-        seat, nothing: P1 pressed on P2's face with friction drags P2 along when pulled across it, and P2, free,
-        turns with the pair, so a second dock walks the pair away (docs/feedback.md)."""
+        seat, a jam is backed off and seated again (:func:`_reseat`)."""
+        if stage.crossing_after is not None and getattr(stage.acting(Role.INSERTING), "dock", None) is not None:
+            return _reseat(self, stage, run)
         if stage.crossing_after is None or _plain_push(stage.acting(Role.INSERTING)) is None:
             return None
         error = run.sensed_inserting_target() - run.sensed[Role.INSERTING][:, :2]
@@ -523,3 +527,117 @@ def _brake(planner, stage, push: PushKind, before: dict, run):
     return cut, StagePlan("push correction", StageKind.CORRECTION, {side1: kind, side2: kind},
                           {"gamma_correction": correction.gamma}, f"FadeOut(tau={correction.tau:.6g}) in P1's corridor",
                           duration, {}, parts, stage.line, planner)
+
+
+def _reseat(planner, stage, run):
+    """After a seating push: a sensed jam backed off, then seated again (``docs/feedback.md``, "Jams").
+
+    A pair at rest whose sensed P1 lies more than the position tolerance from its target relative to P2's estimate
+    did not seat: P1 wedged short of the seat or slid across P2's face, and P2, free during the dock, was pressed
+    on and turned with it. A second dock alone would press the pair on together (friction holds them), so first
+    :func:`_back_off` pulls P1 clear of P2 with P2 held, then :func:`_redock` presses it home from there. Both need
+    two of the stage's corrections; a trial with fewer left is left as it is.
+    """
+    backed = run.midway.pop("backed off", None)
+    if backed is not None:
+        return _redock(planner, stage, run, backed[Role.INSERTING])
+    if run.corrections_left < 2:
+        return None
+    error = run.sensed_inserting_target() - run.sensed[Role.INSERTING][:, :2]
+    jammed = (np.hypot(error[:, 0], error[:, 1]) > run.problem.tolerance.position) & ~run.detached
+    if not jammed.any():
+        return None
+    run.midway["backed off"] = {Role.INSERTING: jammed}
+    return _back_off(planner, stage, run, jammed)
+
+
+def _sensed_polygon(part, sensed_row: np.ndarray):
+    return part.polygon_world(part.pose_from_centroid(sensed_row[:2], float(sensed_row[2])))
+
+
+def _back_off(planner, stage, run, jammed: np.ndarray) -> StagePlan:
+    """P1 pushed back against the final push, inside its approach corridor, until its front is a handover margin
+    behind P2's rear (:func:`~fieldassembly.assembly.planning.seating.backoff_distance`, from the sensed poses),
+    while a radial hold confined to P2 grown by the margin (:class:`HeldKind`) keeps P2 from being dragged along
+    and pulls it back to its target; P1's band within the margin of P2 feels the hold too until it is clear."""
+    p1, p2 = run.problem.inserting, run.problem.inserted
+    push = stage.acting(Role.INSERTING)
+    angle = float(push.angle)
+    n = np.array([math.cos(angle), math.sin(angle)])
+    m = np.array([-n[1], n[0]])
+    margin = handover_margin(p1, p2)
+    back_n = np.zeros(run.n)
+    for row in np.flatnonzero(jammed):
+        poly1 = _sensed_polygon(p1, run.sensed[Role.INSERTING][row])
+        poly2 = _sensed_polygon(p2, run.sensed[Role.INSERTED][row])
+        back_n[row] = backoff_distance(np.asarray(poly1.exterior.coords), np.asarray(poly2.exterior.coords), n,
+                                       margin)
+    region = _held_region(run, jammed, margin)
+    corridor = run.cache.get("approach corridor")
+    if corridor is None:
+        corridor = run.cache["approach corridor"] = approach_corridor(run.problem, run.plan, stage)
+    # back along the push, and across it onto the line through the sensed target, from which the dock seats P1 again
+    across = (run.sensed_inserting_target() - run.sensed[Role.INSERTING][:, :2]) @ m
+    move = -back_n[:, None] * n + np.where(jammed, across, 0.0)[:, None] * m
+    back = _corrective_push(run, np.where(jammed, np.hypot(move[:, 0], move[:, 1]), 0.0),
+                            np.arctan2(move[:, 1], move[:, 0]))
+    beta = run.plan.magnitudes[f"beta_r{Role.INSERTED.key}"]
+    kind = HeldKind(CorridorKind(back, corridor), beta, run.problem.inserted.centroid_world(
+        run.plan.targets[Role.INSERTED]), region).perturbed(run.true_gains)
+    tol = run.plan.settings.settle_fraction * run.problem.tolerance.position
+    offset = np.hypot(*(run.sensed[Role.INSERTED][:, :2] - np.asarray(kind.center)).T)
+    hold = np.array([cf.centering_settle_time(float(x), tol, p2.density, run.problem.damping, beta)
+                     if need else 0.0 for x, need in zip(offset, jammed)])
+    duration = np.maximum(_push_duration(run, back, jammed), hold)
+    side1, side2 = stage.side_of(Role.INSERTING), stage.side_of(Role.INSERTED)
+    parts = {Role.INSERTING: PartMotion(side1, 0.0), Role.INSERTED: PartMotion(side2)}
+    return StagePlan("back-off", StageKind.CORRECTION, {side1: kind, side2: kind},
+                     {"gamma_back": back.gamma, "beta_hold": beta}, f"FadeOut(tau={back.tau:.6g}) in P1's corridor, "
+                     "P2 held", duration, {}, parts, stage.line, planner)
+
+
+def _held_region(run, rows: np.ndarray, grow: float) -> tuple:
+    """Convex pieces of P2 at its sensed pose grown by ``grow``, over the trials ``rows`` (their union)."""
+    p2 = run.problem.inserted
+    held = [_sensed_polygon(p2, run.sensed[Role.INSERTED][row]).buffer(grow, join_style="mitre", mitre_limit=10.0)
+            for row in np.flatnonzero(rows)]
+    return tuple(convex_decomposition(shapely.union_all(held)))
+
+
+def _redock(planner, stage, run, backed: np.ndarray) -> StagePlan:
+    """P1, backed off its jam, pressed home by the seating dock alone: its centre on the seat as P2's estimate now
+    places it, from the stage's start; the stage lasts until the slowest case (dock gain ``1 - b``) is within the
+    press depth and the settle tolerance of the centre, plus one slow time constant (as the seating push's dock).
+
+    The dock's corridor is P1's swept area from where it was backed off to the seat with P2 cut out at its *sensed*
+    pose (grown by the corridor's clearance): the jam left P2 off its target and turned, where the plan's corridor
+    would reach into it and the dock would pull on it (t_slot: the pair turned 4e-3 rad, P1 0.011 off across the
+    seat). P2 is free, as in the seating push: a radial hold exerts no torque (eq. 10), and held against the press
+    the pair turns on."""
+    push = stage.acting(Role.INSERTING)
+    dock = push.dock
+    p1 = run.problem.inserting
+    n = np.array([math.cos(float(push.angle)), math.sin(float(push.angle))])
+    planned_target = p1.centroid_world(run.plan.targets[Role.INSERTING])
+    depth = np.asarray(dock.center, dtype=float) - planned_target
+    center = run.sensed_inserting_target() + depth
+    gap = (center - run.sensed[Role.INSERTING][:, :2]) @ n
+    budget = run.plan.settings.seating_budget
+    near = float(np.hypot(*depth)) + run.plan.settings.settle_fraction * run.problem.tolerance.position
+    beta = float(np.asarray(dock.beta).reshape(-1)[0]) * (1.0 - budget)
+    k, rho = run.problem.damping, p1.density
+    slow = cf.slowest_decay_rate(k / rho, beta / rho)
+    duration = np.array([cf.centering_settle_time(max(float(g), 0.0), near, rho, k, beta) + 1.0 / slow if b else 0.0
+                         for g, b in zip(gap, backed)])
+    rows = np.flatnonzero(backed)
+    start = shapely.union_all([_sensed_polygon(p1, run.sensed[Role.INSERTING][row]) for row in rows])
+    held = shapely.union_all([_sensed_polygon(run.problem.inserted, run.sensed[Role.INSERTED][row]).buffer(
+        dock.clearance, join_style="mitre", mitre_limit=10.0) for row in rows])
+    reach = float(np.max(gap[rows]))
+    corridor = corridor_pieces(start, held, reach * n, n, dock.pad, p1.radius)
+    redock = dataclasses.replace(dock, center=center, start=0.0, corridor=corridor)
+    kind = DockKind(redock).perturbed(run.true_gains)
+    side1, side2 = stage.side_of(Role.INSERTING), stage.side_of(Role.INSERTED)
+    parts = {Role.INSERTING: PartMotion(side1, 0.0), Role.INSERTED: PartMotion(side2, None, NoField())}
+    return StagePlan("re-seat", StageKind.CORRECTION, {side1: kind, side2: kind}, {"beta_dock": redock.beta},
+                     "dock from t = 0", duration, {}, parts, stage.line, planner)

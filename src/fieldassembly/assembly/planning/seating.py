@@ -57,6 +57,7 @@ __all__ = [
     "corridor_clearance",
     "CLEARANCE_FRACTION",
     "corridor_pieces",
+    "backoff_distance",
 ]
 
 CORRIDOR_PAD = 0.1
@@ -256,6 +257,16 @@ def design_seating(p1: Part, start_polygon, p2_polygon, c_start, c_goal, directi
                          c_goal - c_start, n, lateral_pad, p1.radius)
     return SeatingDesign(float(d_p), d, float(standoff), float(beta), c_star, float(t_dock), float(press_depth),
                          float(beta * p1.area * press_depth), float(arrival), float(duration), corridor)
+
+
+def backoff_distance(p1_vertices: np.ndarray, p2_vertices: np.ndarray, direction, margin: float) -> float:
+    """How far P1 must move back against the push ``direction`` (unit) for its front to lie ``margin`` behind P2's
+    rear: the overlap of the two parts' extents along the push, plus the margin (vertices in the world frame).
+    Moved back that far, P1 is clear of P2 whatever their shapes, and a dock can seat it again from there."""
+    n = np.asarray(direction, dtype=float)
+    front = float(np.max(np.asarray(p1_vertices, dtype=float) @ n))
+    rear = float(np.min(np.asarray(p2_vertices, dtype=float) @ n))
+    return max(front - rear, 0.0) + margin
 
 
 def corridor_pieces(start_polygon, p2_polygon, delta, n, pad: float, size: float) -> tuple[np.ndarray, ...]:

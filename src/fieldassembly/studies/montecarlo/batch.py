@@ -483,6 +483,8 @@ class _Sweep:
             snapshot = self.policy.take(handed)
             for k, row in enumerate(handed):
                 self.hand_policy[int(row)] = (snapshot, k)
+            # the exact engine goes on from the snapshot; the closed forms here no longer say where these trials are
+            self.policy.detach(handed)
         self.handover |= new
 
 

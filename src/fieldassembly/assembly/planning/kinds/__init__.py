@@ -32,7 +32,7 @@ from __future__ import annotations
 
 from fieldassembly.assembly.planning.kinds.base import RK_STEPS, FieldGains, FieldKind, Motion, NoField
 from fieldassembly.assembly.planning.kinds.centering import CurlKind, RadialHold, RadialKind
-from fieldassembly.assembly.planning.kinds.composite import ActuatedKind, Corridor, CorridorKind
+from fieldassembly.assembly.planning.kinds.composite import ActuatedKind, Corridor, CorridorKind, HeldKind
 from fieldassembly.assembly.planning.kinds.pushing import Dock, DockKind, PushKind, dock_field
 
 __all__ = [
@@ -51,4 +51,5 @@ __all__ = [
     "ActuatedKind",
     "Corridor",
     "CorridorKind",
+    "HeldKind",
 ]

@@ -1,4 +1,5 @@
-"""Kinds made of another kind: the actuated kind (an array's real gains) and the corridor-confined kind."""
+"""Kinds made of another kind: the actuated kind (an array's real gains), the corridor-confined kind and the kind
+with a hold of the inserted part."""
 
 from __future__ import annotations
 
@@ -12,11 +13,15 @@ from fieldassembly.assembly.planning.kinds.base import (
     FieldGains,
     FieldKind,
     Motion,
+    Value,
     _point,
+    _points,
+    _scalar,
     _value,
 )
 from fieldassembly.errors import PlanningError
 from fieldassembly.geometry.pose import wrap_angles
+from fieldassembly.physics.fields.affine import Radial
 from fieldassembly.physics.fields.base import Field, FieldSum
 from fieldassembly.physics.fields.regions import ConvexRegion, Region
 
@@ -186,3 +191,57 @@ class CorridorKind(_WrappedKind):
         outside = (off1 > 0.5 * cor.pad) | (along < -0.5 * cor.pad) | (along > cor.length + 0.5 * cor.pad) | \
             (off2 > 0.5 * cor.clearance)
         return outside, 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class HeldKind(_WrappedKind):
+    """Another kind plus a hold: a static radial field ``-beta (p - center)`` (eq. 6) confined to ``region`` (convex
+    pieces, world frame), the inserted part grown by a clearance. A correction that moves the inserting part beside
+    the inserted one (backing a jammed P1 off its seat) holds P2 where it belongs; the same kind acts on both sides
+    of the dividing line. Reported as ``<inner> + hold``. No closed form (the region follows P2's sensed pose, and
+    the inserting part touches it): its trials run on the exact engine."""
+
+    inner: FieldKind
+    beta: Value
+    center: tuple
+    region: tuple
+    trial_fields: ClassVar[tuple[str, ...]] = ("inner", "beta", "center")
+
+    def __post_init__(self) -> None:
+        self._check_inner("held kind")
+        object.__setattr__(self, "beta", _value(self.beta, "held.hold_beta", positive=True))
+        object.__setattr__(self, "center", _points(self.center, "held.hold_center"))
+        rings = tuple(np.asarray(r, dtype=float) for r in self.region)
+        if not rings or any(r.ndim != 2 or r.shape[1] != 2 or len(r) < 3 for r in rings):
+            raise PlanningError("held.hold_region: expected one or more convex polygons [[x, y], ...]")
+        object.__setattr__(self, "region", rings)
+
+    @property
+    def name(self) -> str:
+        return f"{self.inner.name} + hold"
+
+    def field(self) -> Field | None:
+        hold = Radial(_scalar(self.beta, "held.hold_beta"), _point(self.center, "held.hold_center"))
+        pieces = [hold.within(ConvexRegion(ring)) for ring in self.region]
+        inner = self.inner.field()
+        return FieldSum(tuple(pieces) + (() if inner is None else (inner,)))
+
+    @property
+    def parameters(self) -> dict:
+        beta = self.beta.tolist() if isinstance(self.beta, np.ndarray) else self.beta
+        center = self.center.tolist() if isinstance(self.center, np.ndarray) else list(self.center)
+        return {**self.inner.parameters, "hold_beta": beta, "hold_center": center,
+                "hold_region": [r.tolist() for r in self.region]}
+
+    def side_dependent(self, t):
+        # the same field on both sides of the dividing line
+        return np.zeros(np.shape(t), dtype=bool)
+
+    def perturbed(self, gains: FieldGains) -> "HeldKind":
+        return dataclasses.replace(self, inner=self.inner.perturbed(gains), beta=self.beta * gains.radial)
+
+    def translation(self, c0, v0, a, rho, t):
+        return None
+
+    def samples(self, c0, v0, th0, om0, a, rho, duration, count):
+        return None

@@ -386,9 +386,11 @@ class PolicyRun:
         if self.sensed is None:
             self.sensed = {r: np.zeros((self.n, 3)) for r in ROLES}
         duration = np.asarray(stage.duration, dtype=float) * np.ones(self.n)
-        # where P1 may enter P2's half plane and the parts touch, contact may move P2 whatever its field: on a seat
-        # the dock presses it on by the press depth, a jam by a few tolerances, less than a jump (t_slot: 1e-3)
-        touching = self.problem.contact is not None and stage.crossing_after is not None
+        # on a seat, where P1 may enter P2's half plane, contact moves P2 whatever its field: the dock presses it on
+        # by the press depth, a jam by a few tolerances, less than a jump (t_slot: 1e-3). Elsewhere P2 is not
+        # touched by design, and its estimate keeps every sensing since its last move (restarting it there cost
+        # rectangle_in_slot 0.8 % of its trials at sigma 2e-4 and no gain error, and 1.06 -> 1.99 corrections)
+        touching = self.seated and self.problem.contact is not None and stage.crossing_after is not None
         for r in ROLES:
             kind = stage.acting(r)
             moved = np.logical_or(kind.moves(), touching) * np.ones(self.n, dtype=bool)

@@ -530,7 +530,9 @@ def _brake(planner, stage, push: PushKind, before: dict, run):
 
 
 def _reseat(planner, stage, run):
-    """After a seating push: a sensed jam backed off, then seated again (``docs/feedback.md``, "Jams").
+    """After a seating push: a sensed jam backed off, then seated again.
+
+    docs/feedback.md, "Jams: backed off and seated again".
 
     A pair at rest whose sensed P1 lies more than the position tolerance from its target relative to P2's estimate
     did not seat: P1 wedged short of the seat or slid across P2's face, and P2, free during the dock, was pressed

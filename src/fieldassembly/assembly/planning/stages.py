@@ -540,8 +540,8 @@ def _measure_damping(stage: StagePlan, started: dict, midway: dict, run) -> None
     gain measured at a checkpoint does not see ``k`` where ``rho / k`` is long against the push's ``tau`` (the part
     moves on its inertia there, and coasts ``1 / k`` after), although the push's whole travel is ``1 / k``
     (eq. 17): the push planners turn the gains they measure into whole-travel gains with this ``k``. A measurement
-    is kept where it stands out of its noise: ``|ln(k / k_plan)| > (THRESHOLD_SIGMAS sqrt(2) sigma + f) / (|turn| |S|)``,
-    with ``|turn|`` the turn at the checkpoint, ``S = d ln(ratio) / d ln k``, ``sqrt(2) sigma`` the noise of the turn
+    is kept where it stands out of its noise,
+    ``|ln(k / k_plan)| > (THRESHOLD_SIGMAS sqrt(2) sigma + f) / (|turn| |S|)``, with ``|turn|`` the turn at the checkpoint, ``S = d ln(ratio) / d ln k``, ``sqrt(2) sigma`` the noise of the turn
     there (a single frame against the start's estimate) and ``f`` the floor of the orientation threshold, twice the
     plan's own residual (on the default example without sensing errors the exact engine's turns give ``k`` 5e-5 off).
     """

@@ -220,6 +220,20 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tmp_path):
 
 
 @pytest.mark.slow
+def test_closed_loop_trials_are_the_same_on_one_and_two_workers(tmp_path):
+    # issue 18, acceptance 4: the default example runs closed loop, each trial's sensings from its own generator
+    sc = load_example("rectangle_in_slot")
+    assert sc.feedback is not None
+    spec = MonteCarloSpec(trials=120, seed=3, chunk_size=30, sensing_error=ErrorModel(0.0002),
+                          radial_error=ErrorModel(0.05), curl_error=ErrorModel(0.05), push_error=ErrorModel(0.05))
+    _mc(sc, spec, tmp_path / "one", figures=False, viewers=False)
+    _mc(sc, spec, tmp_path / "two", workers=2, figures=False, viewers=False)
+    one = _table(tmp_path / "one" / "results.sqlite")
+    assert one == _table(tmp_path / "two" / "results.sqlite")
+    assert len(one) == 120
+
+
+@pytest.mark.slow
 def test_dask_backend_equals_local_even_after_a_killed_worker(tmp_path):
     from dask.distributed import Client, LocalCluster
 

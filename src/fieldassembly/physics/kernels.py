@@ -12,6 +12,11 @@ numba compiles a kernel at its first call in a process and caches the machine co
 (``cache=True``; where that directory is not writable, numba uses the user's cache directory): the first
 process on a machine pays about 4 s for all of them, every later one about 0.5 s to import numba and load them.
 numba is imported only when a kernel is first called, so the planner and the command line start without it.
+
+Every kernel runs with stopping signals held (:func:`~fieldassembly.interrupts.deferred_signals`): numba's import
+and its compiler call back into Python from C (llvmlite's object-cache callback, even when the kernels come from
+the cache), and a KeyboardInterrupt raised there is printed as "Exception ignored" and lost. A signal is acted on
+when the kernel returns: within its import and load (about 0.5 s) or a chunk's loop (milliseconds).
 """
 
 from __future__ import annotations
@@ -21,7 +26,24 @@ import math
 
 import numpy as np
 
-__all__ = ["curl_drift", "moved_mask", "overlap_areas", "fadeout_response", "decay_response", "oscillator_response"]
+from fieldassembly.interrupts import deferred_signals
+
+__all__ = ["load", "curl_drift", "moved_mask", "overlap_areas", "fadeout_response", "decay_response", "oscillator_response"]
+
+
+def load() -> None:
+    """Import numba and build every kernel (the element-wise ones compiled or loaded from the cache), stopping signals
+    held: about 1.3 s on a warm machine, which a Monte Carlo run spends before it writes anything
+    (:mod:`fieldassembly.app.jobs.montecarlo`), so that a signal during its trials waits for one kernel call at most."""
+    with deferred_signals():
+        for factory in (_curl_drift_kernel, _moved_kernel, _elementwise, _overlap_kernel, _line_bound_kernel):
+            factory()
+
+
+def _run(factory, *args):
+    """Build (or fetch) ``factory``'s compiled kernel and call it with ``args``, stopping signals held."""
+    with deferred_signals():
+        return factory()(*args)
 
 
 @functools.cache
@@ -92,8 +114,8 @@ def curl_drift(z0, u0, a, w_sq, beta, rho: float, tau: float, t_active, steps: i
     t_out, z_out, u_out = np.empty((n, cols)), np.empty((n, cols), dtype=complex), np.empty((n, cols), dtype=complex)
     flat = [np.ascontiguousarray(np.broadcast_to(np.asarray(v, dtype=float), (n,))) for v in (a, w_sq, t_active)]
     coef = np.ascontiguousarray(1j * np.broadcast_to(np.asarray(beta, dtype=float), (n,)) / rho)
-    _curl_drift_kernel()(z0, np.ascontiguousarray(u0, dtype=complex), flat[0], flat[1], coef, float(tau),
-                         flat[2] / steps, int(steps), int(keep), t_out, z_out, u_out)
+    _run(_curl_drift_kernel, z0, np.ascontiguousarray(u0, dtype=complex), flat[0], flat[1], coef, float(tau),
+         flat[2] / steps, int(steps), int(keep), t_out, z_out, u_out)
     return t_out, z_out, u_out
 
 
@@ -123,8 +145,8 @@ def moved_mask(c_s, th_s, step: float, turn: float) -> np.ndarray:
     n, m = np.shape(th_s)
     keep = np.zeros((n, m), dtype=bool)
     if n and m:
-        _moved_kernel()(np.ascontiguousarray(c_s, dtype=float), np.ascontiguousarray(th_s, dtype=float), float(step),
-                        float(turn), keep)
+        _run(_moved_kernel, np.ascontiguousarray(c_s, dtype=float), np.ascontiguousarray(th_s, dtype=float),
+             float(step), float(turn), keep)
     return keep
 
 
@@ -200,7 +222,7 @@ def _floats(*values):
 def fadeout_response(c, a, tau, t, t0=0.0):
     """:func:`fieldassembly.physics.closed_form.fadeout_response`, compiled: ``(u, u')``."""
     c, a, tau, t = _floats(c, a, tau, t)
-    return _elementwise()[0](c, a, tau, t - t0)
+    return _run(lambda: _elementwise()[0], c, a, tau, t - t0)
 
 
 def decay_response(v0, a, t):
@@ -208,7 +230,7 @@ def decay_response(v0, a, t):
 
     ``v0`` has a last axis of two (x and y); ``a`` and ``t`` broadcast against the others, and each
     exponential is computed once for both axes."""
-    return _elementwise()[1](*_floats(v0, a, t))
+    return _run(lambda: _elementwise()[1], *_floats(v0, a, t))
 
 
 def oscillator_response(x0, v0, a, w0_sq, t):
@@ -216,7 +238,7 @@ def oscillator_response(x0, v0, a, w0_sq, t):
 
     ``x0`` and ``v0`` have a last axis of two (x and y); ``a``, ``w0_sq`` and ``t`` broadcast against the others,
     and each exponential and sine is computed once for both axes."""
-    return _elementwise()[2](*_floats(x0, v0, a, w0_sq, t))
+    return _run(lambda: _elementwise()[2], *_floats(x0, v0, a, w0_sq, t))
 
 
 @functools.cache
@@ -319,8 +341,8 @@ def overlap_areas(rings, pieces, poses) -> np.ndarray:
     poses = np.ascontiguousarray(poses, dtype=float).reshape(-1, 3)
     areas = np.zeros(len(poses))
     sign = np.array([1.0] + [-1.0] * (len(rings) - 1))
-    _overlap_kernel()(np.ascontiguousarray(verts[:, 0]), np.ascontiguousarray(verts[:, 1]), ring_start, sign,
-                      normals, offsets, plane_start, poses, areas)
+    _run(_overlap_kernel, np.ascontiguousarray(verts[:, 0]), np.ascontiguousarray(verts[:, 1]), ring_start, sign,
+         normals, offsets, plane_start, poses, areas)
     if np.isnan(areas).any():
         raise ValueError("overlap_areas: a clipped ring outgrew its buffer (a ring and pieces of "
                          f"{len(verts)} and {len(offsets)} edges)")
@@ -385,5 +407,5 @@ def line_bound(t, c, v, th, om, hull, radius: float, sign: float, left: bool, li
     depth, upper = np.empty((n, m)), np.empty((n, max(m - 1, 0)))
     nx, ny, offset = (0.0, 0.0, 0.0) if line is None else (float(v_) for v_ in line)
     arrays = [np.ascontiguousarray(a, dtype=float) for a in (t, c, v, th, om, hull)]
-    _line_bound_kernel()(*arrays, float(radius), float(sign), bool(left), line is None, nx, ny, offset, depth, upper)
+    _run(_line_bound_kernel, *arrays, float(radius), float(sign), bool(left), line is None, nx, ny, offset, depth, upper)
     return depth, upper

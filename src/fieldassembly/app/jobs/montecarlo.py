@@ -30,6 +30,7 @@ from fieldassembly.io.outputs import (
 from fieldassembly.io.scenario import (
     Scenario,
 )
+from fieldassembly.physics import kernels
 from fieldassembly.studies.montecarlo import runner as mc
 from fieldassembly.studies.montecarlo.sampling import MonteCarloSpec
 from fieldassembly.studies.montecarlo.store import ResultStore, check_store_file
@@ -201,6 +202,8 @@ def _running(job: MonteCarloJob, compute, backend: str, workers: int, scheduler:
     with job.claim, contextlib.ExitStack() as stack:
         if compute is None:
             compute = stack.enter_context(mc.compute_backend(backend, workers, scheduler))
+        # numba and the batch engine's kernels, loaded with signals held before anything is written
+        kernels.load()
         store = _start(job)
         try:
             yield compute, store

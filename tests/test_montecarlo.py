@@ -382,3 +382,29 @@ def test_actuator_array_trials_equal_an_independently_built_array_plan():
     assert moved > problem.tolerance.position
 
 
+
+
+def test_a_run_with_fewer_chunks_than_workers_gives_every_worker_trials():
+    # issue 19: 30 trials in one chunk of 500 on two workers used to leave one idle
+    from fieldassembly.studies.montecarlo.runner import _Task, split_tasks
+
+    one = [_Task(0, 0, 0, 30, b"")]
+    pieces = split_tasks(one, 2)
+    assert [(t.start, t.stop, t.span, t.pieces) for t in pieces] == [(0, 15, (0, 30), 2), (15, 30, (0, 30), 2)]
+    three = [_Task(0, c, a, b, b"") for c, a, b in ((0, 0, 10), (1, 10, 20), (2, 20, 23))]
+    cut = split_tasks(three, 8)     # ceil(8 / 3) = 3 pieces a chunk, at most one trial each
+    assert [(t.chunk, t.start, t.stop) for t in cut][:4] == [(0, 0, 3), (0, 3, 6), (0, 6, 10), (1, 10, 13)]
+    assert sum(t.stop - t.start for t in cut) == 23 and all(t.pieces == 3 for t in cut)
+    assert split_tasks(three, 3) == three and split_tasks(three, 1) == three
+
+
+@pytest.mark.slow
+def test_a_chunk_cut_for_two_workers_stores_the_trials_of_one_worker(tmp_path):
+    sc = load_example("rectangle_in_slot")
+    spec = MonteCarloSpec(trials=30, seed=5, chunk_size=500, sensing_error=ErrorModel(0.0002),
+                          push_error=ErrorModel(0.05), curl_error=ErrorModel(0.05))
+    _mc(sc, spec, tmp_path / "one", figures=False, viewers=False)
+    _mc(sc, spec, tmp_path / "two", workers=2, figures=False, viewers=False)
+    assert _table(tmp_path / "two" / "results.sqlite") == _table(tmp_path / "one" / "results.sqlite")
+    chunks = sqlite3.connect(tmp_path / "two" / "results.sqlite").execute("SELECT COUNT(*) FROM chunks").fetchone()[0]
+    assert chunks == 1

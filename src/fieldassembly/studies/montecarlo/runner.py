@@ -267,11 +267,43 @@ def compute_chunk(blob: bytes, start: int, stop: int) -> dict:
 
 @dataclass(frozen=True)
 class _Task:
+    """Trials ``start .. stop-1`` of one point, a piece of its chunk ``chunk`` (``span``: the chunk's trials, whole
+    when None; ``pieces``: how many pieces the chunk was cut into)."""
+
     point: int
     chunk: int
     start: int
     stop: int
     blob: bytes
+    span: tuple[int, int] | None = None
+    pieces: int = 1
+
+
+def split_tasks(tasks: list, workers: int) -> list:
+    """The tasks cut so that each of ``workers`` has some: where fewer chunks than workers are left, each chunk is
+    cut into up to ``ceil(workers / chunks)`` runs of trials of nearly equal length. A trial's result does not
+    depend on the trials computed beside it (each draws from its own generator), and the store still gets whole
+    chunks (:func:`run_points` joins the pieces), so a run resumes the same with any number of workers."""
+    if workers <= 1 or not tasks or len(tasks) >= workers:
+        return list(tasks)
+    per = -(-workers // len(tasks))
+    out = []
+    for t in tasks:
+        count = min(per, t.stop - t.start)
+        bounds = [t.start + (t.stop - t.start) * i // count for i in range(count + 1)]
+        out += [replace(t, start=a, stop=b, span=(t.start, t.stop), pieces=count)
+                for a, b in zip(bounds[:-1], bounds[1:])]
+    return out
+
+
+class _Compute:
+    """A started backend: ``compute(tasks)`` iterates ``(task, rows)`` as tasks finish; ``workers`` it runs on."""
+
+    def __init__(self, run: Callable[[list], Iterator[tuple]], workers: int) -> None:
+        self._run, self.workers = run, workers
+
+    def __call__(self, tasks: list) -> Iterator[tuple]:
+        return self._run(tasks)
 
 
 def plan_chunks(trials: int, chunk_size: int) -> list[tuple[int, int, int]]:
@@ -347,13 +379,13 @@ def compute_backend(backend: str = "local", workers: int = 1, scheduler: str | N
     if backend not in BACKENDS:
         raise MonteCarloError(f"--backend: expected one of {', '.join(BACKENDS)}, got {backend[:40]!r}")
     if backend == "local" and workers <= 1:
-        yield lambda tasks: ((t, compute_chunk(t.blob, t.start, t.stop)) for t in tasks)
+        yield _Compute(lambda tasks: ((t, compute_chunk(t.blob, t.start, t.stop)) for t in tasks), 1)
         return
     if backend == "local":
         pool = get_context("spawn").Pool(processes=workers, initializer=_ignore_sigint)
         try:
             # results stream back one chunk at a time: a run of 10^6 trials never holds them all
-            yield lambda tasks: pool.imap_unordered(_compute_task, tasks) if tasks else iter(())
+            yield _Compute(lambda tasks: pool.imap_unordered(_compute_task, tasks) if tasks else iter(()), workers)
             pool.close()
         except BaseException:
             pool.terminate()
@@ -375,7 +407,9 @@ def compute_backend(backend: str = "local", workers: int = 1, scheduler: str | N
         except (OSError, ValueError) as exc:
             raise MonteCarloError(f"--scheduler {scheduler[:120]!r}: cannot connect ({str(exc)[:160]})") from None
     try:
-        yield lambda tasks: _dask_results(client, tasks, retries)
+        # the scheduler's workers, where it says (a cluster started here has ``workers``)
+        count = workers if cluster is not None else max(1, len(client.scheduler_info().get("workers", {})))
+        yield _Compute(lambda tasks: _dask_results(client, tasks, retries), count)
     finally:
         with contextlib.suppress(Exception):
             client.close(timeout=2)
@@ -391,7 +425,7 @@ def _dask_results(client, tasks: list, retries: int) -> Iterator[tuple]:
     try:
         for t in tasks:
             fut = client.submit(compute_chunk, t.blob, t.start, t.stop, retries=retries, pure=False,
-                                key=f"fieldassembly-chunk-{t.point}-{t.chunk}-{hashlib.sha1(t.blob).hexdigest()[:12]}")
+                                key=f"fieldassembly-chunk-{t.point}-{t.chunk}-{t.start}-{hashlib.sha1(t.blob).hexdigest()[:12]}")
             futures[fut.key] = (fut, t)
         for fut in dask_completed([f for f, _ in futures.values()]):
             _, task = futures.pop(fut.key)
@@ -441,8 +475,16 @@ def run_points(context: RunContext, store: ResultStore, grids: list | None = Non
         done = store.done_chunks(p_index)
         tasks += [_Task(p_index, c, a, b, blob) for c, a, b in plan_chunks(spec.trials, spec.chunk_size)
                   if c not in done]
-    for task, rows in compute(tasks):
-        store.write_chunk(task.point, task.chunk, task.start, task.stop, rows)
+    pieces: dict[tuple[int, int], list] = {}
+    for task, rows in compute(split_tasks(tasks, getattr(compute, "workers", 1))):
+        got = pieces.setdefault((task.point, task.chunk), [])
+        got.append((task.start, rows))
+        if len(got) == task.pieces:
+            del pieces[(task.point, task.chunk)]
+            got.sort(key=lambda piece: piece[0])
+            whole = rows if task.pieces == 1 else {key: np.concatenate([r[key] for _, r in got]) for key in rows}
+            start, stop = task.span or (task.start, task.stop)
+            store.write_chunk(task.point, task.chunk, start, stop, whole)
         if on_chunk is not None:
             on_chunk(task.point, task.stop - task.start)
         check_stop()

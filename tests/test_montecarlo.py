@@ -306,6 +306,35 @@ def test_guaranteed_starts_all_succeed(tmp_path):
     assert g["inside_succeeded"] == g["inside"] and g["counterexamples"] == []
 
 
+def test_trials_with_errors_the_guarantee_does_not_model_are_counted_apart(tmp_path):
+    # issue 20: the guarantee models the start of the final push and its direction; a push 2 % off its gain misses
+    # the default example's free-space target open loop, and such a trial inside the disk is no counterexample
+    from fieldassembly.io.scenario import load_scenario
+
+    sc = load_scenario(contact_free_example(tmp_path, "rectangle_in_slot"))
+    assert sc.uncertainty is not None and sc.feedback is None
+    spec = MonteCarloSpec(trials=200, seed=21, chunk_size=100, sensing_error=ErrorModel(4e-5, "bounded"),
+                          push_error=ErrorModel(0.02))
+    g = _mc(sc, spec, tmp_path / "apart", figures=False, viewers=False).guarantee
+    assert g["applies"]
+    assert g["inside"] == 0 and g["counterexamples"] == []
+    assert g["inside_unmodelled"] > 40                     # about half start inside the disk (see above)
+    assert g["inside_unmodelled_succeeded"] < g["inside_unmodelled"]   # they fail, and are counted apart
+
+
+def test_a_store_without_todays_columns_is_refused_on_resume(tmp_path):
+    sc = load_example("rectangle_in_slot")
+    spec = MonteCarloSpec(trials=20, seed=1, chunk_size=10)
+    _mc(sc, spec, tmp_path / "m", figures=False, viewers=False)
+    con = sqlite3.connect(tmp_path / "m" / "results.sqlite")
+    con.execute("ALTER TABLE trials DROP COLUMN push_jitter")    # as an earlier version wrote it
+    con.execute("DELETE FROM chunks WHERE chunk = 1")
+    con.commit()
+    con.close()
+    with pytest.raises(StoreError, match="no push_jitter column .written by an earlier version"):
+        _mc(sc, spec, tmp_path / "m", resume=True, figures=False, viewers=False)
+
+
 def test_counterexample_file_reproduces_a_trial(tmp_path):
     import yaml
 

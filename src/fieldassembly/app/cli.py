@@ -376,6 +376,10 @@ def montecarlo(scenario: Optional[Path] = ScenarioArg, example: Optional[str] = 
             g = outcome.guarantee
             out.print(f"  started inside the guaranteed disk: {g['inside']}, of which succeeded: "
                       f"{g['inside_succeeded']}", markup=False)
+            if g["inside_unmodelled"]:
+                out.print(f"  started inside it with final-push errors the guarantee does not model (counted apart): "
+                          f"{g['inside_unmodelled']}, of which succeeded: {g['inside_unmodelled_succeeded']}",
+                          markup=False)
         out.print(f"wrote {', '.join(str(f) for f in outcome.files)}", markup=False)
         if outcome.viewers:
             folders = sorted({str((job.claim.path / v["page"]).parent) for v in outcome.viewers})

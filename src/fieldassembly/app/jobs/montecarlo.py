@@ -220,6 +220,8 @@ class MonteCarloOutcome:
     summary : MonteCarloSummary
     guarantee : dict or None
         Section 4's counts (``applies``, ``model``, ``margin``, ``inside``, ``inside_succeeded``,
+        ``inside_unmodelled`` and ``inside_unmodelled_succeeded`` (started inside, with final-push errors the
+        guarantee does not model: counted apart),
         ``counterexamples``, ...), when the scenario has an ``uncertainty`` section.
     seed, computed, seconds : the run's seed, the trials computed in this session and their time
     files : tuple of Path

@@ -234,6 +234,7 @@ def compute_chunk(blob: bytes, start: int, stop: int) -> dict:
     res = run_batch(problem, plan, trials, actuator_pitch=spec.actuator_pitch, feedback=point.feedback, seed=spec.seed)
     f1, f2 = res.final_poses[Role.INSERTING], res.final_poses[Role.INSERTED]
     starts = {r: np.column_stack([trials.centroid[r], trials.theta[r]]) for r in ROLES}
+    final = plan.final_push_index
     return {
         "trial": res.index,
         "success": res.success.astype(float),
@@ -262,6 +263,8 @@ def compute_chunk(blob: bytes, start: int, stop: int) -> dict:
         "first_contact": res.first_contact,
         "corrections": res.corrections.astype(float),
         "correction_time": res.correction_time,
+        "push_angle": np.zeros(len(res.index)) if trials.push_angle is None else np.asarray(trials.push_angle, float),
+        "push_jitter": trials.durations[:, final] - float(plan.stages[final].duration),
     }
 
 
@@ -576,7 +579,8 @@ def check_grids(grids: list[tuple[str, np.ndarray]]) -> None:
 
 SUMMARY_COLUMNS = ("success", "cause", "position_error", "orientation_error", "exact", "contact", "contact_state",
                    "penetration", "corrections", "correction_time")
-GUARANTEE_COLUMNS = ("success", "push_x1", "push_y1", "push_theta1", "final_x2", "final_y2", "final_theta2")
+GUARANTEE_COLUMNS = ("success", "push_x1", "push_y1", "push_theta1", "final_x2", "final_y2", "final_theta2",
+                     "gain_push", "gain_radial", "damping", "push_angle", "push_jitter")
 
 
 @dataclass(frozen=True)
@@ -670,17 +674,23 @@ class GuaranteeCounts:
         Per stored trial: the start of its final push lay within (r, phi, eps).
     made_it : (N,) bool array
         Per stored trial: the trial succeeded (:func:`fieldassembly.assembly.judge.judge`, the one meaning of success).
+    modelled : (N,) bool array
+        Per stored trial: its final push had none of the errors the guarantee does not model (see
+        :func:`count_guarantee`).
     counterexamples : (K,) int array
-        Rows (indices into the stored trials) that started inside and did not make it.
+        Rows (indices into the stored trials) that started inside, within the model, and did not make it.
     """
 
     inside: np.ndarray
     made_it: np.ndarray
+    modelled: np.ndarray
     counterexamples: np.ndarray
 
     def to_dict(self) -> dict:
-        return {"inside": int(self.inside.sum()), "inside_succeeded": int((self.inside & self.made_it).sum()),
-                "outside_succeeded": int((~self.inside & self.made_it).sum())}
+        inside, apart = self.inside & self.modelled, self.inside & ~self.modelled
+        return {"inside": int(inside.sum()), "inside_succeeded": int((inside & self.made_it).sum()),
+                "outside_succeeded": int((~self.inside & self.made_it).sum()),
+                "inside_unmodelled": int(apart.sum()), "inside_unmodelled_succeeded": int((apart & self.made_it).sum())}
 
 
 def count_guarantee(problem: AssemblyProblem, plan: AssemblyPlan, report, data: dict) -> GuaranteeCounts:
@@ -691,6 +701,11 @@ def count_guarantee(problem: AssemblyProblem, plan: AssemblyPlan, report, data: 
     and the push direction (off by P2's angle error) within the cone eps. It makes it when the trial
     succeeded: the one success function (:func:`fieldassembly.assembly.judge.judge`) that the execution and
     :func:`fieldassembly.studies.uncertainty.assembly.verify_guarantee_by_simulation` use too.
+
+    The guarantee models the start of the final push and the push's direction, nothing else: the push is the
+    plan's (verified at its own gain, damping and duration). A trial whose final push had a push-gain, damping,
+    timing or array-direction error (or, on a seat, a radial-gain error of its dock) lies outside that model
+    whatever its start: it is counted apart (``inside_unmodelled``), never as a counterexample.
 
     Parameters
     ----------
@@ -712,7 +727,13 @@ def count_guarantee(problem: AssemblyProblem, plan: AssemblyPlan, report, data: 
     inside = (np.hypot(*(start - report.start).T) <= model.position_uncertainty) & \
         (np.abs(rel_theta) <= model.orientation_uncertainty) & (np.abs(direction_error) <= model.velocity_uncertainty)
     made_it = data["success"] > 0.5
-    return GuaranteeCounts(np.atleast_1d(inside), np.atleast_1d(made_it), np.flatnonzero(inside & ~made_it))
+    final = plan.stages[plan.final_push_index].acting(Role.INSERTING)
+    modelled = (data["gain_push"] == 1.0) & (data["damping"] == problem.damping) & (data["push_angle"] == 0.0) & \
+        (data["push_jitter"] == 0.0)
+    if getattr(final, "dock", None) is not None:
+        modelled &= data["gain_radial"] == 1.0
+    inside, made_it, modelled = np.atleast_1d(inside), np.atleast_1d(made_it), np.atleast_1d(modelled)
+    return GuaranteeCounts(inside, made_it, modelled, np.flatnonzero(inside & modelled & ~made_it))
 
 
 def spec_with(spec: MonteCarloSpec, **values) -> MonteCarloSpec:

@@ -48,6 +48,7 @@ TRIAL_COLUMNS = (
     "start_x1", "start_y1", "start_theta1", "start_x2", "start_y2", "start_theta2",
     "sensed_theta1", "sensed_theta2", "gain_radial", "gain_curl", "gain_push", "damping",
     "contact", "contact_state", "penetration", "first_contact", "corrections", "correction_time",
+    "push_angle", "push_jitter",
 )
 
 TEXT_COLUMNS = ("cause", "contact_state")
@@ -163,6 +164,12 @@ class ResultStore:
                     self.con.close()
                     raise StoreError(f"--resume: {self.path} has no chunk checksums (written by an earlier version); "
                                      "start a new run in another --out")
+                stored = {r[1] for r in self.con.execute("PRAGMA table_info(trials)")}
+                missing = [c for c in TRIAL_COLUMNS if c not in stored]
+                if missing:
+                    self.con.close()
+                    raise StoreError(f"--resume: {self.path} has no {', '.join(missing[:4])} column (written by an "
+                                     "earlier version); start a new run in another --out")
                 self.verify()   # before anything is written
                 self.con.executescript(_SCHEMA)
         except sqlite3.Error as exc:

@@ -367,10 +367,20 @@ def test_montecarlo_writes_viewer_pages_of_failed_trials(tmp_path, capsys):
     assert not list((tmp_path / "bare").rglob("*.html"))
 
 
+def _oversized_disk_scenario(tmp_path: Path) -> Path:
+    # a guaranteed disk 40 times the default's, and sensing errors that start the final push inside it but end it
+    # outside the tolerance: counterexamples within the guarantee's model (no error of the final push itself; a
+    # push-gain error would put them outside it, counted apart)
+    data = json.loads(json.dumps(BASE))
+    data["uncertainty"].update(position_uncertainty=2e-2, orientation_uncertainty=5e-3, velocity_uncertainty=2e-3)
+    data.setdefault("monte_carlo", {})["sensing_error"] = {"distribution": "bounded", "scale": 1.5e-3}
+    return write(tmp_path, data, "oversized.yaml")
+
+
 @pytest.mark.slow
 def test_montecarlo_writes_a_viewer_page_beside_each_counterexample(tmp_path):
     mc = tmp_path / "mc"
-    assert main(["montecarlo", str(_gain_error_scenario(tmp_path, True)), "--trials", "3", "--out", str(mc)]) == 0
+    assert main(["montecarlo", str(_oversized_disk_scenario(tmp_path)), "--trials", "3", "--out", str(mc)]) == 0
     summary = json.loads((mc / "summary.json").read_text())
     saved = sorted(Path(p).relative_to(mc).as_posix() for p in summary["guarantee"]["counterexamples"])
     assert saved and sorted(p["page"] for p in summary["viewers"]) == sorted(s[:-len("yaml")] + "html" for s in saved)

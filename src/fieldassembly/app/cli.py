@@ -19,9 +19,11 @@ or at the end of the error line.
 
 from __future__ import annotations
 
+import atexit
 import functools
 import json
 import math
+import os
 import re
 import signal
 import sys
@@ -541,6 +543,15 @@ def entry() -> None:
         # a stop before main took its handlers (during start-up): nothing was written
         print("interrupted; nothing was written", file=sys.stderr)
         code = EXIT_INTERRUPTED
+    if code == EXIT_INTERRUPTED:
+        # stopped, and cleaned up: every file closed, the workers gone, the locks released. The exit handlers
+        # still run (multiprocessing's unlink the pool's semaphores, 0.4 ms), the interpreter's teardown of its
+        # modules does not: with numba and llvmlite loaded it took 0.25-0.7 s after the last line was printed,
+        # a third of the stop's time budget under load, and does nothing for the user
+        atexit._run_exitfuncs()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
     sys.exit(code)
 
 

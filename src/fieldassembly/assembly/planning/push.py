@@ -323,9 +323,7 @@ class PushPlanner(StagePlanner):
         need = distance > run.thresholds.position
         if not need.any():
             return None
-        corridor = run.cache.get("approach corridor")
-        if corridor is None:
-            corridor = run.cache["approach corridor"] = approach_corridor(run.problem, run.plan, stage)
+        corridor = _run_corridor(run, stage)
         angle = np.arctan2(error[:, 1], error[:, 0])
         push = _corrective_push(run, np.where(need, distance, 0.0), angle)
         kind = CorridorKind(push, corridor).perturbed(run.true_gains)
@@ -443,6 +441,15 @@ def approach_corridor(problem, plan, stage) -> Corridor:
     return Corridor(rings, tuple(c_start), tuple(n), length, pad, clearance)
 
 
+def _run_corridor(run, stage) -> Corridor:
+    """The run's approach corridor for corrections after the final push ``stage`` (:func:`approach_corridor`, built
+    once per run)."""
+    corridor = run.cache.get("approach corridor")
+    if corridor is None:
+        corridor = run.cache["approach corridor"] = approach_corridor(run.problem, run.plan, stage)
+    return corridor
+
+
 def _reaim_final_push(planner, stage, run):
     """The final push aimed at P1's target relative to P2's sensed pose (the estimate of its sensings): the push's
     distance from P1's sensed centroid along the push (over the measured push gain, where one is known) and, on
@@ -498,8 +505,9 @@ def _brake(planner, stage, push: PushKind, before: dict, run):
     nominal_travel, nominal_speed = cf.fadeout_response(float(push.gamma) / rho, k / rho, push.tau, t_c)
     start = before[Role.INSERTING][:, :2]
     now = run.sensed[Role.INSERTING][:, :2]
-    gain = ((now - start) @ n) / nominal_travel
-    gain = _whole_travel_gain(run, np.where(np.isfinite(gain) & (gain > 0.0), gain, 1.0))
+    measured = ((now - start) @ n) / nominal_travel
+    measured = np.where(np.isfinite(measured) & (measured > 0.0), measured, 1.0)
+    gain = _whole_travel_gain(run, measured)
     stop = start + (gain * float(push.distance))[:, None] * n
     miss = run.sensed_inserting_target() - stop
     # the predicted stop carries the sensing noise of the travel so far (two sensings of P1, the one here a single
@@ -514,13 +522,11 @@ def _brake(planner, stage, push: PushKind, before: dict, run):
     run.gain_weight["push"] = np.where(cut, float(push.distance), run.gain_weight["push"])
     distance = np.hypot(miss[:, 0], miss[:, 1])
     correction = _corrective_push(run, np.where(cut, distance, 0.0), np.arctan2(miss[:, 1], miss[:, 0]))
-    corridor = run.cache.get("approach corridor")
-    if corridor is None:
-        corridor = run.cache["approach corridor"] = approach_corridor(run.problem, run.plan, stage)
+    corridor = _run_corridor(run, stage)
     kind = CorridorKind(correction, corridor).perturbed(run.true_gains)
     tol = run.plan.settings.settle_fraction * run.problem.tolerance.position
     a = k / rho
-    coast = np.log(np.maximum(gain * run.damping / run.problem.damping * nominal_speed / (a * tol), 1.0)) / a
+    coast = np.log(np.maximum(measured * nominal_speed / (a * tol), 1.0)) / a
     duration = np.maximum(_push_duration(run, correction, cut), np.where(cut, coast, 0.0))
     side1, side2 = stage.side_of(Role.INSERTING), stage.side_of(Role.INSERTED)
     parts = {Role.INSERTING: PartMotion(side1, 0.0), Role.INSERTED: PartMotion(side2, None, NoField())}
@@ -574,10 +580,8 @@ def _back_off(planner, stage, run, jammed: np.ndarray) -> StagePlan:
         poly2 = _sensed_polygon(p2, run.sensed[Role.INSERTED][row])
         back_n[row] = backoff_distance(np.asarray(poly1.exterior.coords), np.asarray(poly2.exterior.coords), n,
                                        margin)
-    region = _held_region(run, jammed, margin)
-    corridor = run.cache.get("approach corridor")
-    if corridor is None:
-        corridor = run.cache["approach corridor"] = approach_corridor(run.problem, run.plan, stage)
+    region = tuple(convex_decomposition(_sensed_union(run, Role.INSERTED, jammed, margin)))
+    corridor = _run_corridor(run, stage)
     # back along the push, and across it onto the line through the sensed target, from which the dock seats P1 again
     across = (run.sensed_inserting_target() - run.sensed[Role.INSERTING][:, :2]) @ m
     move = -back_n[:, None] * n + np.where(jammed, across, 0.0)[:, None] * m
@@ -598,12 +602,11 @@ def _back_off(planner, stage, run, jammed: np.ndarray) -> StagePlan:
                      "P2 held", duration, {}, parts, stage.line, planner)
 
 
-def _held_region(run, rows: np.ndarray, grow: float) -> tuple:
-    """Convex pieces of P2 at its sensed pose grown by ``grow``, over the trials ``rows`` (their union)."""
-    p2 = run.problem.inserted
-    held = [_sensed_polygon(p2, run.sensed[Role.INSERTED][row]).buffer(grow, join_style="mitre", mitre_limit=10.0)
-            for row in np.flatnonzero(rows)]
-    return tuple(convex_decomposition(shapely.union_all(held)))
+def _sensed_union(run, role: Role, rows: np.ndarray, grow: float = 0.0):
+    """A part at its sensed pose (grown by ``grow``), over the trials ``rows`` (a mask): their union."""
+    part = run.problem.part(role)
+    polygons = [_sensed_polygon(part, run.sensed[role][row]) for row in np.flatnonzero(rows)]
+    return shapely.union_all([p.buffer(grow, join_style="mitre", mitre_limit=10.0) if grow else p for p in polygons])
 
 
 def _redock(planner, stage, run, backed: np.ndarray) -> StagePlan:
@@ -632,11 +635,9 @@ def _redock(planner, stage, run, backed: np.ndarray) -> StagePlan:
     duration = np.array([cf.centering_settle_time(max(float(g), 0.0), near, rho, k, beta) + 1.0 / slow if b else 0.0
                          for g, b in zip(gap, backed)])
     rows = np.flatnonzero(backed)
-    start = shapely.union_all([_sensed_polygon(p1, run.sensed[Role.INSERTING][row]) for row in rows])
-    held = shapely.union_all([_sensed_polygon(run.problem.inserted, run.sensed[Role.INSERTED][row]).buffer(
-        dock.clearance, join_style="mitre", mitre_limit=10.0) for row in rows])
+    held = _sensed_union(run, Role.INSERTED, backed, dock.clearance)
     reach = float(np.max(gap[rows]))
-    corridor = corridor_pieces(start, held, reach * n, n, dock.pad, p1.radius)
+    corridor = corridor_pieces(_sensed_union(run, Role.INSERTING, backed), held, reach * n, n, dock.pad, p1.radius)
     redock = dataclasses.replace(dock, center=center, start=0.0, corridor=corridor)
     kind = DockKind(redock).perturbed(run.true_gains)
     side1, side2 = stage.side_of(Role.INSERTING), stage.side_of(Role.INSERTED)

@@ -529,6 +529,7 @@ class RotationPlanner(StagePlanner):
                          {f"beta_{r.key}": fields[stage.side_of(r)].beta for r in ROLES}, stage.profile, duration,
                          {}, stage.parts, stage.line, self)
 
+
 def _measure_damping(stage: StagePlan, started: dict, midway: dict, run) -> None:
     """The damping ``k`` of each trial's surface, from the turn of the plan's rotation at its checkpoint and at its end.
 
@@ -541,8 +542,8 @@ def _measure_damping(stage: StagePlan, started: dict, midway: dict, run) -> None
     moves on its inertia there, and coasts ``1 / k`` after), although the push's whole travel is ``1 / k``
     (eq. 17): the push planners turn the gains they measure into whole-travel gains with this ``k``. A measurement
     is kept where it stands out of its noise,
-    ``|ln(k / k_plan)| > (THRESHOLD_SIGMAS sqrt(2) sigma + f) / (|turn| |S|)``, with ``|turn|`` the turn at the checkpoint, ``S = d ln(ratio) / d ln k``, ``sqrt(2) sigma`` the noise of the turn
-    there (a single frame against the start's estimate) and ``f`` the floor of the orientation threshold, twice the
+    ``|ln(k / k_plan)| > (THRESHOLD_SIGMAS sqrt(2) sigma + f) / (|turn| |S|)``, with ``|turn|`` the turn at the
+    checkpoint, ``S = d ln(ratio) / d ln k``, ``sqrt(2) sigma`` the noise of the turn there (a single frame against the start's estimate) and ``f`` the floor of the orientation threshold, twice the
     plan's own residual (on the default example without sensing errors the exact engine's turns give ``k`` 5e-5 off).
     """
     sigma = run.settings.sensing.sigmas[1]

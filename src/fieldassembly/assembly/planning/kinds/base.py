@@ -83,6 +83,14 @@ def _points(value, where: str):
     return _point(value, where)
 
 
+def _checked_pieces(value, where: str) -> tuple[np.ndarray, ...]:
+    """One or more polygons ``[[x, y], ...]`` (convex pieces of a region, world frame) as float arrays."""
+    rings = tuple(np.asarray(r, dtype=float) for r in value)
+    if not rings or any(r.ndim != 2 or r.shape[1] != 2 or len(r) < 3 for r in rings):
+        raise PlanningError(f"{where}: expected one or more convex polygons [[x, y], ...]")
+    return rings
+
+
 def _col(value) -> np.ndarray:
     value = np.asarray(value, dtype=float)
     return value[:, None] if value.ndim == 1 else value

@@ -14,6 +14,8 @@ from fieldassembly.assembly.planning.kinds.base import (
     FieldKind,
     Motion,
     Value,
+    _checked_pieces,
+    _plain,
     _point,
     _points,
     _scalar,
@@ -129,10 +131,7 @@ class Corridor:
     clearance: float
 
     def __post_init__(self) -> None:
-        rings = tuple(np.asarray(r, dtype=float) for r in self.rings)
-        if not rings or any(r.ndim != 2 or r.shape[1] != 2 or len(r) < 3 for r in rings):
-            raise PlanningError("corridor: expected one or more convex polygons [[x, y], ...]")
-        object.__setattr__(self, "rings", rings)
+        object.__setattr__(self, "rings", _checked_pieces(self.rings, "corridor"))
         object.__setattr__(self, "origin", _point(self.origin, "corridor.origin"))
         object.__setattr__(self, "direction", _point(self.direction, "corridor.direction"))
         for name in ("length", "pad", "clearance"):
@@ -211,10 +210,7 @@ class HeldKind(_WrappedKind):
         self._check_inner("held kind")
         object.__setattr__(self, "beta", _value(self.beta, "held.hold_beta", positive=True))
         object.__setattr__(self, "center", _points(self.center, "held.hold_center"))
-        rings = tuple(np.asarray(r, dtype=float) for r in self.region)
-        if not rings or any(r.ndim != 2 or r.shape[1] != 2 or len(r) < 3 for r in rings):
-            raise PlanningError("held.hold_region: expected one or more convex polygons [[x, y], ...]")
-        object.__setattr__(self, "region", rings)
+        object.__setattr__(self, "region", _checked_pieces(self.region, "held.hold_region"))
 
     @property
     def name(self) -> str:
@@ -228,10 +224,8 @@ class HeldKind(_WrappedKind):
 
     @property
     def parameters(self) -> dict:
-        beta = self.beta.tolist() if isinstance(self.beta, np.ndarray) else self.beta
-        center = self.center.tolist() if isinstance(self.center, np.ndarray) else list(self.center)
-        return {**self.inner.parameters, "hold_beta": beta, "hold_center": center,
-                "hold_region": [r.tolist() for r in self.region]}
+        return {**self.inner.parameters, "hold_beta": _plain(self.beta), "hold_center": _plain(self.center),
+                "hold_region": _plain(self.region)}
 
     def side_dependent(self, t):
         # the same field on both sides of the dividing line

@@ -14,6 +14,7 @@ from fieldassembly.assembly.planning.kinds.base import (
     FieldKind,
     Motion,
     Value,
+    _checked_pieces,
     _col,
     _decay_translation,
     _plain,
@@ -50,10 +51,7 @@ class Dock:
         object.__setattr__(self, "beta", _value(self.beta, "dock.beta_dock", positive=True))
         object.__setattr__(self, "center", _points(self.center, "dock.dock_center"))
         object.__setattr__(self, "start", _value(self.start, "dock.dock_start", nonnegative=True))
-        rings = tuple(np.asarray(r, dtype=float) for r in self.corridor)
-        if not rings or any(r.ndim != 2 or r.shape[1] != 2 or len(r) < 3 for r in rings):
-            raise PlanningError("dock.corridor: expected one or more convex polygons [[x, y], ...]")
-        object.__setattr__(self, "corridor", rings)
+        object.__setattr__(self, "corridor", _checked_pieces(self.corridor, "dock.corridor"))
         object.__setattr__(self, "pad", _value(self.pad, "dock.pad", nonnegative=True))
         object.__setattr__(self, "clearance", _value(self.clearance, "dock.clearance", nonnegative=True))
 

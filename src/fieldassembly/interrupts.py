@@ -40,18 +40,23 @@ _requested: list[int] = []
 
 
 REDELIVER_S = 0.01
-"""Delay (s) after which a signal that came while generated code ran is handed to the main thread again."""
+"""Delay (s) after which a signal that came while generated code or an import ran is handed to the main thread again."""
 
 
-def _in_generated_code(frame) -> bool:
-    """Whether a KeyboardInterrupt raised in ``frame`` would leave text that ``exec`` or ``eval`` is running before
-    it reaches this package's code (which passes it on to the command line's handler): a frame of such text lies
-    between ``frame`` and the nearest frame of this package."""
+def _unsafe_to_raise(frame) -> bool:
+    """Whether a KeyboardInterrupt raised in ``frame`` would pass through code where it must not, before it reaches
+    this package's code (which passes it on to the command line's handler): a frame between ``frame`` and the
+    nearest frame of this package is text that ``exec`` or ``eval`` is running, or the import machinery (a module
+    being imported would be left half made, and the import lock's weakref callback discards the exception and
+    prints "Exception ignored in: <function _get_module_lock.<locals>.cb>": seen once in 20 stops)."""
     while frame is not None:
         if frame.f_globals.get("__name__", "").partition(".")[0] == __name__.partition(".")[0]:
             return False
+        code = frame.f_code
+        if code.co_filename.startswith("<frozen importlib"):
+            return True
         # (the root frame is the program itself, as with ``python -c``: what leaves it has nowhere else to go)
-        if frame.f_code.co_filename == "<string>" and frame.f_code.co_name == "<module>" and frame.f_back is not None:
+        if code.co_filename == "<string>" and code.co_name == "<module>" and frame.f_back is not None:
             return True
         frame = frame.f_back
     return False
@@ -64,14 +69,15 @@ def request_stop(signum, frame) -> None:
     weakref callback or a ``__del__`` (matplotlib frees its transforms in such callbacks), a cffi callback. The
     record survives: :func:`check_stop`, called between the steps of every long computation, raises again.
 
-    One place must not see the exception at all: code that ``exec`` or ``eval`` compiled from a string (the
-    methods ``dataclasses`` and ``namedtuple`` generate while a module is imported). A KeyboardInterrupt that
+    Two places must not see the exception at all: code that ``exec`` or ``eval`` compiled from a string (the
+    methods ``dataclasses`` and ``namedtuple`` generate while a module is imported; a KeyboardInterrupt that
     leaves such code marks the interpreter as ended by an unhandled Ctrl-C, and it then kills itself with
-    SIGINT at exit, whatever exit code the command chose (CI saw it once in about 60 stops). There the signal
-    is only recorded, and handed to the main thread again :data:`REDELIVER_S` later, until it arrives outside.
+    SIGINT at exit, whatever exit code the command chose: CI saw it once in about 60 stops), and the import
+    machinery. There the signal is only recorded, and handed to the main thread again :data:`REDELIVER_S` later,
+    until it arrives outside.
     """
     _requested.append(int(signum))
-    if _in_generated_code(frame):
+    if _unsafe_to_raise(frame):
         retry = threading.Timer(REDELIVER_S, _thread.interrupt_main, args=(int(signum),))
         retry.daemon = True
         retry.start()

@@ -853,26 +853,33 @@ def test_a_signal_inside_text_run_by_exec_stops_after_it_and_the_exit_code_is_ke
     assert done.returncode == 130, done.stderr
 
 
-def test_a_signal_during_an_import_acts_after_it(tmp_path, monkeypatch):
-    # the signal test saw "Exception ignored in: <function _get_module_lock.<locals>.cb>" once in 20 stops: raised
-    # inside the import machinery, a KeyboardInterrupt is discarded there, or leaves a module half made
-    from fieldassembly.interrupts import clear_stop, request_stop
+IMPORT_STOP_PROGRAM = '''
+import signal, sys, time
+from fieldassembly.interrupts import request_stop
 
+signal.signal(signal.SIGINT, request_stop)
+imported = []
+try:
+    import stop_while_imported      # it sends itself SIGINT while it is imported
+    imported.append(stop_while_imported.WHOLE)
+    time.sleep(5.0)
+    print("not stopped")
+except KeyboardInterrupt:
+    print("stopped after the import:", imported)
+'''
+
+
+def test_a_signal_during_an_import_acts_after_it(tmp_path):
+    # the signal test saw "Exception ignored in: <function _get_module_lock.<locals>.cb>" once in 20 stops: raised
+    # inside the import machinery, a KeyboardInterrupt is discarded there, or leaves a module half made. (In a
+    # process of its own: a pytest worker runs its tests inside text exec ran, where every signal is deferred.)
     (tmp_path / "stop_while_imported.py").write_text("import os, signal\nos.kill(os.getpid(), signal.SIGINT)\n"
                                                      "WHOLE = True\n")
-    monkeypatch.syspath_prepend(str(tmp_path))
-    imported = []
-    before = signal.signal(signal.SIGINT, request_stop)
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            import stop_while_imported
-            imported.append(stop_while_imported.WHOLE)
-            time.sleep(5)      # handed back to the main thread 10 ms after the import ends
-    finally:
-        signal.signal(signal.SIGINT, before)
-        clear_stop()
-        sys.modules.pop("stop_while_imported", None)
-    assert imported == [True]
+    (tmp_path / "import_stop.py").write_text(IMPORT_STOP_PROGRAM)
+    done = subprocess.run([sys.executable, "-m", "import_stop"], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=60, env=dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path), *sys.path])))
+    assert done.stdout.strip() == "stopped after the import: [True]", done.stderr
+    assert "Exception ignored" not in done.stderr
 
 
 def test_a_signal_while_a_figure_is_drawn_acts_after_it_and_never_inside_a_callback(monkeypatch):

@@ -179,6 +179,30 @@ def test_overlap_areas_agree_with_shapely(first, second):
     assert 0.2 < np.mean(want > 0) < 0.9
 
 
+@pytest.mark.parametrize("first, second", [
+    ("rectangle", "slot_block"), ("T", "t_slot"), ("L", "notch_block"), ("dovetail", "dovetail_socket"),
+    ("holed", "slot_block"), ("T", "holed"), ("rectangle", "holed"),
+])
+def test_polygon_distances_agree_with_shapely(first, second):
+    parts = {name: _holed_square() if name == "holed" else make_shape(name) for name in (first, second)}
+    p1, p2 = parts[first], parts[second]
+    if first == "rectangle" and second == "holed":
+        p1 = Part([[0, 0], [0.4, 0], [0.4, 0.4], [0, 0.4]])     # small enough to lie inside the hole
+    rng = np.random.default_rng(12)
+    k = 400
+    spread = 1.5 * (p1.radius + p2.radius)
+    poses1 = np.column_stack([rng.uniform(-1, 1, (k, 2)) * spread, rng.uniform(-math.pi, math.pi, k)])
+    poses2 = np.column_stack([rng.uniform(-0.2, 0.2, (k, 2)), rng.uniform(-math.pi, math.pi, k)])
+    if second == "holed":
+        poses2[:] = 0.0
+        poses1[: k // 4, :2] = rng.uniform(1.05, 1.55, (k // 4, 2))    # inside the hole, apart from its edges
+    got = kernels.polygon_distances([p1.vertices_local, *p1.holes_local], [p2.vertices_local, *p2.holes_local],
+                                    poses1, poses2)
+    want = np.array([p1.polygon_world(Pose(*a)).distance(p2.polygon_world(Pose(*b))) for a, b in zip(poses1, poses2)])
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * (p1.radius + p2.radius))
+    assert 0.1 < np.mean(want > 0) < 0.95       # both apart and overlapping poses are drawn
+
+
 def _numpy_line_bound(part, side, line, motion):
     """The numpy bound the kernel replaced (batch._line_bound's docstring)."""
     t_s, c_s, v_s, th_s, om_s = motion

@@ -84,10 +84,14 @@ def test_batch_engine_hands_contact_trials_to_the_contact_engine_and_agrees(exam
         assert batch.contact.all() and batch.success.all()
     else:
         assert not batch.contact.all()
+    # the batch engine hands a trial over a few slops before contact (studies/montecarlo/handover.py), the
+    # per-trial run at the handover margin: the contact engine starts on another step grid, and the final
+    # poses agree to a hundredth of the tolerance (measured: 1.4e-6 against 1e-3)
+    agree = 0.01 * min(problem.tolerance.position, problem.tolerance.orientation)
     for row in np.flatnonzero(batch.contact)[:2]:
         ref = execute(trial_problem(problem, drawn, row), trial_plan(plan, problem, drawn, row))
         for role in ("inserting", "inserted"):
-            np.testing.assert_allclose(batch.final_poses[role][row], ref.final_poses[role].as_array(), atol=1e-9,
+            np.testing.assert_allclose(batch.final_poses[role][row], ref.final_poses[role].as_array(), atol=agree,
                                        rtol=0)
         assert batch.success[row] == ref.success
         assert batch.pair_names()[row] == ref.contact.pair

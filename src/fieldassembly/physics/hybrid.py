@@ -253,7 +253,7 @@ def simulate_hybrid(parts: Sequence[Part], field: Field, poses, damping: float, 
             if exact.status == 0:
                 break
         run = simulate_contact(parts, field, y, k, t, t_end, contact, separation_margin=2.0 * margin,
-                               settled=settled)
+                               settled=settled, seat_drift=settle_drift)
         runs.append(run)
         if len(run.times) > 1:
             times.append(run.times[1:])

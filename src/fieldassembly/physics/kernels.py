@@ -28,7 +28,8 @@ import numpy as np
 
 from fieldassembly.interrupts import deferred_signals
 
-__all__ = ["load", "curl_drift", "moved_mask", "overlap_areas", "fadeout_response", "decay_response", "oscillator_response"]
+__all__ = ["load", "curl_drift", "moved_mask", "overlap_areas", "polygon_distances", "fadeout_response", "decay_response",
+           "oscillator_response"]
 
 
 def load() -> None:
@@ -36,7 +37,8 @@ def load() -> None:
     held: about 1.3 s on a warm machine, which a Monte Carlo run spends before it writes anything
     (:mod:`fieldassembly.app.jobs.montecarlo`), so that a signal during its trials waits for one kernel call at most."""
     with deferred_signals():
-        for factory in (_curl_drift_kernel, _moved_kernel, _elementwise, _overlap_kernel, _line_bound_kernel):
+        for factory in (_curl_drift_kernel, _moved_kernel, _elementwise, _overlap_kernel, _line_bound_kernel,
+                        _distance_kernel):
             factory()
 
 
@@ -409,3 +411,110 @@ def line_bound(t, c, v, th, om, hull, radius: float, sign: float, left: bool, li
     arrays = [np.ascontiguousarray(a, dtype=float) for a in (t, c, v, th, om, hull)]
     _run(_line_bound_kernel, *arrays, float(radius), float(sign), bool(left), line is None, nx, ny, offset, depth, upper)
     return depth, upper
+
+
+@functools.cache
+def _distance_kernel():
+    import numba
+
+    @numba.njit(cache=True, nogil=True)
+    def place(x, y, pose, out_x, out_y):  # pragma: no cover - compiled
+        cos, sin = math.cos(pose[2]), math.sin(pose[2])
+        for i in range(len(x)):
+            out_x[i] = pose[0] + cos * x[i] - sin * y[i]
+            out_y[i] = pose[1] + sin * x[i] + cos * y[i]
+
+    @numba.njit(cache=True, nogil=True)
+    def inside(px, py, xs, ys, start):  # pragma: no cover - compiled
+        # even-odd over every ring: a point of a polygon with holes
+        odd = False
+        for r in range(len(start) - 1):
+            lo, hi = start[r], start[r + 1]
+            j = hi - 1
+            for i in range(lo, hi):
+                if (ys[i] > py) != (ys[j] > py):
+                    if px < xs[j] + (py - ys[j]) * (xs[i] - xs[j]) / (ys[i] - ys[j]):
+                        odd = not odd
+                j = i
+        return odd
+
+    @numba.njit(cache=True, nogil=True)
+    def point_segment(px, py, ax, ay, bx, by):  # pragma: no cover - compiled
+        dx, dy = bx - ax, by - ay
+        length = dx * dx + dy * dy
+        u = 0.0 if length == 0.0 else min(max(((px - ax) * dx + (py - ay) * dy) / length, 0.0), 1.0)
+        return math.hypot(px - ax - u * dx, py - ay - u * dy)
+
+    @numba.njit(cache=True, nogil=True)
+    def kernel(x1, y1, start1, x2, y2, start2, poses1, poses2, out):  # pragma: no cover - compiled
+        wx1, wy1, wx2, wy2 = np.empty(len(x1)), np.empty(len(y1)), np.empty(len(x2)), np.empty(len(y2))
+        for k in range(poses1.shape[0]):
+            place(x1, y1, poses1[k], wx1, wy1)
+            place(x2, y2, poses2[k], wx2, wy2)
+            if inside(wx1[0], wy1[0], wx2, wy2, start2) or inside(wx2[0], wy2[0], wx1, wy1, start1):
+                out[k] = 0.0
+                continue
+            best = math.inf
+            for r in range(len(start1) - 1):
+                lo, hi = start1[r], start1[r + 1]
+                for i in range(lo, hi):
+                    i2 = i + 1 if i + 1 < hi else lo
+                    ax, ay, bx, by = wx1[i], wy1[i], wx1[i2], wy1[i2]
+                    for q in range(len(start2) - 1):
+                        lo2, hi2 = start2[q], start2[q + 1]
+                        for j in range(lo2, hi2):
+                            j2 = j + 1 if j + 1 < hi2 else lo2
+                            cx, cy, dx, dy = wx2[j], wy2[j], wx2[j2], wy2[j2]
+                            # proper or touching crossing: the orientations of each segment's ends about the other
+                            o1 = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+                            o2 = (bx - ax) * (dy - ay) - (by - ay) * (dx - ax)
+                            o3 = (dx - cx) * (ay - cy) - (dy - cy) * (ax - cx)
+                            o4 = (dx - cx) * (by - cy) - (dy - cy) * (bx - cx)
+                            if ((o1 > 0.0) != (o2 > 0.0)) and ((o3 > 0.0) != (o4 > 0.0)) and o1 != 0.0 and o2 != 0.0 \
+                                    and o3 != 0.0 and o4 != 0.0:
+                                best = 0.0
+                                break
+                            d = min(point_segment(ax, ay, cx, cy, dx, dy), point_segment(bx, by, cx, cy, dx, dy),
+                                    point_segment(cx, cy, ax, ay, bx, by), point_segment(dx, dy, ax, ay, bx, by))
+                            if d < best:
+                                best = d
+                        if best == 0.0:
+                            break
+                    if best == 0.0:
+                        break
+                if best == 0.0:
+                    break
+            out[k] = best
+
+    return kernel
+
+
+def polygon_distances(rings1, rings2, poses1, poses2) -> np.ndarray:
+    """Euclidean distances between two polygons (shell and holes each) at K pairs of poses; 0 where they meet.
+
+    Parameters
+    ----------
+    rings1, rings2 : sequence of (n, 2) arrays
+        Each polygon's shell first, then its holes, in its own frame.
+    poses1, poses2 : (K, 3) arrays
+        Each polygon's frame in the world, ``(x, y, theta)``.
+
+    Returns
+    -------
+    (K,) array
+        Where the polygons are disjoint, the least distance between an edge of one and an edge of the other
+        (each the least of the four vertex-to-segment distances); 0 where two edges cross or a vertex of one lies
+        inside the other (even-odd over its rings, which also finds one polygon wholly inside the other). Agrees
+        with ``shapely.distance`` to rounding (``tests/test_kernels.py``).
+    """
+    def flat(rings):
+        rings = [np.asarray(r, dtype=float) for r in rings]
+        verts = np.concatenate(rings)
+        return (np.ascontiguousarray(verts[:, 0]), np.ascontiguousarray(verts[:, 1]),
+                np.cumsum([0] + [len(r) for r in rings]))
+
+    poses1 = np.ascontiguousarray(poses1, dtype=float).reshape(-1, 3)
+    poses2 = np.ascontiguousarray(poses2, dtype=float).reshape(-1, 3)
+    out = np.empty(len(poses1))
+    _run(_distance_kernel, *flat(rings1), *flat(rings2), poses1, poses2, out)
+    return out

@@ -244,7 +244,8 @@ class _Engine:
 def simulate_contact(parts: Sequence[Part], field: Field, state0, damping: float, t_start: float, t_end: float,
                      settings: ContactSettings | None = None, separation_margin: float | None = None,
                      settle_speed: float | None = None,
-                     static_parts: Sequence[tuple[Part, Pose]] = (), settled=None) -> ContactRun:
+                     static_parts: Sequence[tuple[Part, Pose]] = (), settled=None,
+                     seat_drift: float | None = None) -> ContactRun:
     """Simulate parts under a field with contact between them and with fixed obstacles.
 
     Parameters
@@ -275,6 +276,9 @@ def simulate_contact(parts: Sequence[Part], field: Field, state0, damping: float
         ``settled(t, state) -> bool``, asked after every step once the field's resultant on every part is
         exactly zero: True stops the run with status ``"settled"``. The hybrid engine uses it to stop as
         soon as what is left of the motion is a free decay it can finish in closed form.
+    seat_drift : float, optional
+        If given (> 0, length): a pair at rest on each other under a field constant in time ends the run as one
+        body in closed form (status ``"seated"``, :mod:`~fieldassembly.physics.contact.seated`) if its checks hold.
 
     Returns
     -------
@@ -331,8 +335,9 @@ def simulate_contact(parts: Sequence[Part], field: Field, state0, damping: float
     if settled is not None and not callable(settled):
         raise InvalidFieldError(f"simulate_contact.settled: expected a callable settled(t, state), got "
                                 f"{type(settled).__name__}")
+    seat_drift = None if seat_drift is None else positive(seat_drift, "simulate_contact.seat_drift", InvalidFieldError)
     engine = _Engine(parts, statics, k, settings)
     # pymunk calls _record and pair_values through cffi, which swallows an exception raised there:
     # signals are recorded during the run and acted on between two steps (fieldassembly.interrupts)
     with deferred_signals() as latch:
-        return run_steps(engine, field, y0, t0, t1, margin, settle, settled, latch)
+        return run_steps(engine, field, y0, t0, t1, margin, settle, settled, latch, seat_drift)

@@ -16,6 +16,7 @@ import numpy as np
 from fieldassembly.errors import SimulationError
 from fieldassembly.interrupts import SignalLatch
 from fieldassembly.physics.contact.records import _CONTACT_COLUMNS, ContactPoint, ContactRun, _contact_points
+from fieldassembly.physics.contact.seated import SEAT_STEPS, SeatedTail, seated_tail
 from fieldassembly.physics.dynamics import STATE_SIZE
 from fieldassembly.physics.fields.base import Field, FieldSum, resultant_floats
 from fieldassembly.physics.fields.profiles import Profile
@@ -55,6 +56,14 @@ def _field_end(fld: Field) -> float:
     if isinstance(profile, Profile):
         return float(profile.support[1])
     return math.inf
+
+
+def _field_constant(fld: Field, t0: float, t1: float) -> bool:
+    """Whether the field is constant in time on ``[t0, t1]``, from its profiles (False where one is unknown)."""
+    if isinstance(fld, FieldSum):
+        return all(_field_constant(f, t0, t1) for f in fld.fields)
+    profile = getattr(fld, "profile", None)
+    return isinstance(profile, Profile) and profile.constant_on(t0, t1)
 
 
 def _decay_factors(x: float) -> tuple[float, float, float]:
@@ -142,7 +151,11 @@ class _Stepper:
         self.stop_index = 0
         self.n = 0
         self.count_before = 0
+        self.step_rows = (0, 0)
         self.growth = _GROWTH_FREE
+        self.seated_steps = 0
+        self.seat_wait = 0
+        self.seat_backoff = SEAT_STEPS
 
     def wrench_at(self, t: float, px, py, pth) -> list[float]:
         """The field's exact ``(Fx, Fy, T)`` on every part at these centroid states, stacked."""
@@ -250,6 +263,7 @@ class _Stepper:
             velocities.append([v.x, v.y, body.angular_velocity])
         count_now = len(engine.contacts)
         in_contact = count_now > self.count_before
+        self.step_rows = (self.count_before, count_now)
         self.count_before = count_now
         if in_contact:
             _keep_contacts_passive(velocities, free, engine.mass, engine.inertia, bodies)
@@ -299,6 +313,66 @@ class _Stepper:
             self.gap, self.travelled = self.engine.gap(self.xs, self.ys, self.ths), 0.0
         return margin is not None and self.gap - self.travelled > margin
 
+    def relative_speed(self) -> float:
+        """How fast part 0 moves on part 1: its centroid's velocity less part 1's rigid motion there, plus
+        ``|omega_0 - omega_1|`` times its radius (length per time)."""
+        dx, dy = self.xs[0] - self.xs[1], self.ys[0] - self.ys[1]
+        ux = self.vxs[0] - (self.vxs[1] - self.ws[1] * dy)
+        uy = self.vys[0] - (self.vys[1] + self.ws[1] * dx)
+        return math.hypot(ux, uy) + abs(self.ws[0] - self.ws[1]) * self.engine.radius[0]
+
+    def try_seated(self, drift: float | None) -> bool:
+        """After :data:`~fieldassembly.physics.contact.seated.SEAT_STEPS` seated steps under a field constant in
+        time, finish the run in closed form (:mod:`fieldassembly.physics.contact.seated`); whether it did."""
+        engine = self.engine
+        if drift is None or self.count != 2 or engine.statics or self.seated_steps < SEAT_STEPS:
+            return False
+        if self.seat_wait > 0:
+            self.seat_wait -= 1
+            return False
+        if not _field_constant(self.fld, self.t, self.t1):
+            return False
+        lo, hi = self.step_rows
+        # copies: a view would keep the arrays from growing
+        rows = np.frombuffer(engine.contacts, dtype=float)[lo:hi].reshape(-1, _CONTACT_COLUMNS).copy()
+        state = np.frombuffer(self.states, dtype=float)[-STATE_SIZE * self.count:].copy()
+        tail = seated_tail(engine, self.wrench_at, self.t, self.t1, state, rows, drift)
+        if tail is None:
+            # a check failed: step on, and try again after as many steps as it has waited so far (doubling)
+            self.seat_wait = self.seat_backoff
+            self.seat_backoff *= 2
+            return False
+        self._append(tail, rows)
+        return True
+
+    def _append(self, tail: SeatedTail, rows: np.ndarray) -> None:
+        """Record the closed-form tail as steps, with the last step's contact points carried along by P2."""
+        engine = self.engine
+        before = np.frombuffer(self.states, dtype=float)[-STATE_SIZE * self.count:].copy()
+        # each recorded step holds the field's wrench at its start: now, then at every sample but the last
+        self.wrench_rows.extend(self.wrench_at(self.t, self.xs, self.ys, self.ths))
+        for k in range(len(tail.times) - 1):
+            self.wrench_rows.extend(tail.wrenches[k])
+        for k, t in enumerate(tail.times):
+            self.times.append(float(t))
+            self.states.extend(tail.states[k])
+        self.n += len(tail.times)
+        self.t = float(tail.times[-1])
+        last = tail.states[-1]
+        for i in range(self.count):
+            (self.xs[i], self.ys[i], self.ths[i], self.vxs[i], self.vys[i],
+             self.ws[i]) = (float(v) for v in last[STATE_SIZE * i:STATE_SIZE * (i + 1)])
+        turn = float(last[STATE_SIZE + 2] - before[STATE_SIZE + 2])
+        c, s = math.cos(turn), math.sin(turn)
+        moved = rows.copy()
+        moved[:, 0] = len(self.times) - 1
+        px, py = rows[:, 1] - before[STATE_SIZE], rows[:, 2] - before[STATE_SIZE + 1]
+        moved[:, 1] = last[STATE_SIZE] + c * px - s * py
+        moved[:, 2] = last[STATE_SIZE + 1] + s * px + c * py
+        moved[:, 3] = c * rows[:, 3] - s * rows[:, 4]
+        moved[:, 4] = s * rows[:, 3] + c * rows[:, 4]
+        engine.contacts.extend(moved.ravel())
+
     def result(self, status: str) -> ContactRun:
         engine, count = self.engine, self.count
         self.wrench_rows.extend(self.wrench_at(self.t, self.xs, self.ys, self.ths))
@@ -324,8 +398,8 @@ class _Stepper:
 
 
 def run_steps(engine, fld: Field, y0: np.ndarray, t0: float, t1: float, margin: float | None,
-              settle: float | None, settled, latch: SignalLatch) -> ContactRun:
-    """Step the engine's space from ``t0`` to ``t1`` (or until separated or settled); the recorded run."""
+              settle: float | None, settled, latch: SignalLatch, seat_drift: float | None = None) -> ContactRun:
+    """Step the engine's space from ``t0`` to ``t1`` (or until separated, settled or seated); the recorded run."""
     run = _Stepper(engine, fld, y0, t0, t1, margin)
     max_steps = engine.settings.max_steps
     hypot = math.hypot
@@ -348,6 +422,11 @@ def run_steps(engine, fld: Field, y0: np.ndarray, t0: float, t1: float, margin: 
         in_contact, step_travel = run.finish_step(h, free)
         if run.separated(in_contact, step_travel):
             status = "separated"
+            break
+        run.seated_steps = run.seated_steps + 1 if in_contact and run.count == 2 and \
+            run.relative_speed() < engine.slop else 0
+        if run.t < t1 and run.try_seated(seat_drift):
+            status = "seated"
             break
         if settle is not None and all(hypot(run.vxs[i], run.vys[i]) < settle and abs(run.ws[i]) * engine.radius[i] < settle
                                       for i in range(run.count)):

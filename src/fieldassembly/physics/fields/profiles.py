@@ -80,6 +80,11 @@ class Profile(ABC):
         """The time after which g is zero."""
         return self.support[1]
 
+    def constant_on(self, t0: float, t1: float) -> bool:
+        """Whether g is constant on ``[t0, t1]``: here, where the support leaves it zero throughout."""
+        lo, hi = self.support
+        return t0 >= hi or t1 < lo
+
 
 @dataclass(frozen=True)
 class Constant(Profile):
@@ -118,6 +123,9 @@ class Constant(Profile):
 
     def value_at(self, time: float) -> float:
         return self.value if time >= self.start else 0.0
+
+    def constant_on(self, t0: float, t1: float) -> bool:
+        return t0 >= self.start or t1 < self.start
 
     @property
     def integral(self) -> float:

@@ -48,12 +48,13 @@ from fieldassembly.assembly.judge import (
     judge,
 )
 from fieldassembly.assembly.planning import AssemblyPlan, StagePlan
-from fieldassembly.assembly.planning.kinds import FieldKind, Motion, NoField
+from fieldassembly.assembly.planning.kinds import Motion, NoField
 from fieldassembly.assembly.planning.policy import FeedbackSettings, IssuedStage
 from fieldassembly.assembly.problem import PAPER_LINE, ROLES, AssemblyProblem, DividingLine, Role, Side
 from fieldassembly.geometry.polygons import convex_decomposition
 from fieldassembly.physics import kernels
 from fieldassembly.physics.hybrid import handover_margin
+from fieldassembly.studies.montecarlo.handover import HANDOVER_SLOPS, frame_poses, locate_handover
 from fieldassembly.studies.montecarlo.sampling import (
     TrialSet,
     actuated_plan,
@@ -66,8 +67,6 @@ from fieldassembly.studies.montecarlo.sampling import (
 __all__ = ["BatchResult", "run_batch", "seen_from_target", "centroids_of", "SAMPLES"]
 
 SAMPLES = 256
-HANDOVER_STRIDE = 16
-"""The coarse grid of the handover search: exact polygon distances at every 16th sample first."""
 """Samples of every stage along its closed forms (the curl's active phase adds its RK4 steps)."""
 
 
@@ -176,22 +175,6 @@ def _side_dependent(stage: StagePlan, t: np.ndarray, rows: np.ndarray | None = N
     return out
 
 
-def _polygons(part, poses: np.ndarray):
-    """shapely polygons of a part at (N, 3) frame poses (shells and holes), vectorized."""
-    cos, sin = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
-
-    def place(ring):
-        x = poses[:, :1] + cos * ring[:, 0] - sin * ring[:, 1]
-        y = poses[:, 1:2] + sin * ring[:, 0] + cos * ring[:, 1]
-        return np.stack([x, y], axis=-1)
-
-    shells = shapely.linearrings(place(part.vertices_local))
-    holes = [shapely.linearrings(place(h)) for h in part.holes_local]
-    if not holes:
-        return shapely.polygons(shells)
-    return shapely.polygons(shells, holes=np.stack(holes, axis=1))
-
-
 @functools.lru_cache(maxsize=64)
 def _convex_pieces(part) -> tuple[np.ndarray, ...]:
     """The part's polygon (holes cut out) as convex pieces in its own frame."""
@@ -249,21 +232,13 @@ def seen_from_target(plan: AssemblyPlan, c1: np.ndarray, c2: np.ndarray, th2: np
     return target.to_world(local)
 
 
-def _frame_poses(part, c: np.ndarray, th: np.ndarray) -> np.ndarray:
-    cx, cy = part.centroid
-    cos, sin = np.cos(th), np.sin(th)
-    return np.stack([c[..., 0] - (cos * cx - sin * cy), c[..., 1] - (sin * cx + cos * cy), th], axis=-1)
+
 
 
 def _exit_context(parts: dict, plan: AssemblyPlan) -> dict:
     """What ``FieldKind.closed_form_exits`` reads: the targets, the parts' radii, P2's target centroid."""
     return {"targets": plan.targets, "radius": parts["inserting"].radius, "other_radius": parts["inserted"].radius,
             "other_target_centroid": parts["inserted"].centroid_world(plan.targets["inserted"])}
-
-
-def _distances(part1, part2, poses1: np.ndarray, poses2: np.ndarray) -> np.ndarray:
-    """Distances between part1 and part2 at K pairs of frame poses (K, 3), vectorized (shapely)."""
-    return shapely.distance(_polygons(part1, poses1), _polygons(part2, poses2))
 
 
 class _Sweep:
@@ -286,6 +261,9 @@ class _Sweep:
         self.contact = problem.contact is not None
         self.handover = np.zeros(n, dtype=bool)
         self.margin = handover_margin(*(self.parts[r] for r in ROLES))
+        if self.contact:
+            slop = problem.contact.slop_fraction * min(p.radius for p in self.parts.values())
+            self.hand_gap = min(self.margin, HANDOVER_SLOPS * slop)
         self.final_push = plan.final_push_index
         self.final_starts = {r: [np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n), np.zeros(n)] for r in ROLES}
         self.hand_time = np.zeros(n)
@@ -310,7 +288,7 @@ class _Sweep:
             stage = issued.stage
             if issued.plan_index == self.final_push and issued.correction == 0:
                 st = self.states[Role.INSERTING]
-                self.push_start = _frame_poses(self.parts[Role.INSERTING], st.c, st.th)
+                self.push_start = frame_poses(self.parts[Role.INSERTING], st.c, st.th)
             if self.policy is not None and stage.checkpoint is not None and issued.correction == 0:
                 stage = self._checkpoint(issued)
             moving = np.flatnonzero(np.asarray(stage.duration, dtype=float) * np.ones(self.n) > 0)
@@ -326,7 +304,7 @@ class _Sweep:
         final = issued.final_phase
         over = {r: self._check_line(stage, r, samples[r], starts[r], final, samples) for r in ROLES}
         if final and self.contact:
-            self._locate_handover(stage, samples, over)
+            self._locate_handover(stage, samples, starts, over)
         else:
             for r in ROLES:
                 self.violated |= np.any(over[r], axis=1)
@@ -452,8 +430,8 @@ class _Sweep:
         crossed &= kernels.moved_mask(motion.c, motion.th, 0.01 * p1.radius, 1e-3)
         rows, cols = np.nonzero(crossed)
         if rows.size:
-            p1_poses = _frame_poses(p1, motion.c[rows, cols], motion.th[rows, cols])
-            p2_poses = _frame_poses(p2, other.c[rows, cols], other.th[rows, cols])
+            p1_poses = frame_poses(p1, motion.c[rows, cols], motion.th[rows, cols])
+            p2_poses = frame_poses(p2, other.c[rows, cols], other.th[rows, cols])
             area = _overlap_areas(p1, p2, p1_poses, p2_poses)
             np.maximum.at(self.overlap_area, rows, area)
 
@@ -464,20 +442,18 @@ class _Sweep:
         if exits is not None:
             self.needs_exact |= exits[0].any(axis=1)
 
-    def _locate_handover(self, stage: StagePlan, samples: dict, final_over: dict) -> None:
+    def _locate_handover(self, stage: StagePlan, samples: dict, starts: dict, final_over: dict) -> None:
         """Where each trial not yet handed over hands over to the contact engine in this stage, and its state there
-        (with the policy's state for a closed-loop trial)."""
-        hand_index = _handover_index(self.parts, samples, self.margin, stage.acting(Role.INSERTING), self.plan)
-        new = (hand_index >= 0) & ~self.handover
-        cols = np.where(new, hand_index, SAMPLES - 1)
-        rows = np.arange(self.n)
-        upto = np.arange(SAMPLES)[None, :] <= cols[:, None]
+        (with the policy's state for a closed-loop trial): :func:`~fieldassembly.studies.montecarlo.handover.locate_handover`."""
+        hand = locate_handover(self.parts, samples, stage, starts, self.a, self.rho, self.margin, self.hand_gap,
+                               _exit_context(self.parts, self.plan))
+        new = (hand.index >= 0) & ~self.handover
+        upto = np.arange(SAMPLES)[None, :] <= np.where(new, hand.index, SAMPLES - 1)[:, None]
         for role in ROLES:
             self.violated |= np.any(final_over[role] & upto, axis=1) & ~self.handover
-            m = samples[role]
-            for slot, values in enumerate((m.c[rows, cols], m.v[rows, cols], m.th[rows, cols], m.om[rows, cols])):
+            for slot, values in enumerate(hand.states[role]):
                 self.final_starts[role][slot][new] = values[new]
-        self.hand_time[new] = samples[Role.INSERTING].t[rows, cols][new]
+        self.hand_time[new] = hand.time[new]
         if self.policy is not None and new.any():
             handed = self.row_of[np.flatnonzero(new)]
             snapshot = self.policy.take(handed)
@@ -529,7 +505,7 @@ def run_batch(problem: AssemblyProblem, plan: AssemblyPlan, trials: TrialSet, ex
 def _finish(sweep: _Sweep, exact_fallback: bool, actuator_pitch: float | None) -> BatchResult:
     """Run the flagged and the handed-over trials on the per-trial engine, then judge every trial."""
     problem, plan, trials, parts, n = sweep.problem, sweep.plan, sweep.trials, sweep.parts, sweep.n
-    final = {r: _frame_poses(parts[r], sweep.states[r].c, sweep.states[r].th) for r in ROLES}
+    final = {r: frame_poses(parts[r], sweep.states[r].c, sweep.states[r].th) for r in ROLES}
     exact = sweep.needs_exact & exact_fallback
     penetration = np.zeros(n)
     first_contact = np.full(n, np.nan)
@@ -593,76 +569,3 @@ def _finish(sweep: _Sweep, exact_fallback: bool, actuator_pitch: float | None) -
     return BatchResult(trials.index.copy(), final, sweep.push_start, errors, success, cause, sweep.violated,
                        overlapped, sweep.overlap_area, sweep.needs_exact, contact, pair, penetration, first_contact,
                        corrections, correction_time)
-
-
-def _handover_index(parts: dict, samples: dict, margin: float, p1_kind: FieldKind, plan: AssemblyPlan) -> np.ndarray:
-    """Per trial, the sample of the final push after which the parts may come within ``margin`` (-1: never).
-
-    Over the interval between two samples every vertex of either part travels at most ``L``: the chord
-    plus ``dt`` times 1.25 times the larger of the two sampled vertex speeds (the 1.25 covers the
-    curvature of the closed-form path). The distance between the parts is 1-Lipschitz in that travel,
-    so over the interval it stays above ``(d_a + d_b - L) / 2``, with ``d_a``, ``d_b`` lower bounds of
-    the distance at its two ends. The bounds are first the cheap ones (centroid distance minus both
-    radii); where an interval is not cleared by them, the polygon distances at its ends are taken. The
-    first interval not cleared is where the trial is handed over, at its first sample.
-
-    Where P1's kind says its closed form stops holding because of the other part
-    (``FieldKind.closed_form_exits``: the seating dock holds only while P1 lies wholly inside the corridor
-    and P2 wholly outside it), a trial that gets there first hands over at the sample before.
-    """
-    r1, r2 = parts["inserting"].radius, parts["inserted"].radius
-    m1, m2 = samples["inserting"], samples["inserted"]
-    t1, c1, v1, th1, om1 = m1
-    _, c2, v2, th2, om2 = m2
-    n, m = th1.shape
-    dt = np.diff(t1, axis=1)
-    speed = (np.hypot(*np.moveaxis(v1, -1, 0)) + r1 * np.abs(om1) + np.hypot(*np.moveaxis(v2, -1, 0))
-             + r2 * np.abs(om2))
-    chord = (np.hypot(*np.moveaxis(np.diff(c1, axis=1), -1, 0)) + r1 * np.abs(np.diff(th1, axis=1))
-             + np.hypot(*np.moveaxis(np.diff(c2, axis=1), -1, 0)) + r2 * np.abs(np.diff(th2, axis=1)))
-    travel = chord + 1.25 * dt * np.maximum(speed[:, 1:], speed[:, :-1])
-    lower = np.hypot(*np.moveaxis(c1 - c2, -1, 0)) - r1 - r2
-
-    def not_cleared(bound: np.ndarray) -> np.ndarray:
-        return 0.5 * (bound[:, :-1] + bound[:, 1:] - travel) <= margin
-
-    def exact(rows: np.ndarray, cols: np.ndarray) -> None:
-        if rows.size:
-            p1 = _frame_poses(parts["inserting"], c1[rows, cols], th1[rows, cols])
-            p2 = _frame_poses(parts["inserted"], c2[rows, cols], th2[rows, cols])
-            lower[rows, cols] = _distances(parts["inserting"], parts["inserted"], p1, p2)
-
-    open_intervals = not_cleared(lower)
-    uncertain = np.flatnonzero(open_intervals.any(axis=1))
-    if uncertain.size and m > 2 * HANDOVER_STRIDE:
-        # coarse to fine: the exact distance at every HANDOVER_STRIDE-th sample of the uncertain trials, then at
-        # every sample between two of them the larger of the two 1-Lipschitz bounds from them (the distance falls
-        # by at most the travel in between); only intervals that stay uncertain get exact distances at their ends
-        coarse = np.unique(np.r_[np.arange(0, m, HANDOVER_STRIDE), m - 1])
-        rr, cc = np.meshgrid(uncertain, coarse, indexing="ij")
-        exact(rr.ravel(), cc.ravel())
-        reach = np.concatenate([np.zeros((n, 1)), np.cumsum(travel, axis=1)], axis=1)
-        before = coarse[np.clip(np.searchsorted(coarse, np.arange(m), side="right") - 1, 0, len(coarse) - 1)]
-        after = coarse[np.clip(np.searchsorted(coarse, np.arange(m), side="left"), 0, len(coarse) - 1)]
-        sub = lower[uncertain]
-        r_sub = reach[uncertain]
-        from_before = sub[:, before] - (r_sub - r_sub[:, before])
-        from_after = sub[:, after] - (r_sub[:, after] - r_sub)
-        lower[uncertain] = np.maximum(sub, np.maximum(from_before, from_after))
-        open_intervals = not_cleared(lower)
-    ends = np.zeros((n, m), dtype=bool)
-    ends[:, :-1] |= open_intervals
-    ends[:, 1:] |= open_intervals
-    exact(*np.nonzero(ends))
-    open_intervals = not_cleared(lower)
-    out = np.where(open_intervals.any(axis=1), open_intervals.argmax(axis=1), -1)
-    exits = p1_kind.closed_form_exits(m1, m2, _exit_context(parts, plan))
-    if exits is not None:
-        bad, since = exits
-        if out.size:
-            bad &= (np.arange(m)[None, :] <= np.where(out >= 0, out, m - 1)[:, None])
-        leave = bad.any(axis=1)
-        if leave.any():
-            at_start = np.argmax(t1 >= since, axis=1)   # since: a time, or (N, 1) per trial
-            out[leave] = np.maximum(at_start[leave] - 1, 0)
-    return out

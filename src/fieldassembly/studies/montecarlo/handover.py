@@ -1,0 +1,272 @@
+"""Where a trial of the batch engine hands over to the contact engine, located along the closed forms.
+
+Conventions: ``docs/conventions.md``. In the final push the batch engine follows each trial's closed-form
+motion (:mod:`fieldassembly.studies.montecarlo.batch`) for as long as the parts are certain not to touch,
+and hands the trial to the per-trial engine, which simulates the contact, a few collision slops before
+they can. :func:`locate_handover` finds that instant:
+
+1. **Screen on the samples.** Over the interval between two samples every vertex of either part travels at
+   most ``L``: the chord plus ``dt`` times 1.25 times the larger of the two sampled vertex speeds (the 1.25
+   covers the curvature of the closed-form path). The distance between the parts is 1-Lipschitz in that
+   travel, so over the interval it stays above ``(d_a + d_b - L) / 2``, with ``d_a``, ``d_b`` lower bounds
+   of the distance at its two ends. The bounds are first the cheap ones (centroid distance minus both
+   radii); where an interval is not cleared of the hybrid engine's handover margin by them, exact polygon
+   distances (:func:`fieldassembly.physics.kernels.polygon_distances`) are taken, first at every
+   :data:`HANDOVER_STRIDE`-th sample and then at the ends of the intervals still open.
+2. **Locate.** From the first interval not cleared of the margin, every interval not cleared of the
+   hand-over gap (:data:`HANDOVER_SLOPS` slops) is cut into :data:`REFINE` sub-intervals along the closed
+   forms (the kinds' ``translation`` and ``angle_response`` at the sub-times), with exact distances at their
+   ends and the same bound; sub-intervals still open are cut again, :data:`LEVELS` times in all. The
+   trial hands over at the start of the first sub-interval that stays open: the distance is then at
+   least the gap on the whole closed-form path before it.
+3. **Exits.** Where P1's kind says its closed form stops holding because of the other part
+   (``FieldKind.closed_form_exits``: the seating dock holds only while P1 lies wholly inside the corridor
+   and P2 wholly outside it), a trial that gets there before the located instant hands over at the sample
+   before.
+
+Where a kind has no closed form at arbitrary times, its trials hand over at the first open sample
+interval (step 1), as they did before the search existed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fieldassembly.assembly.planning import AssemblyPlan, StagePlan
+from fieldassembly.assembly.planning.kinds import Motion
+from fieldassembly.assembly.problem import ROLES, Role
+from fieldassembly.physics import kernels
+
+__all__ = ["Handover", "locate_handover", "HANDOVER_STRIDE", "HANDOVER_SLOPS", "REFINE", "LEVELS"]
+
+HANDOVER_STRIDE = 16
+"""The coarse grid of the screen: exact polygon distances at every 16th sample first."""
+
+HANDOVER_SLOPS = 4.0
+"""The hand-over gap in collision slops: the contact engine takes over before the parts come this close."""
+
+REFINE = 8
+"""Sub-intervals per interval at each level of the search."""
+
+LEVELS = 3
+"""Levels of the search (an interval is cut into at most ``REFINE ** LEVELS`` pieces)."""
+
+
+@dataclass(frozen=True)
+class Handover:
+    """Per trial of a block, where it hands over (arrays of length N).
+
+    Attributes
+    ----------
+    index : (N,) int
+        The last sample at or before the hand-over time (-1: the trial never hands over in this stage).
+    time : (N,) float
+        The hand-over time on the stage's clock (the sample's where the search did not run).
+    states : dict
+        Role -> ``(c (N, 2), v (N, 2), th (N,), om (N,))``, the closed-form state at ``time``.
+    """
+
+    index: np.ndarray
+    time: np.ndarray
+    states: dict
+
+
+def frame_poses(part, c: np.ndarray, th: np.ndarray) -> np.ndarray:
+    """Frame poses ``(..., 3)`` of a part from its centroids ``(..., 2)`` and angles."""
+    cx, cy = part.centroid
+    cos, sin = np.cos(th), np.sin(th)
+    return np.stack([c[..., 0] - (cos * cx - sin * cy), c[..., 1] - (sin * cx + cos * cy), th], axis=-1)
+
+
+def distances(part1, part2, c1: np.ndarray, th1: np.ndarray, c2: np.ndarray, th2: np.ndarray) -> np.ndarray:
+    """Exact distances between the parts at centroid states (K, 2) and angles (K,)."""
+    return kernels.polygon_distances([part1.vertices_local, *part1.holes_local],
+                                     [part2.vertices_local, *part2.holes_local],
+                                     frame_poses(part1, c1, th1), frame_poses(part2, c2, th2))
+
+
+def _travel(parts: dict, m1: Motion, m2: Motion) -> np.ndarray:
+    """The bound ``L`` on any vertex's travel over each sample interval (N, M - 1) (module docstring, step 1)."""
+    r1, r2 = parts["inserting"].radius, parts["inserted"].radius
+    dt = np.diff(m1.t, axis=-1)
+    speed = (np.hypot(*np.moveaxis(m1.v, -1, 0)) + r1 * np.abs(m1.om) + np.hypot(*np.moveaxis(m2.v, -1, 0))
+             + r2 * np.abs(m2.om))
+    chord = (np.hypot(*np.moveaxis(np.diff(m1.c, axis=-2), -1, 0)) + r1 * np.abs(np.diff(m1.th, axis=-1))
+             + np.hypot(*np.moveaxis(np.diff(m2.c, axis=-2), -1, 0)) + r2 * np.abs(np.diff(m2.th, axis=-1)))
+    return chord + 1.25 * dt * np.maximum(speed[..., 1:], speed[..., :-1])
+
+
+def _open(lower: np.ndarray, travel: np.ndarray, gap: float) -> np.ndarray:
+    """Intervals whose bound ``(d_a + d_b - L) / 2`` does not clear ``gap``."""
+    return 0.5 * (lower[..., :-1] + lower[..., 1:] - travel) <= gap
+
+
+def _screen(parts: dict, m1: Motion, m2: Motion, margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """Step 1: the distance bounds at the samples (exact where it mattered), and the travel bounds."""
+    p1, p2 = parts["inserting"], parts["inserted"]
+    n, m = m1.th.shape
+    travel = _travel(parts, m1, m2)
+    lower = np.hypot(*np.moveaxis(m1.c - m2.c, -1, 0)) - p1.radius - p2.radius
+
+    def exact(rows: np.ndarray, cols: np.ndarray) -> None:
+        if rows.size:
+            lower[rows, cols] = distances(p1, p2, m1.c[rows, cols], m1.th[rows, cols], m2.c[rows, cols],
+                                          m2.th[rows, cols])
+
+    open_intervals = _open(lower, travel, margin)
+    uncertain = np.flatnonzero(open_intervals.any(axis=1))
+    if uncertain.size and m > 2 * HANDOVER_STRIDE:
+        # coarse to fine: the exact distance at every HANDOVER_STRIDE-th sample of the uncertain trials, then at
+        # every sample between two of them the larger of the two 1-Lipschitz bounds from them (the distance falls
+        # by at most the travel in between); only intervals that stay uncertain get exact distances at their ends
+        coarse = np.unique(np.r_[np.arange(0, m, HANDOVER_STRIDE), m - 1])
+        rr, cc = np.meshgrid(uncertain, coarse, indexing="ij")
+        exact(rr.ravel(), cc.ravel())
+        reach = np.concatenate([np.zeros((n, 1)), np.cumsum(travel, axis=1)], axis=1)
+        before = coarse[np.clip(np.searchsorted(coarse, np.arange(m), side="right") - 1, 0, len(coarse) - 1)]
+        after = coarse[np.clip(np.searchsorted(coarse, np.arange(m), side="left"), 0, len(coarse) - 1)]
+        sub = lower[uncertain]
+        r_sub = reach[uncertain]
+        from_before = sub[:, before] - (r_sub - r_sub[:, before])
+        from_after = sub[:, after] - (r_sub[:, after] - r_sub)
+        lower[uncertain] = np.maximum(sub, np.maximum(from_before, from_after))
+        open_intervals = _open(lower, travel, margin)
+    ends = np.zeros((n, m), dtype=bool)
+    ends[:, :-1] |= open_intervals
+    ends[:, 1:] |= open_intervals
+    exact(*np.nonzero(ends))
+    return lower, travel
+
+
+class _Path:
+    """The closed-form motion of both parts of some trials at arbitrary stage times (None where a kind has none)."""
+
+    def __init__(self, stage: StagePlan, starts: dict, a: dict, rho: dict):
+        self.stage, self.starts, self.a, self.rho = stage, starts, a, rho
+
+    def at(self, rows: np.ndarray, t: np.ndarray) -> dict | None:
+        """Role -> Motion of trials ``rows`` (P,) at times ``t`` (P, M)."""
+        out = {}
+        for role in ROLES:
+            kind = self.stage.acting(role).take(rows)
+            c0, v0, th0, om0 = (x[rows] for x in self.starts[role])
+            a = self.a[role][rows]
+            moved = kind.translation(c0, v0, a, self.rho[role], t)
+            if moved is None:
+                return None
+            th, om = kind.angle_response(th0, om0, a, self.rho[role], t)
+            out[role] = Motion(t, moved[0], moved[1], th, om)
+        return out
+
+
+def _first_open_time(parts: dict, path: _Path, rows, t0, t1, d0, d1, gap: float, level: int) -> np.ndarray | None:
+    """Per interval ``[t0, t1]`` of trial ``rows`` (with distance bounds ``d0``, ``d1`` at its ends), the start of its
+    first sub-interval not cleared of ``gap`` at the last level (``inf``: cleared), or None without closed forms."""
+    if not rows.size:
+        return np.zeros(0)
+    u = np.linspace(0.0, 1.0, REFINE + 1)
+    t_sub = t0[:, None] + (t1 - t0)[:, None] * u[None, :]
+    motion = path.at(rows, t_sub)
+    if motion is None:
+        return None
+    m1, m2 = motion[Role.INSERTING], motion[Role.INSERTED]
+    d_sub = np.empty_like(t_sub)
+    d_sub[:, 0], d_sub[:, -1] = d0, d1
+    inner = np.s_[:, 1:-1]
+    d_sub[inner] = distances(parts["inserting"], parts["inserted"], m1.c[inner].reshape(-1, 2),
+                             m1.th[inner].ravel(), m2.c[inner].reshape(-1, 2),
+                             m2.th[inner].ravel()).reshape(len(rows), REFINE - 1)
+    open_sub = _open(d_sub, _travel(parts, m1, m2), gap)
+    first = np.full(len(rows), np.inf)
+    if level == LEVELS:
+        hit = open_sub.any(axis=1)
+        first[hit] = t_sub[hit, open_sub[hit].argmax(axis=1)]
+        return first
+    pair, sub = np.nonzero(open_sub)
+    deeper = _first_open_time(parts, path, rows[pair], t_sub[pair, sub], t_sub[pair, sub + 1], d_sub[pair, sub],
+                              d_sub[pair, sub + 1], gap, level + 1)
+    if deeper is None:
+        return None
+    np.minimum.at(first, pair, deeper)
+    return first
+
+
+def locate_handover(parts: dict, samples: dict, stage: StagePlan, starts: dict, a: dict, rho: dict, margin: float,
+                    gap: float, exit_context: dict) -> Handover:
+    """Where each trial of a block hands over in the final push (see the module docstring).
+
+    Parameters
+    ----------
+    parts : dict
+        ``"inserting"`` and ``"inserted"`` -> Part.
+    samples : dict
+        Role -> Motion: the parts' closed-form samples over the stage.
+    stage : StagePlan
+        The stage (its kinds give the closed forms between samples).
+    starts : dict
+        Role -> ``(c, v, th, om)`` at the stage's start.
+    a, rho : dict
+        Role -> the (N,) damping rates and the density.
+    margin : float
+        The hybrid engine's handover margin (length): the screen clears intervals of it.
+    gap : float
+        The hand-over gap (length), at most ``margin``: the search clears intervals of it.
+    exit_context : dict
+        What ``FieldKind.closed_form_exits`` reads.
+    """
+    m1, m2 = samples[Role.INSERTING], samples[Role.INSERTED]
+    n, m = m1.th.shape
+    lower, travel = _screen(parts, m1, m2, margin)
+    open_margin = _open(lower, travel, margin)
+    out = np.where(open_margin.any(axis=1), open_margin.argmax(axis=1), -1)
+    rows_all = np.arange(n)
+    time = m1.t[rows_all, np.maximum(out, 0)].copy()
+    located = out >= 0
+    if located.any():
+        # every interval from the first open one, up to the first sample within the gap, that is not cleared of it
+        # (the intervals before it were cleared of the margin, and an interval ending within the gap never is)
+        open_gap = _open(lower, travel, gap) & (np.arange(m - 1)[None, :] >= out[:, None])
+        within = (lower <= gap) & (np.arange(m)[None, :] >= out[:, None])
+        last = np.where(within.any(axis=1), within.argmax(axis=1), m - 1)
+        open_gap &= np.arange(m - 1)[None, :] < last[:, None]
+        open_gap &= located[:, None]
+        rows, cols = np.nonzero(open_gap)
+        first = _first_open_time(parts, _Path(stage, starts, a, rho), rows, m1.t[rows, cols], m1.t[rows, cols + 1],
+                                 lower[rows, cols], lower[rows, cols + 1], gap, 1)
+        if first is not None:
+            found = np.full(n, np.inf)
+            np.minimum.at(found, rows, first)
+            # no open sub-interval before the first sample within the gap: hand over at that sample
+            at_last = m1.t[rows_all, last]
+            time = np.where(located, np.minimum(found, at_last), time)
+    index = np.where(located, _last_sample_at(m1.t, time), -1)
+    exits = stage.acting(Role.INSERTING).closed_form_exits(m1, m2, exit_context)
+    if exits is not None:
+        bad, since = exits
+        bad &= (np.arange(m)[None, :] <= np.where(index >= 0, index, m - 1)[:, None])
+        leave = bad.any(axis=1)
+        if leave.any():
+            at_start = np.argmax(m1.t >= since, axis=1)   # since: a time, or (N, 1) per trial
+            index[leave] = np.maximum(at_start[leave] - 1, 0)
+            time[leave] = m1.t[leave, index[leave]]
+    states = {}
+    for role, motion in ((Role.INSERTING, m1), (Role.INSERTED, m2)):
+        cols = np.maximum(index, 0)
+        states[role] = [motion.c[rows_all, cols].copy(), motion.v[rows_all, cols].copy(),
+                        motion.th[rows_all, cols].copy(), motion.om[rows_all, cols].copy()]
+    between = (index >= 0) & (time > m1.t[rows_all, np.maximum(index, 0)])
+    if between.any():
+        rows = np.flatnonzero(between)
+        at = _Path(stage, starts, a, rho).at(rows, time[rows, None])
+        for role in ROLES:
+            mo = at[role]
+            for slot, values in enumerate((mo.c[:, 0], mo.v[:, 0], mo.th[:, 0], mo.om[:, 0])):
+                states[role][slot][rows] = values
+    return Handover(index, np.where(index >= 0, time, np.nan), {r: tuple(v) for r, v in states.items()})
+
+
+def _last_sample_at(t: np.ndarray, time: np.ndarray) -> np.ndarray:
+    """Per row, the last sample index whose time is at or before ``time``."""
+    return np.maximum((t <= time[:, None]).sum(axis=1) - 1, 0)

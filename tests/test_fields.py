@@ -14,6 +14,7 @@ from shapely.geometry import Polygon
 
 from fieldassembly import InvalidFieldError, InvalidGeometryError, Part, Pose
 from fieldassembly.physics.fields.affine import Affine, Curl, Elliptic, Push, Radial, RadialGravity
+from fieldassembly.geometry.part import PartAtPose
 from fieldassembly.physics.fields.base import FieldSum, resultant_floats
 from fieldassembly.physics.fields.nonaffine import FunctionField, squeeze
 from fieldassembly.physics.fields.profiles import Constant, FadeOut, UserProfile
@@ -468,3 +469,48 @@ def test_fields_with_their_plans_survive_pickling(l_part):
 def test_profile_value_at_is_its_value(profile):
     times = np.concatenate([np.linspace(-1.0, 5.0, 601), list(profile.breakpoints)])
     assert [profile.value_at(float(t)) for t in times] == [float(profile(t)) for t in times]
+
+
+@pytest.mark.parametrize("example", ["peg_in_hole", "t_slot", "l_in_notch", "asymmetric_pair", "dovetail"])
+def test_the_compiled_resultant_equals_the_python_one_bit_for_bit(example):
+    """Every stage field of a flush example (centering, curl, pushes, the dock in its corridor pieces), on both parts
+    at 200 poses about their targets each (most straddling a line in the final push): the compiled plan
+    (physics/fields/compiled.py) gives the Python path's floats exactly, since it does the same arithmetic."""
+    from fieldassembly.assembly.planning import plan_assembly
+    from fieldassembly.io.scenario import load_example
+    from fieldassembly.physics.fields.compiled import compile_plan
+
+    scenario = load_example(example)
+    problem = scenario.to_problem()
+    plan = plan_assembly(problem, scenario.planner_settings())
+    rng = np.random.default_rng(5)
+    clipped = 0
+    for stage in plan.stages:
+        fld = stage.world_field()
+        compiled = compile_plan(fld)
+        assert compiled is not None
+        for role in ("inserting", "inserted"):
+            part, target = problem.part(role), plan.targets[role]
+            for _ in range(200):
+                x, y = target.x + rng.normal(0, 0.5), target.y + rng.normal(0, 0.3)
+                theta, t = target.theta + rng.normal(0, 0.05), rng.uniform(0, float(np.max(stage.duration)))
+                want = resultant_floats(fld, part, x, y, theta, t)
+                assert compiled.evaluate(part, x, y, theta, t) == want
+                at = PartAtPose(part, x, y, theta)
+                clipped += any(isinstance(p, tuple) and p[0] > 0 for p in
+                               (leaf._piece(at) for leaf in compiled_leaves(fld)))
+    assert clipped > 50      # the straddling pieces were exercised
+
+
+def compiled_leaves(fld):
+    root = fld._evaluation_plan
+    return getattr(root, "children", (root,))
+
+
+def test_a_field_with_a_non_affine_leaf_is_not_compiled():
+    from fieldassembly.physics.fields.compiled import compile_plan, fast_resultant
+
+    part = Part([[0, 0], [1, 0], [1, 1], [0, 1]])
+    fld = Radial(1.0) + FunctionField(lambda x, y, t: (0.1 * x, 0.0 * y))
+    assert compile_plan(fld) is None
+    assert fast_resultant(fld)(part, 0.2, 0.1, 0.3, 0.0) == resultant_floats(fld, part, 0.2, 0.1, 0.3, 0.0)

@@ -39,7 +39,7 @@ from fieldassembly.physics.dynamics import (
     pose_from_state,
     simulate_many,
 )
-from fieldassembly.physics.hybrid import handover_margin as parts_handover_margin
+from fieldassembly.physics.hybrid import HANDOVER_SLOPS, handover_margin
 from fieldassembly.physics.hybrid import simulate_hybrid
 
 __all__ = [
@@ -322,13 +322,20 @@ def simulate_stage(problem: AssemblyProblem, stage: StagePlan, damping: float, p
     if contact is None:
         return simulate_many(parts, stage.world_field(), [poses[r] for r in ROLES], damping, duration, **common)
     return simulate_hybrid(parts, stage.world_field(), [poses[r] for r in ROLES], damping, duration,
-                           contact=contact, margin=handover_margin(problem), settle_drift=1e-2 * problem.tolerance.position,
+                           contact=contact, margin=contact_gap(problem), settle_drift=1e-2 * problem.tolerance.position,
                            settle_angle=1e-2 * problem.tolerance.orientation, **common)
 
 
-def handover_margin(problem: AssemblyProblem) -> float:
-    """Where the hybrid engine hands the parts to the contact engine: the distance between them (length)."""
-    return parts_handover_margin(problem.inserting, problem.inserted)
+def contact_gap(problem: AssemblyProblem) -> float:
+    """Where the execution hands the parts to the contact engine: the distance between them (length).
+
+    :data:`~fieldassembly.physics.hybrid.HANDOVER_SLOPS` collision slops (:func:`~fieldassembly.assembly.judge.contact_slop`),
+    at most the hybrid engine's handover margin. The exact engines are exact up to contact, so the parts are
+    handed over only as late as the contact engine needs to resolve the approach on its slop-sized steps; the
+    batch engine hands its trials over at the same distance (:mod:`fieldassembly.studies.montecarlo.handover`),
+    so that both continue from one state.
+    """
+    return min(handover_margin(problem.inserting, problem.inserted), HANDOVER_SLOPS * contact_slop(problem))
 
 
 def _contact_summary(problem: AssemblyProblem, results: list[StageResult], pair: str) -> ContactSummary:

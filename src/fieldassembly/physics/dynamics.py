@@ -31,7 +31,8 @@ from fieldassembly.geometry.part import Part
 from fieldassembly.geometry.polygons import drop_collinear
 from fieldassembly.geometry.pose import Pose, rotation_matrix
 from fieldassembly.interrupts import check_stop
-from fieldassembly.physics.fields.base import Field, resultant_floats
+from fieldassembly.physics.fields.base import Field
+from fieldassembly.physics.fields.compiled import fast_resultant
 from fieldassembly.validators import Bound, check_bounds, number, positive
 
 __all__ = [
@@ -288,6 +289,7 @@ class _System:
     def __init__(self, parts: Sequence[Part], fld: Field, damping: float):
         self.parts = list(parts)
         self.field = fld
+        self.resultant = fast_resultant(fld)
         self.damping = damping
         self.lines = fld.boundaries()
         # the wrench has a kink where a vertex crosses a boundary line, except at a vertex where the ring
@@ -313,7 +315,7 @@ class _System:
             lx, ly, inv_mass, inv_inertia, k_rho = self._constants[i]
             c, s = math.cos(theta), math.sin(theta)
             # the frame pose that puts the centroid at (cx, cy): Part.pose_from_centroid, in floats
-            fx, fy, torque = resultant_floats(self.field, part, cx - (c * lx - s * ly), cy - (s * lx + c * ly), theta, t)
+            fx, fy, torque = self.resultant(part, cx - (c * lx - s * ly), cy - (s * lx + c * ly), theta, t)
             out[STATE_SIZE * i:STATE_SIZE * (i + 1)] = (vx, vy, omega, fx * inv_mass - k_rho * vx,
                                                         fy * inv_mass - k_rho * vy, torque * inv_inertia - k_rho * omega)
         return out

@@ -45,10 +45,14 @@ from fieldassembly.physics.dynamics import (
 from fieldassembly.physics.fields.base import Field
 from fieldassembly.validators import positive
 
-__all__ = ["ContactReport", "simulate_hybrid", "gap_event", "handover_margin", "HANDOVER_FRACTION"]
+__all__ = ["ContactReport", "simulate_hybrid", "gap_event", "handover_margin", "HANDOVER_FRACTION", "HANDOVER_SLOPS"]
 
 HANDOVER_FRACTION = 0.002
 """Default handover margin, as a fraction of the larger part's radius."""
+
+HANDOVER_SLOPS = 4.0
+"""The execution's hand-over gap in collision slops (at most the margin): the exact engines run until the parts
+are this close, the contact engine from there (:func:`fieldassembly.assembly.execution.contact_gap`)."""
 
 
 def handover_margin(*parts: Part) -> float:
@@ -115,27 +119,26 @@ def gap_event(parts: Sequence[Part], margin: float):
     """An integrator event: the distance between parts 0 and 1 minus ``margin`` (falling, terminal).
 
     A cheap lower bound (centroid distance minus both radii) decides while the parts are far apart;
-    near each other the exact polygon distance (shapely) is used, which is continuous where the event
-    can cross zero.
+    near each other the exact polygon distance (:func:`fieldassembly.physics.kernels.distance_function`, the
+    batch engine's too) is used, which is continuous where the event can cross zero.
     """
-    import shapely
+    from fieldassembly.physics import kernels
 
     a, b = parts[0], parts[1]
     reach = a.radius + b.radius
-    shells = [a.vertices_local - a.centroid, b.vertices_local - b.centroid]
-    holes = [[h - a.centroid for h in a.holes_local], [h - b.centroid for h in b.holes_local]]
+    distance = kernels.distance_function([a.vertices_local, *a.holes_local], [b.vertices_local, *b.holes_local])
+    (ax, ay), (bx, by) = (float(v) for v in a.centroid), (float(v) for v in b.centroid)
 
-    def polygon(i: int, s: np.ndarray):
+    def frame(s: np.ndarray, cx: float, cy: float) -> tuple[float, float, float]:
         c, sn = math.cos(s[2]), math.sin(s[2])
-        rot = np.array([[c, sn], [-sn, c]])
-        return shapely.Polygon(shells[i] @ rot + s[:2], [h @ rot + s[:2] for h in holes[i]])
+        return (s[0] - (c * cx - sn * cy), s[1] - (sn * cx + c * cy), s[2])
 
     def gap(t: float, y: np.ndarray) -> float:
         s1, s2 = y[:STATE_SIZE], y[STATE_SIZE:2 * STATE_SIZE]
         bound = math.hypot(s1[0] - s2[0], s1[1] - s2[1]) - reach
         if bound > margin:
             return bound - margin
-        return float(polygon(0, s1).distance(polygon(1, s2))) - margin
+        return distance(frame(s1, ax, ay), frame(s2, bx, by)) - margin
 
     gap.terminal = True
     gap.direction = -1.0

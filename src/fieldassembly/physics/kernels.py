@@ -28,8 +28,8 @@ import numpy as np
 
 from fieldassembly.interrupts import deferred_signals
 
-__all__ = ["load", "curl_drift", "moved_mask", "overlap_areas", "polygon_distances", "fadeout_response", "decay_response",
-           "oscillator_response"]
+__all__ = ["load", "curl_drift", "moved_mask", "overlap_areas", "polygon_distances", "affine_plan_kernel",
+           "fadeout_response", "decay_response", "oscillator_response"]
 
 
 def load() -> None:
@@ -38,7 +38,7 @@ def load() -> None:
     (:mod:`fieldassembly.app.jobs.montecarlo`), so that a signal during its trials waits for one kernel call at most."""
     with deferred_signals():
         for factory in (_curl_drift_kernel, _moved_kernel, _elementwise, _overlap_kernel, _line_bound_kernel,
-                        _distance_kernel):
+                        _distance_kernel, affine_plan_kernel):
             factory()
 
 
@@ -489,6 +489,31 @@ def _distance_kernel():
     return kernel
 
 
+def _flat_rings(rings):
+    rings = [np.asarray(r, dtype=float) for r in rings]
+    verts = np.concatenate(rings)
+    return (np.ascontiguousarray(verts[:, 0]), np.ascontiguousarray(verts[:, 1]),
+            np.cumsum([0] + [len(r) for r in rings]))
+
+
+def distance_function(rings1, rings2):
+    """``distance(pose1, pose2) -> float``: :func:`polygon_distances` at one pair of ``(3,)`` frame poses, for an
+    integrator's event (the kernel loaded here, stopping signals held; calling it needs no more holding)."""
+    flat1, flat2 = _flat_rings(rings1), _flat_rings(rings2)
+    out = np.empty(1)
+    origin = np.zeros((1, 3))
+    with deferred_signals():
+        kernel = _distance_kernel()
+        kernel(*flat1, *flat2, origin, origin, out)      # loads the machine code (a callback into Python)
+
+    def distance(pose1, pose2) -> float:
+        kernel(*flat1, *flat2, np.asarray(pose1, dtype=float).reshape(1, 3),
+               np.asarray(pose2, dtype=float).reshape(1, 3), out)
+        return float(out[0])
+
+    return distance
+
+
 def polygon_distances(rings1, rings2, poses1, poses2) -> np.ndarray:
     """Euclidean distances between two polygons (shell and holes each) at K pairs of poses; 0 where they meet.
 
@@ -507,14 +532,203 @@ def polygon_distances(rings1, rings2, poses1, poses2) -> np.ndarray:
         inside the other (even-odd over its rings, which also finds one polygon wholly inside the other). Agrees
         with ``shapely.distance`` to rounding (``tests/test_kernels.py``).
     """
-    def flat(rings):
-        rings = [np.asarray(r, dtype=float) for r in rings]
-        verts = np.concatenate(rings)
-        return (np.ascontiguousarray(verts[:, 0]), np.ascontiguousarray(verts[:, 1]),
-                np.cumsum([0] + [len(r) for r in rings]))
-
     poses1 = np.ascontiguousarray(poses1, dtype=float).reshape(-1, 3)
     poses2 = np.ascontiguousarray(poses2, dtype=float).reshape(-1, 3)
     out = np.empty(len(poses1))
-    _run(_distance_kernel, *flat(rings1), *flat(rings2), poses1, poses2, out)
+    _run(_distance_kernel, *_flat_rings(rings1), *_flat_rings(rings2), poses1, poses2, out)
     return out
+
+
+@functools.cache
+def _ring_kernels():
+    """Two pieces of :func:`affine_plan_kernel`: a ring's moments and one Sutherland–Hodgman pass."""
+    import numba
+
+    @numba.njit(cache=True, nogil=True)
+    def ring_moments(xs, ys, n, ox, oy, out):  # pragma: no cover - compiled
+        # geometry.moments.points_moments: Green's-theorem sums about (ox, oy), added into out
+        a = sx = sy = sxx = syy = sxy = 0.0
+        x0, y0 = xs[n - 1] - ox, ys[n - 1] - oy
+        for i in range(n):
+            x1, y1 = xs[i] - ox, ys[i] - oy
+            cross = x0 * y1 - x1 * y0
+            a += cross
+            sx += (x0 + x1) * cross
+            sy += (y0 + y1) * cross
+            sxx += (x0 * x0 + x0 * x1 + x1 * x1) * cross
+            syy += (y0 * y0 + y0 * y1 + y1 * y1) * cross
+            sxy += (x0 * y1 + 2.0 * x0 * y0 + 2.0 * x1 * y1 + x1 * y0) * cross
+            x0, y0 = x1, y1
+        out[0] += a / 2.0
+        out[1] += sx / 6.0
+        out[2] += sy / 6.0
+        out[3] += sxx / 12.0
+        out[4] += syy / 12.0
+        out[5] += sxy / 24.0
+
+    @numba.njit(cache=True, nogil=True)
+    def clip(xs, ys, ds, n, ox_, oy_):  # pragma: no cover - compiled
+        # geometry.clipping._sutherland_hodgman, with the same rotation of the last edge's crossing to the end;
+        # -1 when the output would outgrow the buffers
+        out = 0
+        capacity = ox_.shape[0]
+        px, py, dp = xs[n - 1], ys[n - 1], ds[n - 1]
+        for i in range(n):
+            qx, qy, dq = xs[i], ys[i], ds[i]
+            if out + 2 > capacity:
+                return -1
+            if dp <= 0.0:
+                if dq <= 0.0:
+                    ox_[out], oy_[out] = qx, qy
+                    out += 1
+                    px, py, dp = qx, qy, dq
+                    continue
+                t = dp / (dp - dq)
+                ox_[out], oy_[out] = px + (qx - px) * t, py + (qy - py) * t
+                out += 1
+            elif dq <= 0.0:
+                t = dp / (dp - dq)
+                ox_[out], oy_[out] = px + (qx - px) * t, py + (qy - py) * t
+                ox_[out + 1], oy_[out + 1] = qx, qy
+                out += 2
+            px, py, dp = qx, qy, dq
+        if out > 0 and (ds[n - 1] <= 0.0) != (ds[0] <= 0.0):
+            fx, fy = ox_[0], oy_[0]
+            for i in range(out - 1):
+                ox_[i], oy_[i] = ox_[i + 1], oy_[i + 1]
+            ox_[out - 1], oy_[out - 1] = fx, fy
+        return out
+
+    return ring_moments, clip
+
+
+@functools.cache
+def _piece_kernels():
+    """Two more pieces of :func:`affine_plan_kernel`: which lines cut a part, and the moments of its piece."""
+    import numba
+
+    ring_moments, clip = _ring_kernels()
+
+    @numba.njit(cache=True, nogil=True)
+    def cuts_of(wx, wy, shell_end, cx, cy, radius, slack, keys, lo, hi, lines, cuts):  # pragma: no cover
+        # _AffineNode._piece: -1 when the region leaves nothing of the part, else the number of cutting lines
+        n_near = 0
+        for j in range(lo, hi):
+            key = keys[j]
+            d = lines[key, 0] * cx + lines[key, 1] * cy - lines[key, 2]
+            margin = radius + slack + 1e-12 * abs(lines[key, 2])
+            if d > margin:
+                return -1
+            if d >= -margin:
+                cuts[n_near] = key
+                n_near += 1
+        n_cuts = 0
+        for j in range(n_near):
+            key = cuts[j]
+            dmax, dmin = -math.inf, math.inf
+            for i in range(shell_end):
+                d = lines[key, 0] * wx[i] + lines[key, 1] * wy[i] - lines[key, 2]
+                dmax = max(dmax, d)
+                dmin = min(dmin, d)
+            if dmax > 0.0:
+                if dmin >= 0.0:
+                    return -1
+                cuts[n_cuts] = key
+                n_cuts += 1
+        return n_cuts
+
+    @numba.njit(cache=True, nogil=True)
+    def piece_moments(wx, wy, ring_start, cx, cy, cuts, n_cuts, lines, moments):  # pragma: no cover - compiled
+        # PartAtPose.clipped_moments: every ring clipped by the cuts in order, then central_moments' raw sums;
+        # False when a ring outgrew the buffers
+        longest = 0
+        for r in range(ring_start.shape[0] - 1):
+            longest = max(longest, ring_start[r + 1] - ring_start[r])
+        size = 2 * longest + 8
+        ax, ay, bx, by, dist = np.empty(size), np.empty(size), np.empty(size), np.empty(size), np.empty(size)
+        moments[:] = 0.0
+        for r in range(ring_start.shape[0] - 1):
+            count = ring_start[r + 1] - ring_start[r]
+            for i in range(count):
+                ax[i], ay[i] = wx[ring_start[r] + i], wy[ring_start[r] + i]
+            for j in range(n_cuts):
+                key = cuts[j]
+                for i in range(count):
+                    dist[i] = lines[key, 0] * ax[i] + lines[key, 1] * ay[i] - lines[key, 2]
+                count = clip(ax, ay, dist, count, bx, by)
+                if count < 0:
+                    return False
+                if count < 3:
+                    count = 0
+                    break
+                ax, bx = bx, ax
+                ay, by = by, ay
+            if count >= 3:
+                ring_moments(ax, ay, count, cx, cy, moments)
+        return True
+
+    return cuts_of, piece_moments
+
+
+@functools.cache
+def affine_plan_kernel():
+    """The compiled resultant of a field whose evaluation plan is affine leaves only
+    (:mod:`fieldassembly.physics.fields.compiled`): the arithmetic of ``_AffineNode.evaluate`` and
+    ``PartAtPose``, in the same order, one part at one pose. The caller holds stopping signals."""
+    import numba
+
+    cuts_of, piece_moments = _piece_kernels()
+
+    @numba.njit(cache=True, nogil=True)
+    def kernel(ring_x, ring_y, ring_start, floats, x, y, theta, laws, gains, key_start, keys, lines):  # pragma: no cover
+        cx_l, cy_l, jxx_l, jyy_l, jxy_l, area, radius, extent = (floats[0], floats[1], floats[2], floats[3],
+                                                                 floats[4], floats[5], floats[6], floats[7])
+        c, s = math.cos(theta), math.sin(theta)
+        cx, cy = c * cx_l - s * cy_l + x, s * cx_l + c * cy_l + y
+        cc, ss, cs = c * c, s * s, c * s
+        wjxx = cc * jxx_l - 2.0 * cs * jxy_l + ss * jyy_l
+        wjyy = ss * jxx_l + 2.0 * cs * jxy_l + cc * jyy_l
+        wjxy = cs * (jxx_l - jyy_l) + (cc - ss) * jxy_l
+        nv = ring_x.shape[0]
+        wx, wy = np.empty(nv), np.empty(nv)
+        for i in range(nv):
+            wx[i] = c * ring_x[i] - s * ring_y[i] + x
+            wy[i] = s * ring_x[i] + c * ring_y[i] + y
+        slack = 1e-12 * (abs(x) + abs(y) + extent)
+        cuts = np.empty(max(keys.shape[0], 1), dtype=np.int64)
+        moments = np.zeros(6)
+        fx_total = fy_total = t_total = 0.0
+        for leaf in range(laws.shape[0]):
+            gain = gains[leaf]
+            if gain == 0.0:
+                continue
+            a00, a01, a10, a11, b0, b1 = (laws[leaf, 0], laws[leaf, 1], laws[leaf, 2], laws[leaf, 3], laws[leaf, 4],
+                                          laws[leaf, 5])
+            n_cuts = cuts_of(wx, wy, ring_start[1], cx, cy, radius, slack, keys, key_start[leaf],
+                             key_start[leaf + 1], lines, cuts)
+            if n_cuts < 0:
+                continue
+            if n_cuts == 0:
+                fx = area * (a00 * cx + a01 * cy + b0)
+                fy = area * (a10 * cx + a11 * cy + b1)
+                torque = a10 * wjxx - a01 * wjyy + (a11 - a00) * wjxy
+            else:
+                if not piece_moments(wx, wy, ring_start, cx, cy, cuts, n_cuts, lines, moments):
+                    return math.nan, math.nan, math.nan
+                p_area = moments[0]
+                if p_area == 0.0:
+                    continue
+                rx, ry = moments[1] / p_area, moments[2] / p_area
+                pjxx = moments[3] - p_area * rx * rx
+                pjyy = moments[4] - p_area * ry * ry
+                pjxy = moments[5] - p_area * rx * ry
+                px, py = cx + rx, cy + ry
+                fx = p_area * (a00 * px + a01 * py + b0)
+                fy = p_area * (a10 * px + a11 * py + b1)
+                torque = (rx * fy - ry * fx) + a10 * pjxx - a01 * pjyy + (a11 - a00) * pjxy
+            fx_total += fx * gain
+            fy_total += fy * gain
+            t_total += torque * gain
+        return fx_total, fy_total, t_total
+
+    return kernel

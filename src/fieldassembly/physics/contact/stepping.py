@@ -18,7 +18,8 @@ from fieldassembly.interrupts import SignalLatch
 from fieldassembly.physics.contact.records import _CONTACT_COLUMNS, ContactPoint, ContactRun, _contact_points
 from fieldassembly.physics.contact.seated import SEAT_STEPS, SeatedTail, seated_tail
 from fieldassembly.physics.dynamics import STATE_SIZE
-from fieldassembly.physics.fields.base import Field, FieldSum, resultant_floats
+from fieldassembly.physics.fields.base import Field, FieldSum
+from fieldassembly.physics.fields.compiled import fast_resultant
 from fieldassembly.physics.fields.profiles import Profile
 
 __all__ = ["run_steps"]
@@ -119,6 +120,7 @@ class _Stepper:
 
     def __init__(self, engine, fld: Field, y0: np.ndarray, t0: float, t1: float, margin: float | None):
         self.engine, self.fld, self.margin = engine, fld, margin
+        self.resultant = fast_resultant(fld)
         self.settings = engine.settings
         self.count = count = engine.count
         self.field_end = _field_end(fld)
@@ -166,7 +168,7 @@ class _Stepper:
         for i, part in enumerate(self.engine.parts):
             c, s = cos(pth[i]), sin(pth[i])
             cx, cy = self.engine.centroid[i]
-            out.extend(resultant_floats(self.fld, part, px[i] - (c * cx - s * cy), py[i] - (s * cx + c * cy), pth[i], t))
+            out.extend(self.resultant(part, px[i] - (c * cx - s * cy), py[i] - (s * cx + c * cy), pth[i], t))
         return out
 
     def field_is_off(self, t: float) -> bool:

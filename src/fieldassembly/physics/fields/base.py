@@ -330,8 +330,13 @@ class FieldSum(Field):
 
     def boundaries(self) -> list[tuple[np.ndarray, float]]:
         out: list[tuple[np.ndarray, float]] = []
+        seen: list[tuple[float, float, float]] = []
         for f in self.fields:
             for normal, offset in f.boundaries():
-                if not any(np.allclose(normal, n2) and math.isclose(offset, o2) for n2, o2 in out):
+                nx, ny = float(normal[0]), float(normal[1])
+                # np.allclose on the normals (rtol 1e-5, atol 1e-8) and math.isclose on the offsets, in floats
+                if not any(abs(nx - mx) <= 1e-8 + 1e-5 * abs(mx) and abs(ny - my) <= 1e-8 + 1e-5 * abs(my)
+                           and math.isclose(offset, mo) for mx, my, mo in seen):
                     out.append((normal, offset))
+                    seen.append((nx, ny, offset))
         return out

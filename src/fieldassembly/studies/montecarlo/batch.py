@@ -38,7 +38,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import shapely
 
-from fieldassembly.assembly.execution import execute, final_contact_code
+from fieldassembly.assembly.execution import contact_gap, execute, final_contact_code
 from fieldassembly.assembly.judge import (
     FAILURE_CAUSES,
     NO_CONTACT,
@@ -54,7 +54,7 @@ from fieldassembly.assembly.problem import PAPER_LINE, ROLES, AssemblyProblem, D
 from fieldassembly.geometry.polygons import convex_decomposition
 from fieldassembly.physics import kernels
 from fieldassembly.physics.hybrid import handover_margin
-from fieldassembly.studies.montecarlo.handover import HANDOVER_SLOPS, frame_poses, locate_handover
+from fieldassembly.studies.montecarlo.handover import frame_poses, locate_handover
 from fieldassembly.studies.montecarlo.sampling import (
     TrialSet,
     actuated_plan,
@@ -261,9 +261,7 @@ class _Sweep:
         self.contact = problem.contact is not None
         self.handover = np.zeros(n, dtype=bool)
         self.margin = handover_margin(*(self.parts[r] for r in ROLES))
-        if self.contact:
-            slop = problem.contact.slop_fraction * min(p.radius for p in self.parts.values())
-            self.hand_gap = min(self.margin, HANDOVER_SLOPS * slop)
+        self.hand_gap = contact_gap(problem) if self.contact else None
         self.final_push = plan.final_push_index
         self.final_starts = {r: [np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n), np.zeros(n)] for r in ROLES}
         self.hand_time = np.zeros(n)

@@ -14,11 +14,14 @@ they can. :func:`locate_handover` finds that instant:
    distances (:func:`fieldassembly.physics.kernels.polygon_distances`) are taken, first at every
    :data:`HANDOVER_STRIDE`-th sample and then at the ends of the intervals still open.
 2. **Locate.** From the first interval not cleared of the margin, every interval not cleared of the
-   hand-over gap (:data:`HANDOVER_SLOPS` slops) is cut into :data:`REFINE` sub-intervals along the closed
+   hand-over gap (:func:`fieldassembly.assembly.execution.contact_gap`, the distance at which the
+   per-trial engine hands over too) is cut into :data:`REFINE` sub-intervals along the closed
    forms (the kinds' ``translation`` and ``angle_response`` at the sub-times), with exact distances at their
    ends and the same bound; sub-intervals still open are cut again, :data:`LEVELS` times in all. The
    trial hands over at the start of the first sub-interval that stays open: the distance is then at
-   least the gap on the whole closed-form path before it.
+   least the gap on the whole closed-form path before it. Where the distance falls to the gap within that
+   piece, bisection on the closed forms finds the instant to the last bit, and the per-trial engine starts
+   the contact engine there, at the distance where a trial it runs from the start hands over too.
 3. **Exits.** Where P1's kind says its closed form stops holding because of the other part
    (``FieldKind.closed_form_exits``: the seating dock holds only while P1 lies wholly inside the corridor
    and P2 wholly outside it), a trial that gets there before the located instant hands over at the sample
@@ -39,13 +42,10 @@ from fieldassembly.assembly.planning.kinds import Motion
 from fieldassembly.assembly.problem import ROLES, Role
 from fieldassembly.physics import kernels
 
-__all__ = ["Handover", "locate_handover", "HANDOVER_STRIDE", "HANDOVER_SLOPS", "REFINE", "LEVELS"]
+__all__ = ["Handover", "locate_handover", "HANDOVER_STRIDE", "REFINE", "LEVELS"]
 
 HANDOVER_STRIDE = 16
 """The coarse grid of the screen: exact polygon distances at every 16th sample first."""
-
-HANDOVER_SLOPS = 4.0
-"""The hand-over gap in collision slops: the contact engine takes over before the parts come this close."""
 
 REFINE = 8
 """Sub-intervals per interval at each level of the search."""
@@ -193,6 +193,30 @@ def _first_open_time(parts: dict, path: _Path, rows, t0, t1, d0, d1, gap: float,
     return first
 
 
+def _crossing(parts: dict, path: _Path, rows: np.ndarray, t0: np.ndarray, width: np.ndarray, gap: float) -> np.ndarray:
+    """Where the distance falls to ``gap`` in the open sub-interval ``[t0, t0 + width]`` of each trial, by bisection
+    on the closed forms to the last bit; ``t0`` where the distance at the interval's end is still above the gap.
+
+    The bisection aims a part in 1e-12 below the gap and returns the end at or below it, so that the per-trial
+    engine, which compares the same distance with the gap itself, starts the contact engine at once."""
+    def distance(t: np.ndarray) -> np.ndarray:
+        m = path.at(rows, t[:, None])
+        m1, m2 = m[Role.INSERTING], m[Role.INSERTED]
+        return distances(parts["inserting"], parts["inserted"], m1.c[:, 0], m1.th[:, 0], m2.c[:, 0], m2.th[:, 0])
+
+    gap = gap * (1.0 - 1e-12)
+    lo, hi = t0.copy(), t0 + width
+    inside = distance(hi) <= gap
+    for _ in range(64):
+        mid = 0.5 * (lo + hi)
+        if not (inside & (mid > lo) & (mid < hi)).any():
+            break
+        above = distance(mid) > gap
+        lo = np.where(inside & above, mid, lo)
+        hi = np.where(inside & ~above, mid, hi)
+    return np.where(inside, hi, t0)
+
+
 def locate_handover(parts: dict, samples: dict, stage: StagePlan, starts: dict, a: dict, rho: dict, margin: float,
                     gap: float, exit_context: dict) -> Handover:
     """Where each trial of a block hands over in the final push (see the module docstring).
@@ -238,6 +262,9 @@ def locate_handover(parts: dict, samples: dict, stage: StagePlan, starts: dict, 
         if first is not None:
             found = np.full(n, np.inf)
             np.minimum.at(found, rows, first)
+            crossed = np.flatnonzero(np.isfinite(found))
+            width = (m1.t[crossed, 1] - m1.t[crossed, 0]) / REFINE ** LEVELS
+            found[crossed] = _crossing(parts, _Path(stage, starts, a, rho), crossed, found[crossed], width, gap)
             # no open sub-interval before the first sample within the gap: hand over at that sample
             at_last = m1.t[rows_all, last]
             time = np.where(located, np.minimum(found, at_last), time)

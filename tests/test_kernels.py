@@ -22,7 +22,7 @@ from fieldassembly.geometry.polygons import convex_decomposition
 from fieldassembly.geometry.pose import Pose
 from fieldassembly.geometry.shapes import make_shape
 from fieldassembly.physics import closed_form as cf
-from fieldassembly.physics import kernels
+from fieldassembly.physics import kernels, polygon_kernels
 from fieldassembly.studies.montecarlo.batch import _hull_vertices, _line_bound
 
 ULPS = 4
@@ -196,7 +196,7 @@ def test_polygon_distances_agree_with_shapely(first, second):
     if second == "holed":
         poses2[:] = 0.0
         poses1[: k // 4, :2] = rng.uniform(1.05, 1.55, (k // 4, 2))    # inside the hole, apart from its edges
-    got = kernels.polygon_distances([p1.vertices_local, *p1.holes_local], [p2.vertices_local, *p2.holes_local],
+    got = polygon_kernels.polygon_distances([p1.vertices_local, *p1.holes_local], [p2.vertices_local, *p2.holes_local],
                                     poses1, poses2)
     want = np.array([p1.polygon_world(Pose(*a)).distance(p2.polygon_world(Pose(*b))) for a, b in zip(poses1, poses2)])
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * (p1.radius + p2.radius))

@@ -28,7 +28,7 @@ import signal
 import threading
 from typing import Iterator
 
-__all__ = ["SignalLatch", "deferred_signals", "signals_held", "STOPPING_SIGNALS", "request_stop", "check_stop",
+__all__ = ["SignalLatch", "deferred_signals", "signals_held", "run_held", "STOPPING_SIGNALS", "request_stop", "check_stop",
            "clear_stop"]
 
 STOPPING_SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
@@ -164,6 +164,14 @@ def deferred_signals() -> Iterator[SignalLatch]:
         if latch.pending is not None:
             latch.deliver()
         latch._restore()
+
+
+def run_held(factory, *args):
+    """Build (or fetch) a compiled kernel with ``factory`` and call it with ``args``, stopping signals held: numba
+    calls back into Python from C while it loads a kernel, where a KeyboardInterrupt would be lost
+    (:mod:`fieldassembly.physics.kernels`)."""
+    with deferred_signals():
+        return factory()(*args)
 
 
 def signals_held(func):

@@ -119,14 +119,14 @@ def gap_event(parts: Sequence[Part], margin: float):
     """An integrator event: the distance between parts 0 and 1 minus ``margin`` (falling, terminal).
 
     A cheap lower bound (centroid distance minus both radii) decides while the parts are far apart;
-    near each other the exact polygon distance (:func:`fieldassembly.physics.kernels.distance_function`, the
+    near each other the exact polygon distance (:func:`fieldassembly.physics.polygon_kernels.distance_function`, the
     batch engine's too) is used, which is continuous where the event can cross zero.
     """
-    from fieldassembly.physics import kernels
+    from fieldassembly.physics import polygon_kernels
 
     a, b = parts[0], parts[1]
     reach = a.radius + b.radius
-    distance = kernels.distance_function([a.vertices_local, *a.holes_local], [b.vertices_local, *b.holes_local])
+    distance = polygon_kernels.distance_function([a.vertices_local, *a.holes_local], [b.vertices_local, *b.holes_local])
     (ax, ay), (bx, by) = (float(v) for v in a.centroid), (float(v) for v in b.centroid)
 
     def frame(s: np.ndarray, cx: float, cy: float) -> tuple[float, float, float]:

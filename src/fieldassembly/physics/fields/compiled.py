@@ -6,7 +6,7 @@ field's evaluation plan in Python (module docstring of :mod:`fieldassembly.physi
 leaf of the plan is an affine law (radial, curl, push, dock; each with its profile and region lines),
 :func:`compile_plan` flattens it into arrays (the six coefficients of each law, the keys of its lines,
 the lines) and :meth:`CompiledPlan.evaluate` hands them, with the leaves' profile values at the time, to
-:func:`fieldassembly.physics.kernels.affine_plan_kernel`: the same tests and the same arithmetic in the
+:func:`fieldassembly.physics.polygon_kernels.affine_plan_kernel`: the same tests and the same arithmetic in the
 same order (the part placed, each line tried on the centroid's disk and then on the shell's vertices,
 straddling pieces clipped ring by ring by Sutherland–Hodgman and their moments summed by Green's
 theorem), so the two agree to rounding (``tests/test_fields.py``). A plan with any other leaf is not
@@ -26,7 +26,7 @@ import math
 import numpy as np
 
 from fieldassembly.interrupts import deferred_signals
-from fieldassembly.physics import kernels
+from fieldassembly.physics import polygon_kernels
 from fieldassembly.physics.fields.affine import _AffineNode
 from fieldassembly.physics.fields.base import Field, _SumNode, resultant_floats
 
@@ -68,7 +68,7 @@ class CompiledPlan:
                 self.lines)
         if self._kernel is None:
             with deferred_signals():
-                self._kernel = kernels.affine_plan_kernel()
+                self._kernel = polygon_kernels.affine_plan_kernel()
                 out = self._kernel(*args)
         else:
             out = self._kernel(*args)

@@ -11,7 +11,7 @@ they can. :func:`locate_handover` finds that instant:
    travel, so over the interval it stays above ``(d_a + d_b - L) / 2``, with ``d_a``, ``d_b`` lower bounds
    of the distance at its two ends. The bounds are first the cheap ones (centroid distance minus both
    radii); where an interval is not cleared of the hybrid engine's handover margin by them, exact polygon
-   distances (:func:`fieldassembly.physics.kernels.polygon_distances`) are taken, first at every
+   distances (:func:`fieldassembly.physics.polygon_kernels.polygon_distances`) are taken, first at every
    :data:`HANDOVER_STRIDE`-th sample and then at the ends of the intervals still open.
 2. **Locate.** From the first interval not cleared of the margin, every interval not cleared of the
    hand-over gap (:func:`fieldassembly.assembly.execution.contact_gap`, the distance at which the
@@ -40,7 +40,7 @@ import numpy as np
 from fieldassembly.assembly.planning import AssemblyPlan, StagePlan
 from fieldassembly.assembly.planning.kinds import Motion
 from fieldassembly.assembly.problem import ROLES, Role
-from fieldassembly.physics import kernels
+from fieldassembly.physics import polygon_kernels
 
 __all__ = ["Handover", "locate_handover", "HANDOVER_STRIDE", "REFINE", "LEVELS"]
 
@@ -82,7 +82,7 @@ def frame_poses(part, c: np.ndarray, th: np.ndarray) -> np.ndarray:
 
 def distances(part1, part2, c1: np.ndarray, th1: np.ndarray, c2: np.ndarray, th2: np.ndarray) -> np.ndarray:
     """Exact distances between the parts at centroid states (K, 2) and angles (K,)."""
-    return kernels.polygon_distances([part1.vertices_local, *part1.holes_local],
+    return polygon_kernels.polygon_distances([part1.vertices_local, *part1.holes_local],
                                      [part2.vertices_local, *part2.holes_local],
                                      frame_poses(part1, c1, th1), frame_poses(part2, c2, th2))
 

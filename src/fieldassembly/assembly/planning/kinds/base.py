@@ -304,8 +304,9 @@ class FieldKind(ABC):
 
     def angle_response(self, th0: np.ndarray, om0: np.ndarray, a: np.ndarray, rho: float, t: np.ndarray):
         """Angle and rate (N, M) at times ``t`` from ``(th0, om0)``: free decay (no torque, eq. 10)."""
-        d0, r0 = cf.decay_response(om0[:, None], a[:, None], t)
-        return th0[:, None] + d0, r0
+        t = np.asarray(t, dtype=float)
+        d0, r0 = kernels.decay_response(om0[:, None, None], a[:, None], np.broadcast_to(t, (len(a), t.shape[-1])))
+        return th0[:, None] + d0[..., 0], r0[..., 0]
 
     def samples(self, c0, v0, th0, om0, a, rho: float, duration: np.ndarray, count: int) -> Motion | None:
         """The motion at ``count`` samples over each trial's ``duration`` (N,); None without a closed form."""

@@ -25,7 +25,7 @@ from fieldassembly.physics.contact.pieces import convex_pieces
 from fieldassembly.physics.contact.records import classify_contact
 from fieldassembly.physics.contact.settings import ContactSettings
 from fieldassembly.physics.dynamics import state_from_pose
-from fieldassembly.physics.fields.affine import Push
+from fieldassembly.physics.fields.affine import Push, Radial
 from fieldassembly.physics.fields.profiles import Constant, FadeOut
 from fieldassembly.physics.fields.regions import HalfPlane
 from tests.conftest import random_star
@@ -785,3 +785,56 @@ def test_a_signal_inside_a_pymunk_callback_stops_the_run(monkeypatch, where):
     assert sent
     # the handlers are restored: the engine leaves no deferral behind
     assert signal.getsignal(signal.SIGINT) is previous
+
+
+def _energy_excess(run) -> list[tuple[float, float]]:
+    """Per step that ends in contact: the kinetic energy after it less the free motion's (the field's held wrench
+    and the exact damping over the step, from the state before it), and the free motion's."""
+    from fieldassembly.physics.contact.stepping import _decay_factors
+
+    steps = {int(s) for s in run.contact_table[:, 0]} if len(run.contact_table) else set()
+    out = []
+    for k in sorted(s - 1 for s in steps if 0 < s < len(run.times)):
+        h = run.times[k + 1] - run.times[k]
+        k_free = k_end = 0.0
+        for i, part in enumerate(run.parts):
+            s0, s1 = run.states[k, 6 * i:6 * i + 6], run.states[k + 1, 6 * i:6 * i + 6]
+            fx, fy, torque = run.wrenches[k, 3 * i:3 * i + 3]
+            d, phi1, _ = _decay_factors(run.damping / part.density * h)
+            vx, vy = s0[3] * d + fx / part.mass * h * phi1, s0[4] * d + fy / part.mass * h * phi1
+            om = s0[5] * d + torque / part.inertia * h * phi1
+            k_free += 0.5 * part.mass * (vx * vx + vy * vy) + 0.5 * part.inertia * om * om
+            k_end += 0.5 * part.mass * (s1[3] ** 2 + s1[4] ** 2) + 0.5 * part.inertia * s1[5] ** 2
+        out.append((k_end - k_free, k_free))
+    return out
+
+
+@pytest.mark.slow
+def test_no_contact_step_adds_energy_beyond_the_fields_work_with_damping():
+    """Issue 20, point 5: with a field and damping, 9 of 44 665 contact steps of these runs ended with up to 2.7e-6 more
+    kinetic energy than the field's work over the step allows, because the passive clamp acted only where the
+    contact's velocity change opposed the motion. Now it acts in every case: no step ends above the free motion's
+    energy (to 1e-12 relative). A bar pushed into a slot block under a fade-out push and a weak radial field, and two
+    squares, one pushed into the other."""
+    block = make_shape("slot_block", width=4, height=3, slot_width=1.2, slot_depth=1.5)
+    bar = make_shape("rectangle", width=3, height=1)
+    rng = np.random.default_rng(3)
+    checked = 0
+    runs = []
+    for e in (0.0, 0.5):
+        for mu in (0.0, 0.3, 1.0):
+            for k in (0.3, 1.0):
+                state = [-3.0, 1.5 + rng.uniform(-0.08, 0.08), rng.uniform(-0.05, 0.05), 0.3, 0.0, 0.0]
+                fld = Push(0.8, profile=FadeOut(tau=2.0)) + Radial(0.05, (0.5, 1.5))
+                runs.append(simulate_contact([bar], fld, state, k, 0.0, 15.0,
+                                             settings=ContactSettings(restitution=e, friction=mu),
+                                             static_parts=[(block, Pose(0, 0, 0))]))
+    for mu in (0.2, 1.0):
+        runs.append(simulate_contact([SQUARE, SQUARE], Push(0.5).within(HalfPlane((1.0, 0.0), 0.9)),
+                                     [0, 0, 0.1, 0.2, 0.0, 0.0, 1.6, 0.3, 0.0, 0.0, 0.0, 0.0], 0.3, 0.0, 10.0,
+                                     settings=ContactSettings(friction=mu)))
+    for run in runs:
+        for gain, k_free in _energy_excess(run):
+            assert gain <= 1e-12 * max(k_free, 1e-300), (gain, k_free)
+            checked += 1
+    assert checked > 10_000

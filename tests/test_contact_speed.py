@@ -66,20 +66,36 @@ def test_the_handover_is_located_a_few_slops_before_contact_and_never_later(name
 @pytest.mark.parametrize("name", ["peg_in_hole", "rectangle_pair"])
 def test_the_seated_pair_in_closed_form_equals_the_contact_engine(name, monkeypatch):
     """One flush trial run twice: with the seated pair finished in closed form, and stepped by the contact engine
-    to the end. The final poses agree to 1e-6 (measured: about 1e-8; the closed form's own bound is a hundredth
-    of the tolerance) and the verdict is the same."""
+    to the stage's end. At that end (a sample of the closed form) both parts' states agree to 1e-6 (measured: about
+    1e-8; the closed form's own bound is a hundredth of the tolerance). The closed form then follows the pair until
+    it has settled: at rest, P1 half the position tolerance past the seat and P2 pushed along by as much, the
+    dock's designed rest (issue 20, point 1), with the verdict unchanged."""
     problem, plan, trials = _flush(name, 1)
     fast = execute(trial_problem(problem, trials, 0), trial_plan(plan, problem, trials, 0))
-    runs = fast.stages[-1].trajectory.contact.runs
-    assert runs[-1].status == "seated"
-    assert len(runs[-1].times) < 0.6 * 330     # the contact engine stepped ~330 times to the end
+    traj = fast.stages[-1].trajectory
+    run = traj.contact.runs[-1]
+    assert run.status == "seated"
+    assert len(run.times) < 0.6 * 330     # the contact engine stepped ~330 times to the end
     monkeypatch.setattr(stepping, "SEAT_STEPS", 10 ** 9)
     slow = execute(trial_problem(problem, trials, 0), trial_plan(plan, problem, trials, 0))
-    assert slow.stages[-1].trajectory.contact.runs[-1].status == "duration"
-    for role in ROLES:
-        np.testing.assert_allclose(fast.final_poses[role].as_array(), slow.final_poses[role].as_array(), atol=1e-6)
-    assert fast.success == slow.success
-    assert fast.contact.to_dict()["pair"] == slow.contact.to_dict()["pair"]
+    slow_traj = slow.stages[-1].trajectory
+    assert slow_traj.contact.runs[-1].status == "duration"
+    end = slow_traj.times[-1]
+    at_end = int(np.flatnonzero(np.isclose(traj.times, end, rtol=0, atol=1e-9))[0])
+    for i in range(2):
+        np.testing.assert_allclose(traj.trajectories[i].states[at_end], slow_traj.trajectories[i].states[-1],
+                                   atol=1e-6)
+    assert fast.success and slow.success
+    # settled: what the pair would still move is below a hundredth of the tolerance, at the designed rest
+    tol = problem.tolerance.position
+    for i in range(2):
+        assert np.hypot(*traj.trajectories[i].states[-1][3:5]) * problem.inserting.density / problem.damping < 0.01 * tol
+    angle = plan.final_push.fields[plan.inserting_side].parameters["angle"]
+    n = np.array([np.cos(angle), np.sin(angle)])
+    for role, i in (("inserting", 0), ("inserted", 1)):
+        part, target = problem.part(role), plan.targets[role]
+        moved = traj.trajectories[i].states[-1][:2] - part.centroid_world(target)
+        assert float(moved @ n) == pytest.approx(0.5 * tol, abs=0.02 * tol)
 
 
 def test_a_pair_the_friction_cone_cannot_hold_is_stepped_on():

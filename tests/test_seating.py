@@ -71,11 +71,22 @@ def test_every_flush_example_is_a_seat_and_gets_a_dock(name):
     # critically damped at the gain 1 + b: k² = 4 rho beta (1 + b)
     beta = push.parameters["beta_dock"]
     assert problem.damping ** 2 == pytest.approx(4 * problem.inserting.density * beta * (1 + b), rel=1e-12)
-    # the dock's centre lies half the position tolerance past the seat, along the push
+    # the dock comes to rest with P1 half the position tolerance past the seat, along the push: the exact resultant of
+    # the stage's field on P1 there (the dock on P1's piece inside the corridor) vanishes, force and torque, while on
+    # the seat it presses P1 on along the push (issue 20, point 1: the rest point was 1e-4 to 4e-4 farther on, where
+    # the piece's centroid, not P1's, reached the dock's centre)
     n = np.array([math.cos(push.parameters["angle"]), math.sin(push.parameters["angle"])])
-    c_goal = problem.inserting.centroid_world(targets[Role.INSERTING])
-    np.testing.assert_allclose(push.parameters["dock_center"], c_goal + 0.5 * problem.tolerance.position * n,
-                               rtol=0, atol=1e-12)
+    late = float(np.max(stage.duration))
+    fld = stage.world_field()
+    target = targets[Role.INSERTING]
+    rest = Pose(target.x + 0.5 * problem.tolerance.position * n[0], target.y + 0.5 * problem.tolerance.position * n[1],
+                target.theta)
+    at_rest = fld.wrench(problem.inserting, rest, late)
+    on_seat = fld.wrench(problem.inserting, target, late)
+    press = float(on_seat.force_world @ n)
+    assert press > 0.0
+    assert np.hypot(*at_rest.force_world) <= 1e-9 * press
+    assert abs(at_rest.torque) <= 1e-9 * press * problem.inserting.radius
     # the corridor holds P1 at the start and keeps the clearance from P2
     corridor = shapely.union_all([shapely.Polygon(r) for r in push.parameters["corridor"]])
     start_poly = problem.inserting.polygon_world(start)

@@ -14,9 +14,10 @@ So the seating push is split in two (:func:`design_seating`):
    (``seating_budget``): a push gain up to ``1 + b`` stops P1 at least ``b d_p`` short of the seat.
 2. **Dock**: from ``t_dock``, when the coast left at the gain ``1 + b`` is below half that standoff, a
    static radial field (eq. 6) ``-beta_d (p - c*)`` acts inside P1's *corridor*, the area P1 sweeps from
-   the start of the push to the assembly pose (convex pieces; it meets P2 only on the seat). Its centre
-   ``c* = c_goal + delta n`` lies ``delta`` past the seat along the push direction ``n``. A part wholly
-   inside the corridor feels an ordinary radial field: no torque about its centroid (eq. 10), a centroid
+   the start of the push to the assembly pose (convex pieces, kept a clearance away from P2). Its centre
+   ``c*`` is the centroid of the piece of P1 inside the corridor when P1 is ``delta`` past the seat along
+   the push direction ``n`` (:func:`_dock_centre`), so that the dock's resultant and torque on P1 vanish
+   exactly there: that is the pair's rest. A part wholly inside the corridor feels an ordinary radial field: no torque about its centroid (eq. 10), a centroid
    that obeys ``rho x'' + k x' + beta_d (x - c*) = 0`` (eq. 8), and an equilibrium that does not depend
    on the gain. ``beta_d = k² / (4 rho (1 + b))`` makes it critically damped at the gain ``1 + b``, so no
    gain within the budget overshoots: P1 creeps onto the seat at a speed of about ``lambda delta``
@@ -24,9 +25,13 @@ So the seating push is split in two (:func:`design_seating`):
    ``beta_d A delta``. The dock also pulls a laterally offset P1 back onto its line (the vertical push's
    gain error), which a push cannot do.
 
-P2 needs no field: the press moves the pair together until P1 reaches ``c*``, so P2 is displaced by about
-``delta``, half the position tolerance (plus the contact's slop, which the execution keeps below a tenth of
-the tolerance), and its relative pose to P1 is the seat's.
+P2 needs no field: the press moves the pair together until P1 is ``delta`` past its assembly pose, so P2 is
+displaced by ``delta``, half the position tolerance, and its relative pose to P1 is the seat's. (With ``c*``
+placed ``delta`` past P1's own centroid instead, the piece's centroid, which lags P1's by half the band of P1
+beyond the corridor's end, reached it only 1e-4 to 4e-4 farther on: P2 came to rest up to 1.3 tolerances
+from its target.) Measured at rest (the execution follows a seated pair until it has settled,
+:mod:`fieldassembly.physics.contact.seated`): P1 4.96e-4 to 5.00e-4 past its assembly pose and P2 4.96e-4
+to 4.99e-4 past its target on dovetail, peg_in_hole, rectangle_pair and t_slot, for ``delta`` = 5e-4.
 
 The stage lasts ``t_dock`` plus the time the slowest case (push and dock gains ``1 - b``) takes to
 close its gap to ``delta``, plus one slow time constant for the contact transient to die out.
@@ -39,6 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
+import shapely.affinity
 from scipy import optimize
 
 from fieldassembly.errors import PlanningError
@@ -74,8 +80,7 @@ def corridor_clearance(inserting: Part, inserted: Part) -> float:
 
     While the exact engine runs (the parts farther apart than the margin) P1 is then wholly inside the
     corridor, and a P2 off its pose by less than the clearance wholly outside it; near the seat, the band
-    of P1 within the clearance of P2 feels no dock, which shifts the dock's resultant on P1 by a
-    fraction of the clearance (measured: below 3e-5 on the examples).
+    of P1 within the clearance of P2 feels no dock, which the dock's centre allows for (:func:`_dock_centre`).
     """
     return CLEARANCE_FRACTION * handover_margin(inserting, inserted)
 
@@ -237,7 +242,9 @@ def design_seating(p1: Part, start_polygon, p2_polygon, c_start, c_goal, directi
     t_dock = t_active + max(0.0, math.log(left / (0.5 * standoff)) / a) if left > 0.5 * standoff else t_active
 
     beta = k * k / (4.0 * rho * (1.0 + budget))
-    c_star = c_goal + press_depth * n
+    corridor = corridor_pieces(start_polygon, p2_polygon.buffer(clearance, join_style="mitre", mitre_limit=10.0),
+                               c_goal - c_start, n, lateral_pad, p1.radius)
+    c_star, press_force = _dock_centre(start_polygon, corridor, c_goal - c_start, press_depth * n, beta)
 
     # the slowest case: push and dock gains 1 - b, P1 taken at rest where the low push has got to
     low_reach = (1.0 - budget) * _push_travel(gamma, rho, k, tau)(t_dock)[0]
@@ -253,10 +260,30 @@ def design_seating(p1: Part, start_polygon, p2_polygon, c_start, c_goal, directi
     t_seat = _first_time(lambda t: u_nom(t) - near, 1.0 / slow_nom)
     arrival = abs(du_nom(t_seat))
 
-    corridor = corridor_pieces(start_polygon, p2_polygon.buffer(clearance, join_style="mitre", mitre_limit=10.0),
-                         c_goal - c_start, n, lateral_pad, p1.radius)
     return SeatingDesign(float(d_p), d, float(standoff), float(beta), c_star, float(t_dock), float(press_depth),
-                         float(beta * p1.area * press_depth), float(arrival), float(duration), corridor)
+                         float(press_force), float(arrival), float(duration), corridor)
+
+
+def _dock_centre(start_polygon, corridor, to_goal, press, beta: float) -> tuple[np.ndarray, float]:
+    """The dock's centre ``c*`` and its press on P1 at the seat.
+
+    The dock acts on the piece of P1 inside the corridor, which ends a clearance short of P2: a radial field
+    ``-beta (p - c*)`` on a piece with area ``S_R`` and centroid ``c_R`` has the resultant ``beta S_R (c* - c_R)``
+    and the torque ``(c_R - c) × F`` (eq. 6, docs/notes.md), both zero exactly where ``c_R = c*``. So ``c*`` is the
+    centroid of the piece when P1 is at its rest pose, ``press`` past the seat: the pair comes to rest there (P2
+    pushed along by ``press``). Moved on, the piece's centroid moves on (by at least half as much once P1's front
+    leaves the corridor), so the rest is stable. The press is the resultant along the push with P1 on the seat.
+    """
+    union = shapely.union_all([shapely.Polygon(r) for r in corridor])
+    rest = shapely.affinity.translate(start_polygon, *(np.asarray(to_goal) + np.asarray(press)))
+    piece = rest.intersection(union)
+    c_star = np.array(piece.centroid.coords[0], dtype=float)
+    seated = shapely.affinity.translate(start_polygon, *np.asarray(to_goal)).intersection(union)
+    n = np.asarray(press, dtype=float)
+    length = float(np.hypot(*n))
+    along = n / length if length > 0 else n
+    force = beta * seated.area * float(np.dot(c_star - np.array(seated.centroid.coords[0]), along))
+    return c_star, force
 
 
 def backoff_distance(p1_vertices: np.ndarray, p2_vertices: np.ndarray, direction, margin: float) -> float:

@@ -14,13 +14,15 @@ time, the two parts move as one rigid body under the field and the per-area damp
    resultants, torques taken about ``c_m``) is affine in the shift wherever no part crosses a region's line
    and smooth in the turn; ``Q(q) = Q0 + K q`` from forward differences of a slop (a slop over the radius
    in angle). The motion ``M q'' = -D q' + Q0 + K q`` is then a linear system, solved exactly by the
-   matrix exponential at :data:`SEAT_SAMPLES` times up to the run's end.
+   matrix exponential at :data:`SEAT_SAMPLES` times up to the run's end, or, where the pair is still moving
+   then, up to the time it has settled (the stage ends when the pair has settled: :func:`_settled_span`).
 3. **The checks, at every sample.** (a) The model: the exact generalized force (field resultants at the
    sample's poses, damping with the turned lever arms) against the model's, their difference ``r``
    bounded in its effect on any vertex over the rest of the run (``|r| T / (k S)``, ``|r_phi| T R /
    (k J)``) by ``drift``. (b) The contact: the wrench P2 needs from P1 to move with the pair lies in the
    cone of the contact points of the last step (their normals and the two edges of each friction cone,
-   non-negative least squares, residual at most :data:`CONE_RESIDUAL` of its size): contact forces can
+   non-negative least squares on forces and torques over the radius, residual at most :data:`CONE_RESIDUAL`
+   of its size): contact forces can
    only push, within friction. Either failing, the engine steps on.
 
 The tail is recorded as steps of the run (states, the exact field wrenches, and the last step's contact
@@ -35,7 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import nnls
 
-__all__ = ["SeatedTail", "seated_tail", "propagator", "SEAT_STEPS", "SEAT_SAMPLES", "CONE_RESIDUAL"]
+__all__ = ["SeatedTail", "seated_tail", "propagator", "SEAT_STEPS", "SEAT_SAMPLES", "CONE_RESIDUAL", "SETTLE_DOUBLINGS"]
 
 SEAT_STEPS = 8
 """Steps in contact, at a relative speed below the slop per time unit, before the closed form is tried."""
@@ -45,6 +47,9 @@ SEAT_SAMPLES = 12
 
 CONE_RESIDUAL = 1e-3
 """The largest share of P2's needed contact wrench the contact cone may leave unexplained."""
+
+SETTLE_DOUBLINGS = 8
+"""A pair still moving at the stage's end is followed for up to 2^8 times the rest of the stage, until it settles."""
 
 
 @dataclass(frozen=True)
@@ -144,13 +149,30 @@ class _Pair:
         return out, w
 
 
-def _cone(points: np.ndarray, normals: np.ndarray, center: np.ndarray, mu: float) -> np.ndarray:
-    """Wrenches on P2 (about ``center``) of unit forces at the contact points: the normal and two friction edges."""
+def _settled_span(system: np.ndarray, z0: np.ndarray, span: float, radius: float, drift: float) -> float:
+    """How long the closed form runs: ``span`` (to the stage's end) where the pair has settled by then, else the
+    first ``span × 2^j`` (j <= :data:`SETTLE_DOUBLINGS`) after which the model moves no vertex by more than ``drift``
+    over 64 times ``span``; ``span`` where none does. (A fixed horizon, not one that grows with the doublings: a
+    direction the field does not stiffen, the pair's turn about P1's centroid under a radial dock, may keep a
+    residual force of 1e-9 and creep by 1e-11 per time unit for ever.)"""
+    horizon = propagator(system, 64.0 * span)
+    for j in range(SETTLE_DOUBLINGS + 1):
+        length = span * 2.0 ** j
+        z = propagator(system, length) @ z0
+        later = horizon @ z
+        if math.hypot(later[0] - z[0], later[1] - z[1]) + radius * abs(later[2] - z[2]) <= drift:
+            return length
+    return span
+
+
+def _cone(points: np.ndarray, normals: np.ndarray, center: np.ndarray, mu: float, radius: float) -> np.ndarray:
+    """Wrenches on P2 (about ``center``) of unit forces at the contact points: the normal and two friction edges, the
+    torque over ``radius`` so that the three rows share a unit (the check is then the same at every length scale)."""
     columns = []
     for p, n in zip(points, normals):
         t = _perp(n)
         for f in (n, n + mu * t, n - mu * t):
-            columns.append([f[0], f[1], _cross(p - center, f)])
+            columns.append([f[0], f[1], _cross(p - center, f) / radius])
     return np.array(columns, dtype=float).T
 
 
@@ -194,20 +216,37 @@ def seated_tail(engine, wrench_at, t: float, t1: float, state: np.ndarray, conta
     system[3:6, 3:6] = -m_inv @ d0
     system[3:6, 6] = m_inv @ q0_force
     z0 = np.r_[q_zero, pair.V, pair.omega, 1.0]
-    span = t1 - t
-    times = t + span * np.arange(1, SEAT_SAMPLES + 1) / SEAT_SAMPLES
-    kS, kJ = pair.k * pair.area.sum(), pair.k * float(np.sum(pair.polar + pair.area *
-                                                               np.einsum("ij,ij->i", pair.r, pair.r)))
-    if kS <= 0.0 or kJ <= 0.0:
+    if pair.k * pair.area.sum() <= 0.0:
         return None
-    mu = float(engine.settings.friction)
+    base = [(t1 - t) / SEAT_SAMPLES] * SEAT_SAMPLES
+    span = _settled_span(system, z0, t1 - t, radius, drift)
+    if span > t1 - t:
+        # samples up to the stage's end, and as many again up to the settled end; where a check fails beyond the
+        # stage's end, the closed form still finishes the stage
+        tail = _sampled(pair, system, z0, wrench_at, t, base + [(span - (t1 - t)) / SEAT_SAMPLES] * SEAT_SAMPLES,
+                        t1, contacts, float(engine.settings.friction), radius, drift)
+        if tail is not None:
+            return tail
+    return _sampled(pair, system, z0, wrench_at, t, base, t1, contacts, float(engine.settings.friction), radius,
+                    drift)
+
+
+def _sampled(pair: _Pair, system: np.ndarray, z0: np.ndarray, wrench_at, t: float, steps: list, t1: float,
+             contacts: np.ndarray, mu: float, radius: float, drift: float) -> SeatedTail | None:
+    """The closed form at the ends of ``steps`` from ``t`` (the stage's end ``t1`` among them), each sample checked
+    (module docstring, step 3); None where a check fails."""
+    times = t + np.cumsum(steps)
+    times[SEAT_SAMPLES - 1] = t1
+    span = float(times[-1] - t)
+    kS = pair.k * pair.area.sum()
+    kJ = pair.k * float(np.sum(pair.polar + pair.area * np.einsum("ij,ij->i", pair.r, pair.r)))
     points0, normals0 = contacts[:, 1:3], contacts[:, 3:5]
-    states = np.empty((SEAT_SAMPLES, 12))
-    wrenches = np.empty((SEAT_SAMPLES, 6))
-    advance = propagator(system, span / SEAT_SAMPLES)     # equal sample intervals: one propagator
+    states = np.empty((len(times), 12))
+    wrenches = np.empty((len(times), 6))
+    advance = {h: propagator(system, h) for h in set(steps)}     # equal sample intervals: one propagator each
     z = z0
     for s, ts in enumerate(times):
-        z = advance @ z
+        z = advance[steps[s]] @ z
         q, qd = z[:3], z[3:6]
         qdd = system[3:6] @ z
         exact, w = pair.field_force(wrench_at, ts, q)
@@ -222,10 +261,10 @@ def seated_tail(engine, wrench_at, t: float, t1: float, state: np.ndarray, conta
         v2 = qd[:2] + qd[2] * _perp(levers[1])
         a2 = qdd[:2] + qdd[2] * _perp(levers[1]) - qd[2] ** 2 * levers[1]
         need = np.r_[pair.m[1] * a2 - w[3:5] + pair.k * pair.area[1] * v2,
-                     pair.inertia[1] * qdd[2] - w[5] + pair.k * pair.polar[1] * qd[2]]
+                     (pair.inertia[1] * qdd[2] - w[5] + pair.k * pair.polar[1] * qd[2]) / radius]
         points = pair.cm + q[:2] + (points0 - pair.cm) @ rot.T
         normals = normals0 @ rot.T
-        _, unexplained = nnls(_cone(points, normals, c2, mu), need)
+        _, unexplained = nnls(_cone(points, normals, c2, mu, radius), need)
         if unexplained > CONE_RESIDUAL * float(np.linalg.norm(need)) + 1e-300:
             return None
         for i, r in enumerate(levers):

@@ -87,25 +87,35 @@ def _keep_contacts_passive(velocities, free, mass, inertia, bodies) -> None:
 
     Contacts with e <= 1 are passive, but pymunk's sequential-impulse solver, with friction, can return
     a flat face impact at e = 1 with about 4e-4 more speed than it came in with. With ``u_free`` the
-    velocities the solver started from (after the field and damping) and ``du`` its change, the kinetic
-    energy is ``K(l) = K_free + l b + l² c`` along ``u_free + l du``; if ``K(1) > K_free`` and ``b < 0``,
-    ``l = -b / c`` brings it back to ``K_free`` exactly. Nothing changes otherwise.
+    velocities the solver started from (after the field and damping: the field's work over the step) and
+    ``du`` its change, the kinetic energy is ``K(l) = K_free + l b + l² c`` along ``u_free + l du``. If
+    ``K(1) > K_free``: where ``b < 0``, ``l = -b / c`` brings it back to ``K_free`` exactly, changing only
+    the contact's part; where ``b >= 0`` no share of ``du`` keeps the energy, and the velocities after the
+    step are scaled by ``sqrt(K_free / K(1))`` (a change of the order of the gain, about 1e-6 relative,
+    which keeps each contact's normal velocity non-negative). Nothing changes otherwise.
     """
-    b = c = 0.0
+    b = c = k_free = 0.0
     for i in range(len(bodies)):
         vx_free, vy_free, w_free = free[i][:3]
         dvx, dvy, dw = velocities[i][0] - vx_free, velocities[i][1] - vy_free, velocities[i][2] - w_free
         b += mass[i] * (vx_free * dvx + vy_free * dvy) + inertia[i] * w_free * dw
         c += 0.5 * (mass[i] * (dvx * dvx + dvy * dvy) + inertia[i] * dw * dw)
-    if b + c <= 0.0 or b >= 0.0:
+        k_free += 0.5 * (mass[i] * (vx_free * vx_free + vy_free * vy_free) + inertia[i] * w_free * w_free)
+    if b + c <= 0.0:
         return
-    scale = -b / c
-    for i, body in enumerate(bodies):
-        vx_free, vy_free, w_free = free[i][:3]
-        v = velocities[i]
-        v[0] = vx_free + scale * (v[0] - vx_free)
-        v[1] = vy_free + scale * (v[1] - vy_free)
-        v[2] = w_free + scale * (v[2] - w_free)
+    if b < 0.0:
+        scale = -b / c
+        for i in range(len(bodies)):
+            vx_free, vy_free, w_free = free[i][:3]
+            v = velocities[i]
+            v[0] = vx_free + scale * (v[0] - vx_free)
+            v[1] = vy_free + scale * (v[1] - vy_free)
+            v[2] = w_free + scale * (v[2] - w_free)
+    else:
+        shrink = math.sqrt(k_free / (k_free + b + c))
+        for v in velocities:
+            v[0], v[1], v[2] = shrink * v[0], shrink * v[1], shrink * v[2]
+    for v, body in zip(velocities, bodies):
         body.velocity = (v[0], v[1])
         body.angular_velocity = v[2]
 
@@ -348,32 +358,33 @@ class _Stepper:
         return True
 
     def _append(self, tail: SeatedTail, rows: np.ndarray) -> None:
-        """Record the closed-form tail as steps, with the last step's contact points carried along by P2."""
+        """Record the closed-form tail as steps, each with the last step's contact points carried along by P2."""
         engine = self.engine
         before = np.frombuffer(self.states, dtype=float)[-STATE_SIZE * self.count:].copy()
         # each recorded step holds the field's wrench at its start: now, then at every sample but the last
         self.wrench_rows.extend(self.wrench_at(self.t, self.xs, self.ys, self.ths))
         for k in range(len(tail.times) - 1):
             self.wrench_rows.extend(tail.wrenches[k])
+        px, py = rows[:, 1] - before[STATE_SIZE], rows[:, 2] - before[STATE_SIZE + 1]
         for k, t in enumerate(tail.times):
             self.times.append(float(t))
-            self.states.extend(tail.states[k])
+            state = tail.states[k]
+            self.states.extend(state)
+            turn = float(state[STATE_SIZE + 2] - before[STATE_SIZE + 2])
+            c, s = math.cos(turn), math.sin(turn)
+            moved = rows.copy()
+            moved[:, 0] = len(self.times) - 1
+            moved[:, 1] = state[STATE_SIZE] + c * px - s * py
+            moved[:, 2] = state[STATE_SIZE + 1] + s * px + c * py
+            moved[:, 3] = c * rows[:, 3] - s * rows[:, 4]
+            moved[:, 4] = s * rows[:, 3] + c * rows[:, 4]
+            engine.contacts.extend(moved.ravel())
         self.n += len(tail.times)
         self.t = float(tail.times[-1])
         last = tail.states[-1]
         for i in range(self.count):
             (self.xs[i], self.ys[i], self.ths[i], self.vxs[i], self.vys[i],
              self.ws[i]) = (float(v) for v in last[STATE_SIZE * i:STATE_SIZE * (i + 1)])
-        turn = float(last[STATE_SIZE + 2] - before[STATE_SIZE + 2])
-        c, s = math.cos(turn), math.sin(turn)
-        moved = rows.copy()
-        moved[:, 0] = len(self.times) - 1
-        px, py = rows[:, 1] - before[STATE_SIZE], rows[:, 2] - before[STATE_SIZE + 1]
-        moved[:, 1] = last[STATE_SIZE] + c * px - s * py
-        moved[:, 2] = last[STATE_SIZE + 1] + s * px + c * py
-        moved[:, 3] = c * rows[:, 3] - s * rows[:, 4]
-        moved[:, 4] = s * rows[:, 3] + c * rows[:, 4]
-        engine.contacts.extend(moved.ravel())
 
     def result(self, status: str) -> ContactRun:
         engine, count = self.engine, self.count

@@ -594,7 +594,7 @@ def _force_closure(theta: float, mu: float) -> bool:
 
 
 def _swing_into_wall(theta: float, mu: float, omega: float = 0.3, duration: float = 0.4,
-                     step_scale: float = 1.0):
+                     step_scale: float = 1.0, iterations: int = ContactSettings().iterations):
     """Whitney's last step before two-point contact, from the instant of impact.
 
     The peg rests with its lower side on the mouth corner B and swings about B at ``omega`` (rad per
@@ -615,7 +615,7 @@ def _swing_into_wall(theta: float, mu: float, omega: float = 0.3, duration: floa
     lever = state[:2] - MOUTH_CORNER_B
     state[3:6] = [-omega * lever[1], omega * lever[0], omega]   # rotation about B
     return simulate_contact([peg], Push(1.0, 0.0), state, 0.3, 0.0, duration,
-                            settings=ContactSettings(friction=mu, step_scale=step_scale),
+                            settings=ContactSettings(friction=mu, step_scale=step_scale, iterations=iterations),
                             static_parts=[(block, Pose(0, 0, 0))])
 
 
@@ -838,3 +838,89 @@ def test_no_contact_step_adds_energy_beyond_the_fields_work_with_damping():
             assert gain <= 1e-12 * max(k_free, 1e-300), (gain, k_free)
             checked += 1
     assert checked > 10_000
+
+
+def _sat_depth(a: np.ndarray, b: np.ndarray) -> float:
+    """Penetration depth of two convex polygons: the least overlap of their projections on the edge normals
+    (separating-axis theorem; 0 where an axis separates them)."""
+    best = math.inf
+    for poly in (a, b):
+        for i in range(len(poly)):
+            e = poly[(i + 1) % len(poly)] - poly[i]
+            n = np.array([e[1], -e[0]]) / math.hypot(*e)
+            pa, pb = a @ n, b @ n
+            overlap = min(pa.max(), pb.max()) - max(pa.min(), pb.min())
+            if overlap <= 0.0:
+                return 0.0
+            best = min(best, overlap)
+    return best
+
+
+def test_the_judged_depth_is_the_geometric_overlap_after_the_step():
+    """Issue 20, point 4: the depth the judge reads was pymunk's contact distance, found before the step's solve (a bar
+    rocking onto its long face reported 1.06 slop where the overlap was 0.77). It is now the overlap of the poses
+    after the step: equal to the separating-axis depth of the convex pieces at every recorded step in contact,
+    computed here independently, and below the pre-solve figure (measured: 0.17 against 0.42 slop)."""
+    wall = Part([[0, 0], [2, 0], [2, 6], [0, 6]])
+    bar = make_shape("rectangle", width=3, height=1)
+    state = [-2.2, 3.0, math.pi / 2 + 0.05, 0.5, 0.0, 0.0]     # standing, tilted, moving into the wall's face
+    run = simulate_contact([bar], Push(1.0), state, 0.3, 0.0, 12.0, settings=ContactSettings(friction=0.3),
+                           static_parts=[(wall, Pose(0, 0, 0))])
+    steps = sorted({int(s) for s in run.contact_table[:, 0]})
+    walls = [np.asarray(p, dtype=float) for p in convex_pieces(wall)]
+
+    def placed(piece, s):
+        c, sn = math.cos(s[2]), math.sin(s[2])
+        return (np.asarray(piece, dtype=float) - bar.centroid) @ np.array([[c, sn], [-sn, c]]) + s[:2]
+
+    overlap = max(_sat_depth(placed(p, run.states[k]), w) for k in steps for p in convex_pieces(bar) for w in walls)
+    assert len(steps) > 100 and overlap > 0.05 * run.slop
+    assert run.max_penetration == pytest.approx(overlap, rel=1e-9)
+    assert run.contact_table[:, 6].max() > 1.5 * run.max_penetration
+
+
+
+@pytest.mark.slow
+def test_wedging_outcomes_and_poses_do_not_move_with_twice_the_iterations_or_half_the_step():
+    """Issue 20, point 2: the solver's iterations (100; pymunk's own default is 10) and the contact step are
+    converged on Whitney's grid. Ten cells of the grid (wedged and slid in, on both sides of the boundary), each run
+    with the defaults, with twice the iterations and with half the step, end with the same outcome; a wedged peg
+    ends at the same pose to a tenth of the slop (measured: within 9e-6, 0.06 slop). A sliding peg is a motion in
+    progress whose two-point friction the sequential-impulse solver does not converge in iterations: after the
+    grid's 0.4 time units its position moves by up to 2e-3 between 100 and 200 iterations (6.7e-4 between 400 and
+    800), which docs/contact.md reports; its outcome does not change."""
+    cells = [(0.10, 0.4), (0.10, 1.2), (0.12, 0.2), (0.16, 0.6), (0.20, 0.4), (0.20, 1.0), (0.25, 0.8), (0.30, 0.2),
+             (0.30, 0.6), (0.35, 1.5)]
+    iterations = ContactSettings().iterations
+    assert iterations == 100
+    outcomes = []
+    for theta, mu in cells:
+        runs = [_swing_into_wall(theta, mu), _swing_into_wall(theta, mu, iterations=2 * iterations),
+                _swing_into_wall(theta, mu, step_scale=0.5)]
+        kinds = [_wedge_outcome(run) for run in runs]
+        assert kinds[0] == kinds[1] == kinds[2], (theta, mu, kinds)
+        outcomes.append(kinds[0])
+        if kinds[0] == "wedged":
+            for other in runs[1:]:
+                np.testing.assert_allclose(other.final_state[:3], runs[0].final_state[:3], atol=0.1 * runs[0].slop)
+    assert outcomes.count("wedged") >= 4 and outcomes.count("slid in") >= 4
+
+
+@pytest.mark.slow
+def test_a_predicted_jam_holds_for_twenty_time_units():
+    """Issue 20, point 2: where the quasi-static analysis of ``test_two_point_contact_of_a_peg_in_a_slot`` says the push
+    cannot slide the peg in and the contacts can hold it, the peg stays put for 20 time units, not 1.5 (an outside
+    check found a jam of another peg creeping at 1-3e-3 per time unit under pymunk's 10 iterations). Here it holds
+    at 10 iterations too (measured: the 1e-3 start gap closes, then nothing moves)."""
+    peg = make_shape("rectangle", width=PEG_L, height=PEG_D)
+    block = make_shape("slot_block", width=4, height=BLOCK_H, slot_width=SLOT_D, slot_depth=SLOT_DEPTH)
+    push = np.array([peg.area, 0.0])
+    for theta, mu in ((0.24, 0.8), (0.28, 0.6), (0.32, 0.4)):
+        assert _jams(peg, theta, mu, push)
+        pose, _ = _two_point_pose(theta)
+        start = Pose(pose.x - 1e-3, pose.y, pose.theta)
+        run = simulate_contact([peg], Push(1.0, 0.0), state_from_pose(peg, start), 0.3, 0.0, 20.0,
+                               settings=ContactSettings(friction=mu), static_parts=[(block, Pose(0, 0, 0))])
+        assert run.final_state[0] - run.states[0, 0] < 2e-3
+        assert abs(run.final_state[2] - theta) < 1e-3
+        assert classify_contact(run).kind == "stuck"

@@ -153,6 +153,7 @@ class _Engine:
         self.centroid = [tuple(float(c) for c in p.centroid) for p in parts]
         self.space = space = pymunk.Space()
         space.collision_slop = self.slop
+        space.iterations = settings.iterations
         space.damping = 1.0
         space.gravity = (0.0, 0.0)
         self.bodies: list[pymunk.Body] = []
@@ -189,6 +190,25 @@ class _Engine:
         self._static_geoms = [part.polygon_world(pose) for part, pose in statics]
         for g in self._static_geoms:
             shapely.prepare(g)
+        self._dynamic_shapes = [sh for sh in self.owner if self.owner[sh] < self.count]
+
+    def overlap_depth(self) -> float:
+        """The deepest geometric overlap of two parts (or a part and an obstacle) at the bodies' current poses.
+
+        Chipmunk's own collision of the convex pieces (``Space.shape_query``: its contact points' distances,
+        negative where they overlap), on the poses after a step and its position correction: the depth the judge
+        reads (issue 20, point 4; pymunk's contact points report the overlap found before the step's solve).
+        """
+        for body in self.bodies:
+            self.space.reindex_shapes_for_body(body)
+        deepest = 0.0
+        for shape in self._dynamic_shapes:
+            mine = self.owner[shape]
+            for info in self.space.shape_query(shape):
+                if self.owner.get(info.shape, mine) != mine:
+                    for point in info.contact_point_set.points:
+                        deepest = max(deepest, -point.distance)
+        return deepest
 
     @staticmethod
     def _shapes(body, part: Part, first: bool, mu: float, e: float) -> list[pymunk.Poly]:

@@ -90,9 +90,11 @@ class ContactRun:
     first_contact_time : float or None
         End time of the first step that found a contact.
     max_penetration : float
-        Largest contact depth over the run (length); 0 without contact.
+        Largest geometric overlap of the parts at the end of a step in contact, after the solver's correction
+        (length; 0 without contact; :meth:`~fieldassembly.physics.contact.engine._Engine.overlap_depth`). The
+        contact points' own ``depth`` is the overlap pymunk found before the step's solve.
     status : str
-        Why the run stopped: ``"duration"`` (reached ``t_end``), ``"separated"`` or ``"settled"``.
+        Why the run stopped: ``"duration"`` (reached ``t_end``), ``"separated"``, ``"settled"`` or ``"seated"``.
     final_contact : tuple of ContactPoint
         The contacts found by the last step.
     damping : float

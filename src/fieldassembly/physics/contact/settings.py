@@ -41,6 +41,9 @@ class ContactSettings:
     max_steps : int
         Hard budget of engine steps, >= 1; reaching it before the run ends raises
         :class:`~fieldassembly.errors.SimulationError`. Default 1 000 000.
+    iterations : int
+        Iterations of pymunk's sequential-impulse solver per step, 1 to 1000. Default 100 (pymunk's own is 10,
+        under which a jam the quasi-static analysis holds creeps and lets go: docs/contact.md).
 
     Raises
     ------
@@ -59,6 +62,7 @@ class ContactSettings:
     step: float | None = None
     step_scale: float = 1.0
     max_steps: int = 1_000_000
+    iterations: int = 100
 
     BOUNDS: ClassVar[dict[str, Bound]] = {
         "restitution": Bound(float, 0.0, 1.0),
@@ -67,6 +71,7 @@ class ContactSettings:
         "step": Bound(float, 0.0, low_open=True, optional=True),
         "step_scale": Bound(float, 0.0, 1.0, low_open=True),
         "max_steps": Bound(int, 1),
+        "iterations": Bound(int, 1, 1000),
     }
     """The range of each setting (the scenario's ``contact`` section is built from it)."""
 

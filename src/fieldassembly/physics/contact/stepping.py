@@ -166,6 +166,7 @@ class _Stepper:
         self.step_rows = (0, 0)
         self.growth = _GROWTH_FREE
         self.seated_steps = 0
+        self.deepest = 0.0
         self.seat_wait = 0
         self.seat_backoff = SEAT_STEPS
 
@@ -398,7 +399,7 @@ class _Stepper:
         final: tuple[ContactPoint, ...] = ()
         if len(table):
             first = float(times_arr[int(table[0, 0])])
-            max_depth = max(0.0, float(table[:, 6].max()))
+            max_depth = self.deepest
             last_step = len(times_arr) - 1
             final = _contact_points(table[table[:, 0] == last_step], times_arr)
         for arr in (times_arr, states_arr, wrench_arr, table):
@@ -433,6 +434,8 @@ def run_steps(engine, fld: Field, y0: np.ndarray, t0: float, t1: float, margin: 
         run.t = t_stop if h == remaining else run.t + h
         run.h_prev = h
         in_contact, step_travel = run.finish_step(h, free)
+        if in_contact:
+            run.deepest = max(run.deepest, engine.overlap_depth())
         if run.separated(in_contact, step_travel):
             status = "separated"
             break

@@ -35,8 +35,15 @@ Sections
     500 trials, the first chunk untimed), closed loop and open loop, gain errors 5 % and sensing 2e-4.
 ``contact``
     Monte Carlo trials with contact: every flush example, gaussian push-gain error 2 %, in-process
-    ``run_batch`` (one worker); trials/s for all of them and per example, and the resultant's time per
-    call on their calls (recorded from the first trial of each example, replayed as above).
+    ``run_batch`` (one worker, one untimed trial per example first); trials/s for all of them and per example,
+    and the resultant's time per call on their calls (recorded from the first trial of each example, replayed as
+    above).
+``default``
+    The default example as a user runs it: contact on (never reached), the default Monte Carlo spec, open and
+    closed loop, chunks of 500 on one worker, the first chunk untimed.
+
+Every section loads the compiled kernels first where the checkout has them (``kernels.load``, as a Monte Carlo
+run does), so that neither checkout pays their load inside a timed loop.
 
 Adding a section: write ``section_NAME(options) -> list[Figure]`` (it runs inside the measured
 checkout, so it may use only the API both checkouts have) and add it to ``SECTIONS``.
@@ -93,6 +100,18 @@ def _per_call(fn, calls: int, repeat: int = 3) -> tuple[float, float]:
         w1, c1 = _clock()
         best_wall, best_cpu = min(best_wall, (w1 - w0) / calls), min(best_cpu, (c1 - c0) / calls)
     return best_wall, best_cpu
+
+
+def _warm() -> None:
+    """Load the compiled kernels where the checkout has them (a Monte Carlo run does before its trials; the first
+    call in a fresh process would otherwise pay their load, or their compilation, inside the timed loop)."""
+    try:
+        from fieldassembly.physics import kernels
+    except ImportError:
+        return
+    load = getattr(kernels, "load", None)
+    if load is not None:
+        load()
 
 
 def _example(name: str):
@@ -248,9 +267,11 @@ def _contact_trials(name: str, trials: int):
 def section_contact(options) -> list[Figure]:
     from fieldassembly.studies.montecarlo.batch import run_batch
 
+    _warm()
     out, total_wall, total_cpu = [], 0.0, 0.0
     for name in FLUSH:
         problem, plan, batch = _contact_trials(name, options.trials)
+        run_batch(problem, plan, _contact_trials(name, 1)[2])     # untimed: the example's first trial
         w0, c0 = _clock()
         run_batch(problem, plan, batch)
         w1, c1 = _clock()
@@ -278,9 +299,9 @@ def section_batch(options) -> list[Figure]:
     size (500), every gain error 5 % and sensing 2e-4 (the closed-loop acceptance of issue 18); the first chunk of
     each run warms the caches (and any compiled kernel) and is not timed."""
     from fieldassembly.assembly.planning.policy import FeedbackSettings, SensingModel
-    from fieldassembly.studies.montecarlo.batch import run_batch
-    from fieldassembly.studies.montecarlo.sampling import ErrorModel, MonteCarloSpec, draw_trials
+    from fieldassembly.studies.montecarlo.sampling import ErrorModel, MonteCarloSpec
 
+    _warm()
     chunk, out = 500, []
     for name in options.batch_examples.split(","):
         problem, plan = _example(name)
@@ -289,20 +310,48 @@ def section_batch(options) -> list[Figure]:
                               radial_error=ErrorModel(0.05), curl_error=ErrorModel(0.05), push_error=ErrorModel(0.05))
         for label, feedback in (("closed", FeedbackSettings(sensing=SensingModel("gaussian", 2e-4, 2e-4))),
                                 ("open", None)):
-            chunks = [draw_trials(problem, plan, spec, a, a + chunk) for a in range(0, spec.trials, chunk)]
-            run_batch(problem, plan, chunks[0], feedback=feedback, seed=spec.seed)
-            w0, c0 = _clock()
-            for trials in chunks[1:]:
-                run_batch(problem, plan, trials, feedback=feedback, seed=spec.seed)
-            w1, c1 = _clock()
-            n = chunk * options.chunks
-            out.append(Figure("batch", f"{name}, {label} loop, contact off", "trials/s", n / (w1 - w0), n / (c1 - c0),
-                              rate=True))
+            out.append(_chunked("batch", f"{name}, {label} loop, contact off", problem, plan, spec, chunk, feedback))
+    return out
+
+
+def _chunked(section: str, name: str, problem, plan, spec, chunk: int, feedback) -> Figure:
+    """Trials/s of ``run_batch`` over the spec's chunks, the first untimed."""
+    from fieldassembly.studies.montecarlo.batch import run_batch
+    from fieldassembly.studies.montecarlo.sampling import draw_trials
+
+    chunks = [draw_trials(problem, plan, spec, a, a + chunk) for a in range(0, spec.trials, chunk)]
+    run_batch(problem, plan, chunks[0], feedback=feedback, seed=spec.seed)
+    w0, c0 = _clock()
+    for trials in chunks[1:]:
+        run_batch(problem, plan, trials, feedback=feedback, seed=spec.seed)
+    w1, c1 = _clock()
+    n = chunk * (len(chunks) - 1)
+    return Figure(section, name, "trials/s", n / (w1 - w0), n / (c1 - c0), rate=True)
+
+
+def section_default(options) -> list[Figure]:
+    """The default example as a user runs it (acceptance 1 of issue 19): contact on but never reached, the default
+    Monte Carlo spec (uniform initial positions, every error zero), open and closed loop (the example's feedback
+    section), in chunks of 500 on one worker, the first chunk untimed."""
+    from fieldassembly.io.scenario import DEFAULT_EXAMPLE, load_example
+    from fieldassembly.studies.montecarlo.sampling import MonteCarloSpec
+
+    _warm()
+    scenario = load_example(DEFAULT_EXAMPLE)
+    problem, plan = _example(DEFAULT_EXAMPLE)
+    feedback = getattr(scenario, "feedback_settings", lambda: None)()
+    chunk, out = 500, []
+    spec = MonteCarloSpec(trials=chunk * (options.chunks + 1), seed=2026)
+    for label, fb in (("open", None), ("closed", feedback)):
+        if label == "closed" and fb is None:
+            continue
+        out.append(_chunked("default", f"{DEFAULT_EXAMPLE}, {label} loop, contact on, default spec", problem, plan,
+                            spec, chunk, fb))
     return out
 
 
 SECTIONS = {"resultant": section_resultant, "execute": section_execute, "contact": section_contact,
-            "batch": section_batch}
+            "batch": section_batch, "default": section_default}
 
 
 def _worker(options) -> None:

@@ -698,9 +698,9 @@ def test_whitney_wedging_region_is_reproduced():
     opposing two-point contact short of the bottom; slid in, moving in or at the bottom). Cells within
     10 % of the boundary (|mu/mu* - 1| <= 0.1) are left out. A cell agrees when the peg wedges where
     predicted, or slides in where not predicted; "other" disagrees either way. At least 95 % of the
-    others must agree (measured: 46 of 47; the miss is tilt 0.35, mu 0.4, 15 % below mu*, where the
-    push alone holds the peg: jammed, not wedged, its normal impulses at A and B in the ratio 0.82,
-    not D/d). Where a wedge is predicted and found, it is a squeeze along AB: the normal impulses stand
+    others must agree (measured: 45 of 47 at 100 solver iterations; the misses are tilts 0.30 and 0.35 at mu
+    0.4, 15-18 % below mu*, where the push alone holds the peg: jammed, not wedged, its normal impulses at A
+    and B in the ratio 0.82-0.84, not D/d). Where a wedge is predicted and found, it is a squeeze along AB: the normal impulses stand
     in the ratio D/d (see the test above), and the peg keeps the impact's tilt.
     """
     tilts = (0.10, 0.12, 0.16, 0.20, 0.25, 0.30, 0.35)

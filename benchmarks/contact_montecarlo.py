@@ -40,6 +40,7 @@ from fieldassembly.app.jobs.common import scenario_uncertainty
 from fieldassembly.app.jobs.montecarlo import prepare_montecarlo, run_montecarlo
 from fieldassembly.assembly.planning import plan_assembly
 from fieldassembly.io.scenario import DEFAULT_EXAMPLE, load_example
+from fieldassembly.physics import kernels
 from fieldassembly.studies.montecarlo.batch import run_batch
 from fieldassembly.studies.montecarlo.runner import wilson_interval
 from fieldassembly.studies.montecarlo.sampling import ErrorModel, MonteCarloSpec, draw_trials
@@ -64,6 +65,7 @@ def _run(name: str, spec: MonteCarloSpec, workers: int):
 
 
 def _profile_split(name: str, trials: int, seed: int) -> None:
+    kernels.load()      # as a Monte Carlo run does before its trials: their load is not a trial's cost
     scenario = load_example(name)
     problem = scenario.to_problem()
     plan = plan_assembly(problem, scenario.planner_settings())

@@ -178,7 +178,8 @@ class FeedbackSummary:
 @dataclass(frozen=True, eq=False)
 class StageResult:
     """One simulated stage: its trajectory, the end poses and velocities, and the stage that was run (``stage``:
-    the plan's, or a closed loop's correction, ``correction`` True)."""
+    the plan's, or a closed loop's correction, ``correction`` True). ``duration`` is how long it ran on its clock:
+    the plan's, or longer where a seated pair was followed until it had settled."""
 
     name: str
     duration: float
@@ -512,7 +513,10 @@ class _StageRunner:
         end_states = [t.final_state for t in traj.trajectories]
         self.poses = {r: pose_from_state(problem.part(r), s) for r, s in zip(ROLES, end_states)}
         self.velocities = {r: s[3:].copy() for r, s in zip(ROLES, end_states)}
-        self.results.append(StageResult(stage.name, float(stage.duration), traj, dict(self.poses),
+        # a seated pair still moving at the planned end is followed until it has settled (contact/seated.py): the
+        # stage lasts until its trajectory ends
+        duration = max(float(stage.duration), float(traj.times[-1]))
+        self.results.append(StageResult(stage.name, duration, traj, dict(self.poses),
                                         {r: v.copy() for r, v in self.velocities.items()}, tuple(found),
                                         stage.kind == StageKind.CORRECTION,
                                         {k: float(np.asarray(v).reshape(-1)[0]) for k, v in stage.magnitudes.items()},

@@ -166,14 +166,14 @@ def _settled_span(system: np.ndarray, z0: np.ndarray, span: float, radius: float
 
 
 def _cone(points: np.ndarray, normals: np.ndarray, center: np.ndarray, mu: float, radius: float) -> np.ndarray:
-    """Wrenches on P2 (about ``center``) of unit forces at the contact points: the normal and two friction edges, the
-    torque over ``radius`` so that the three rows share a unit (the check is then the same at every length scale)."""
-    columns = []
-    for p, n in zip(points, normals):
-        t = _perp(n)
-        for f in (n, n + mu * t, n - mu * t):
-            columns.append([f[0], f[1], _cross(p - center, f) / radius])
-    return np.array(columns, dtype=float).T
+    """Wrenches on P2 (about ``center``) of unit forces at the contact points: the normals, then the two friction
+    edges of each; the torque over ``radius`` so that the three rows share a unit (the check is then the same at
+    every length scale)."""
+    tangents = np.stack([-normals[:, 1], normals[:, 0]], axis=1)
+    forces = np.concatenate([normals, normals + mu * tangents, normals - mu * tangents])
+    levers = np.concatenate([points, points, points]) - center
+    torques = (levers[:, 0] * forces[:, 1] - levers[:, 1] * forces[:, 0]) / radius
+    return np.vstack([forces[:, 0], forces[:, 1], torques])
 
 
 def seated_tail(engine, wrench_at, t: float, t1: float, state: np.ndarray, contacts: np.ndarray,

@@ -388,6 +388,12 @@ def _row(base: list[dict], current: list[dict]) -> str:
 
     cells = []
     for key in ("cpu", "wall"):
+        if not base:
+            # a figure the baseline cannot measure (a feature it lacks)
+            c_min, c_med, c_max = stats(current, key)
+            best_c = c_max if first["rate"] else c_min
+            cells.append(f"{'-':>10s} {'-':>10s} {best_c:10.4g} {c_med:10.4g} {'-':>8s}")
+            continue
         b_min, b_med, b_max = stats(base, key)
         c_min, c_med, c_max = stats(current, key)
         best_b, best_c = (b_max, c_max) if first["rate"] else (b_min, c_min)
@@ -403,7 +409,7 @@ def _print_table(results: dict, baseline: str, current: str, options) -> None:
     print(f"{'':9s} {'':58s} {'':8s} {'CPU: baseline / current':^51s}  |{'wall: baseline / current':^51s}")
     print(f"{'section':9s} {'figure':58s} {'unit':8s} {head}  |{head}")
     for key in results["current"]:
-        print(_row(results["baseline"][key], results["current"][key]))
+        print(_row(results["baseline"].get(key, []), results["current"][key]))
 
 
 def _checkout_baseline(options) -> tuple[Path, bool]:

@@ -29,7 +29,7 @@ import numpy as np
 from fieldassembly.interrupts import deferred_signals, run_held
 
 __all__ = ["load", "curl_drift", "moved_mask", "overlap_areas", "fadeout_response", "decay_response",
-           "oscillator_response"]
+           "oscillator_response", "shared_rows"]
 
 
 def load() -> None:
@@ -114,7 +114,7 @@ def curl_drift(z0, u0, a, w_sq, beta, rho: float, tau: float, t_active, steps: i
     u0 = np.ascontiguousarray(u0, dtype=complex)
     n, cols = len(z0), steps // keep + 1
     flat = [np.ascontiguousarray(np.broadcast_to(np.asarray(v, dtype=float), (n,))) for v in (a, w_sq, t_active, beta)]
-    if n > 1 and _shared(*flat):
+    if n > 1 and shared_rows(*flat):
         # the drift is linear in (z0, u0): the responses to (1, 0) and (0, 1), computed once, combined per trial
         t_b, z_b, u_b = _curl_drift_rows(np.array([1.0, 0.0], dtype=complex), np.array([0.0, 1.0], dtype=complex),
                                          [v[:1].repeat(2) for v in flat], rho, tau, steps, keep)
@@ -233,7 +233,7 @@ def _floats(*values):
     return tuple(np.asarray(v, dtype=float) for v in values)
 
 
-def _shared(*values) -> bool:
+def shared_rows(*values) -> bool:
     """Whether every trial (the first axis, of more than one) has the same values in each array: the closed form's
     factors are then computed once and scaled by each trial's initial state or gain (issue 19, the closed forms
     shared across trials). Arrays without a trial axis (scalars, a first axis of 1) are shared by every trial."""
@@ -281,7 +281,7 @@ def fadeout_response(c, a, tau, t, t0=0.0):
     The response is linear in the gain ``c``: where every trial has the same damping rate and times, the factors are
     computed for one trial at ``c = 1`` and scaled."""
     c, a, tau, rel = _floats(c, a, tau, np.asarray(t, dtype=float) - t0)
-    if _shared(a, rel):
+    if shared_rows(a, rel):
         disp, vel = _run(lambda: _elementwise()[0], 1.0, _first(a), tau, _first(rel))
         return c * disp, c * vel
     return _run(lambda: _elementwise()[0], c, a, tau, rel)
@@ -293,7 +293,7 @@ def decay_response(v0, a, t):
     ``v0`` has a last axis of two (x and y); ``a`` and ``t`` broadcast against the others, and each
     exponential is computed once for both axes, and once for every trial where all have the same rate and times."""
     v0, a, t = _floats(v0, a, t)
-    if _shared(a, t) and v0.ndim == 3 and v0.shape[1] == 1 and t.ndim == 2:
+    if shared_rows(a, t) and v0.ndim == 3 and v0.shape[1] == 1 and t.ndim == 2:
         disp, vel = _run(lambda: _elementwise()[1], np.ones(1), _first(a), _first(t))
         zero = np.zeros(disp.size)
         return _combined(np.zeros_like(v0), v0, zero, disp.ravel(), zero, vel.ravel())
@@ -308,7 +308,7 @@ def oscillator_response(x0, v0, a, w0_sq, t):
     trial has the same rate, stiffness and times, the two responses to ``(1, 0)`` and ``(0, 1)`` are computed once
     (as the two axes of one call) and combined."""
     x0, v0, a, w0_sq, t = _floats(x0, v0, a, w0_sq, t)
-    if _shared(a, w0_sq, t) and x0.ndim == 3 and x0.shape[1] == v0.shape[1] == 1 and t.ndim == 2:
+    if shared_rows(a, w0_sq, t) and x0.ndim == 3 and x0.shape[1] == v0.shape[1] == 1 and t.ndim == 2:
         pos, vel = _run(lambda: _elementwise()[2], np.array([1.0, 0.0]), np.array([0.0, 1.0]), _first(a),
                         _first(w0_sq), _first(t))
         pos, vel = pos.reshape(-1, 2), vel.reshape(-1, 2)

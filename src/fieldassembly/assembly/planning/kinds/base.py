@@ -305,8 +305,12 @@ class FieldKind(ABC):
     def angle_response(self, th0: np.ndarray, om0: np.ndarray, a: np.ndarray, rho: float, t: np.ndarray):
         """Angle and rate (N, M) at times ``t`` from ``(th0, om0)``: free decay (no torque, eq. 10)."""
         t = np.asarray(t, dtype=float)
-        d0, r0 = kernels.decay_response(om0[:, None, None], a[:, None], np.broadcast_to(t, (len(a), t.shape[-1])))
-        return th0[:, None] + d0[..., 0], r0[..., 0]
+        if kernels.shared_rows(a, t):
+            # one rate and one time grid for every trial: the factors once, scaled by each trial's rate
+            d1, r1 = cf.decay_response(1.0, a[:1, None], t[:1] if t.ndim == 2 else t)
+            return th0[:, None] + om0[:, None] * d1, om0[:, None] * r1
+        d0, r0 = cf.decay_response(om0[:, None], a[:, None], t)
+        return th0[:, None] + d0, r0
 
     def samples(self, c0, v0, th0, om0, a, rho: float, duration: np.ndarray, count: int) -> Motion | None:
         """The motion at ``count`` samples over each trial's ``duration`` (N,); None without a closed form."""

@@ -312,7 +312,7 @@ def run_mc(scenario, spec, workers: int) -> dict:
                                      ((marks[-1][0] if marks else 0) + n, time.perf_counter() - t0)))
         wall = time.perf_counter() - t0
         size = (Path(tmp) / "run" / "results.sqlite").stat().st_size
-    s = outcome.summary
+    s = outcome.to_dict()
     # steady state: from the workers-th chunk written (all workers up) to the last one
     k = min(workers, len(marks)) - 1
     steady = ((marks[-1][0] - marks[k][0]) / (marks[-1][1] - marks[k][1])
@@ -361,7 +361,7 @@ def memory_child(trials: int, workers: int, seed: int) -> None:
         db_bytes = (Path(tmp) / "run" / "results.sqlite").stat().st_size
     self_ru = resource.getrusage(resource.RUSAGE_SELF)
     child_ru = resource.getrusage(resource.RUSAGE_CHILDREN)
-    s = outcome.summary
+    s = outcome.to_dict()
     print(json.dumps({
         "trials": s["trials"], "workers": workers, "wall": wall, "compute": s["seconds_this_session"],
         "streaming_seconds": seen["t_last"], "first_chunk_seconds": seen["t_first"], "chunks": seen["chunks"],

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fieldassembly.assembly.planning import AssemblyPlan, StagePlan
+from fieldassembly.assembly.planning import StagePlan
 from fieldassembly.assembly.planning.kinds import Motion
 from fieldassembly.assembly.problem import ROLES, Role
 from fieldassembly.physics import polygon_kernels

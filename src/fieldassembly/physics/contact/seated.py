@@ -178,7 +178,8 @@ def _cone(points: np.ndarray, normals: np.ndarray, center: np.ndarray, mu: float
 
 def seated_tail(engine, wrench_at, t: float, t1: float, state: np.ndarray, contacts: np.ndarray,
                 drift: float) -> SeatedTail | None:
-    """The rest of the run ``(t, t1]`` in closed form, or None where a check fails (module docstring).
+    """The rest of the run from ``t`` in closed form, to ``t1`` or past it until the pair has settled, or None where a
+    check fails (module docstring).
 
     Parameters
     ----------
@@ -196,15 +197,15 @@ def seated_tail(engine, wrench_at, t: float, t1: float, state: np.ndarray, conta
     drift : float
         What the model's error may move any vertex by over the rest of the run (length).
     """
-    if not len(contacts) or t1 <= t:
+    if not len(contacts) or t1 <= t or engine.damping <= 0.0:
         return None
     pair = _Pair(engine, np.asarray(state, dtype=float))
     q_zero = np.zeros(3)
     q0_force, _ = pair.field_force(wrench_at, t, q_zero)
     radius = max(engine.radius)
-    steps = (engine.slop, engine.slop, engine.slop / radius)
+    deltas = (engine.slop, engine.slop, engine.slop / radius)
     stiffness = np.zeros((3, 3))
-    for j, h in enumerate(steps):
+    for j, h in enumerate(deltas):
         dq = np.zeros(3)
         dq[j] = h
         stiffness[:, j] = (pair.field_force(wrench_at, t, dq)[0] - q0_force) / h
@@ -216,8 +217,6 @@ def seated_tail(engine, wrench_at, t: float, t1: float, state: np.ndarray, conta
     system[3:6, 3:6] = -m_inv @ d0
     system[3:6, 6] = m_inv @ q0_force
     z0 = np.r_[q_zero, pair.V, pair.omega, 1.0]
-    if pair.k * pair.area.sum() <= 0.0:
-        return None
     base = [(t1 - t) / SEAT_SAMPLES] * SEAT_SAMPLES
     span = _settled_span(system, z0, t1 - t, radius, drift)
     if span > t1 - t:

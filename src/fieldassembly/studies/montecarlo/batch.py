@@ -232,9 +232,6 @@ def seen_from_target(plan: AssemblyPlan, c1: np.ndarray, c2: np.ndarray, th2: np
     return target.to_world(local)
 
 
-
-
-
 def _exit_context(parts: dict, plan: AssemblyPlan) -> dict:
     """What ``FieldKind.closed_form_exits`` reads: the targets, the parts' radii, P2's target centroid."""
     return {"targets": plan.targets, "radius": parts["inserting"].radius, "other_radius": parts["inserted"].radius,
@@ -298,7 +295,7 @@ class _Sweep:
                     self._stage(issued, stage.take(moving))
 
     def _stage(self, issued: IssuedStage, stage: StagePlan) -> None:
-        samples, starts = self._advance(stage, SAMPLES)
+        samples, starts = self._advance(stage)
         final = issued.final_phase
         over = {r: self._check_line(stage, r, samples[r], starts[r], final, samples) for r in ROLES}
         if final and self.contact:
@@ -359,19 +356,19 @@ class _Sweep:
             return stage
         return replace(stage, duration=np.where(cut, t_c, stage.duration))
 
-    def _advance(self, stage: StagePlan, count: int):
+    def _advance(self, stage: StagePlan):
         """Every part's closed-form samples over the stage, and the state at its end."""
         samples, starts = {}, {}
         for role in ROLES:
             st = self.states[role]
             starts[role] = (st.c.copy(), st.v.copy(), st.th.copy(), st.om.copy())
             kind = stage.acting(role)
-            motion = kind.samples(st.c, st.v, st.th, st.om, self.a[role], self.rho[role], stage.duration, count)
+            motion = kind.samples(st.c, st.v, st.th, st.om, self.a[role], self.rho[role], stage.duration, SAMPLES)
             if motion is None:
                 # no closed form (an actuator array, or a kind without one): the exact engine runs these trials
                 self.needs_exact[:] = True
                 motion = NoField().samples(st.c, st.v, st.th, st.om, self.a[role], self.rho[role], stage.duration,
-                                           count)
+                                           SAMPLES)
             samples[role] = motion
             st.c, st.v, st.th, st.om = (motion.c[:, -1].copy(), motion.v[:, -1].copy(), motion.th[:, -1].copy(),
                                         motion.om[:, -1].copy())
@@ -446,8 +443,7 @@ class _Sweep:
         hand = locate_handover(self.parts, samples, stage, starts, self.a, self.rho, self.margin, self.hand_gap,
                                _exit_context(self.parts, self.plan))
         new = (hand.index >= 0) & ~self.handover
-        count = samples[Role.INSERTING].t.shape[1]
-        upto = np.arange(count)[None, :] <= np.where(new, hand.index, count - 1)[:, None]
+        upto = np.arange(SAMPLES)[None, :] <= np.where(new, hand.index, SAMPLES - 1)[:, None]
         for role in ROLES:
             self.violated |= np.any(final_over[role] & upto, axis=1) & ~self.handover
             for slot, values in enumerate(hand.states[role]):

@@ -83,8 +83,8 @@ def frame_poses(part, c: np.ndarray, th: np.ndarray) -> np.ndarray:
 def distances(part1, part2, c1: np.ndarray, th1: np.ndarray, c2: np.ndarray, th2: np.ndarray) -> np.ndarray:
     """Exact distances between the parts at centroid states (K, 2) and angles (K,)."""
     return polygon_kernels.polygon_distances([part1.vertices_local, *part1.holes_local],
-                                     [part2.vertices_local, *part2.holes_local],
-                                     frame_poses(part1, c1, th1), frame_poses(part2, c2, th2))
+                                             [part2.vertices_local, *part2.holes_local],
+                                             frame_poses(part1, c1, th1), frame_poses(part2, c2, th2))
 
 
 def _travel(parts: dict, m1: Motion, m2: Motion) -> np.ndarray:
@@ -246,6 +246,7 @@ def locate_handover(parts: dict, samples: dict, stage: StagePlan, starts: dict, 
     open_margin = _open(lower, travel, margin)
     out = np.where(open_margin.any(axis=1), open_margin.argmax(axis=1), -1)
     rows_all = np.arange(n)
+    path = _Path(stage, starts, a, rho)
     time = m1.t[rows_all, np.maximum(out, 0)].copy()
     located = out >= 0
     if located.any():
@@ -257,14 +258,15 @@ def locate_handover(parts: dict, samples: dict, stage: StagePlan, starts: dict, 
         open_gap &= np.arange(m - 1)[None, :] < last[:, None]
         open_gap &= located[:, None]
         rows, cols = np.nonzero(open_gap)
-        first = _first_open_time(parts, _Path(stage, starts, a, rho), rows, m1.t[rows, cols], m1.t[rows, cols + 1],
-                                 lower[rows, cols], lower[rows, cols + 1], gap, 1)
+        first = _first_open_time(parts, path, rows, m1.t[rows, cols], m1.t[rows, cols + 1], lower[rows, cols],
+                                 lower[rows, cols + 1], gap, 1)
         if first is not None:
             found = np.full(n, np.inf)
             np.minimum.at(found, rows, first)
             crossed = np.flatnonzero(np.isfinite(found))
+            # the finest sub-interval: the samples are equally spaced in each trial's stage time
             width = (m1.t[crossed, 1] - m1.t[crossed, 0]) / REFINE ** LEVELS
-            found[crossed] = _crossing(parts, _Path(stage, starts, a, rho), crossed, found[crossed], width, gap)
+            found[crossed] = _crossing(parts, path, crossed, found[crossed], width, gap)
             # no open sub-interval before the first sample within the gap: hand over at that sample
             at_last = m1.t[rows_all, last]
             time = np.where(located, np.minimum(found, at_last), time)
@@ -286,7 +288,7 @@ def locate_handover(parts: dict, samples: dict, stage: StagePlan, starts: dict, 
     between = (index >= 0) & (time > m1.t[rows_all, np.maximum(index, 0)])
     if between.any():
         rows = np.flatnonzero(between)
-        at = _Path(stage, starts, a, rho).at(rows, time[rows, None])
+        at = path.at(rows, time[rows, None])
         for role in ROLES:
             mo = at[role]
             for slot, values in enumerate((mo.c[:, 0], mo.v[:, 0], mo.th[:, 0], mo.om[:, 0])):

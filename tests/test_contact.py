@@ -885,7 +885,9 @@ def test_wedging_outcomes_and_poses_do_not_move_with_twice_the_iterations_or_hal
     """Issue 20, point 2: the solver's iterations (100; pymunk's own default is 10) and the contact step are
     converged on Whitney's grid. Ten cells of the grid (wedged and slid in, on both sides of the boundary), each run
     with the defaults, with twice the iterations and with half the step, end with the same outcome; a wedged peg
-    ends at the same pose to a tenth of the slop (measured: within 9e-6, 0.06 slop). A sliding peg is a motion in
+    ends at the same pose to a tenth of the slop (measured: within 9e-6, 0.06 slop). This failed at pymunk's 10
+    iterations, the engine's setting before: three wedged cells, (0.25, 0.8), (0.30, 0.6) and (0.35, 1.5), moved 0.12,
+    0.18 and 0.17 slop with twice the iterations or half the step. A sliding peg is a motion in
     progress whose two-point friction the sequential-impulse solver does not converge in iterations: after the
     grid's 0.4 time units its position moves by up to 2e-3 between 100 and 200 iterations (6.7e-4 between 400 and
     800), which docs/contact.md reports; its outcome does not change."""
@@ -904,6 +906,41 @@ def test_wedging_outcomes_and_poses_do_not_move_with_twice_the_iterations_or_hal
             for other in runs[1:]:
                 np.testing.assert_allclose(other.final_state[:3], runs[0].final_state[:3], atol=0.1 * runs[0].slop)
     assert outcomes.count("wedged") >= 4 and outcomes.count("slid in") >= 4
+
+
+def _natural_entry(theta: float, mu: float):
+    """The peg outside the slot at rest at tilt ``theta``, its lower tip corner 0.05 before the mouth and 0.02 above
+    B, pushed in (1 per unit area along +x, damping 0.3) for 2.5 time units; returns the run and the step of its
+    first two-point contact (A on the upper wall and B on the mouth corner), or None."""
+    peg = make_shape("rectangle", width=PEG_L, height=PEG_D)
+    block = make_shape("slot_block", width=4, height=BLOCK_H, slot_width=SLOT_D, slot_depth=SLOT_DEPTH)
+    u = np.array([math.cos(theta), math.sin(theta)])
+    origin = np.array([-0.05, MOUTH_CORNER_B[1] + 0.02]) - PEG_L * u
+    run = simulate_contact([peg], Push(1.0, 0.0), state_from_pose(peg, Pose(origin[0], origin[1], theta)), 0.3,
+                           0.0, 2.5, settings=ContactSettings(friction=mu), static_parts=[(block, Pose(0, 0, 0))])
+    for i, contacts in enumerate(run.contacts):
+        on_a = any(abs(c.point_world[1] - UPPER_WALL_Y) < 1e-3 for c in contacts)
+        on_b = any(np.hypot(*(c.point_world - MOUTH_CORNER_B)) < 1e-3 for c in contacts)
+        if on_a and on_b:
+            return run, i
+    return run, None
+
+
+@pytest.mark.slow
+def test_a_natural_entry_arrives_glancing_and_a_predicted_wedge_slides_in():
+    """Issue 20, point 3, the route the docs take (docs/contact.md, "Natural entry"): a peg pushed in from rest reaches
+    two-point contact sliding fast and turning slowly, so the impact at A is a glancing one, and a rigid pair of
+    contacts holds no preload; a predicted wedge then slides in. Started at the instant of impact at the same tilt
+    (the swing protocol, which reproduces Whitney's rule in 45 of 47 cells), the same peg with the same friction
+    wedges. Measured: started at tilt 0.16 with mu = 1.2, the peg reaches two-point contact at tilt 0.1996 (mu* =
+    0.605, so mu is twice it) at speed 0.88 turning at 0.087 rad per time unit."""
+    run, first = _natural_entry(0.16, 1.2)
+    assert first is not None
+    theta = float(run.states[first, 2])
+    assert 1.2 >= 1.5 * _wedging_friction(theta)               # well inside Whitney's wedging region
+    assert np.hypot(*run.states[first - 1, 3:5]) > 0.5 and abs(run.states[first - 1, 5]) < 0.2
+    assert _wedge_outcome(run) == "slid in"
+    assert _wedge_outcome(_swing_into_wall(theta, 1.2)) == "wedged"
 
 
 @pytest.mark.slow

@@ -94,7 +94,8 @@ class ContactReport:
 
     def largest_impacts(self, count: int = 8) -> tuple[ContactPoint, ...]:
         """The contact points that carried the largest normal impulses (for figures and reports)."""
-        points = [p for r in self.runs for step in r.contacts for p in step]
+        # each run's own largest, then the largest of those: the same points as a stable sort of all of them
+        points = [p for r in self.runs for p in r.largest_impacts(count)]
         return tuple(sorted(points, key=lambda p: -p.impulse)[:count])
 
     def to_dict(self) -> dict:

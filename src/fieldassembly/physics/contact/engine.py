@@ -77,6 +77,7 @@ from fieldassembly.interrupts import deferred_signals
 from fieldassembly.physics.contact.pieces import _min_width, convex_pieces
 from fieldassembly.physics.contact.records import ContactRun
 from fieldassembly.physics.contact.settings import ContactSettings
+from fieldassembly.physics import polygon_kernels
 from fieldassembly.physics.contact.stepping import run_steps
 from fieldassembly.physics.dynamics import STATE_SIZE
 from fieldassembly.physics.fields.base import Field
@@ -188,6 +189,7 @@ class _Engine:
         self._world_local = [
             (p.vertices_local - p.centroid, [h - p.centroid for h in p.holes_local]) for p in parts]
         self._static_geoms = [part.polygon_world(pose) for part, pose in statics]
+        self._pair_distances = None
         for g in self._static_geoms:
             shapely.prepare(g)
         self._dynamic_shapes = [sh for sh in self.owner if self.owner[sh] < self.count]
@@ -244,20 +246,25 @@ class _Engine:
             extend((step, 0.5 * (a.x + b.x), 0.5 * (a.y + b.y), nx, ny, jn, -p.distance, ia, ib))
 
     def gap(self, xs, ys, ths) -> float:
-        """Smallest distance between a dynamic part and any other part (shapely, exact for polygons)."""
-        geoms = []
-        for i in range(self.count):
+        """Smallest distance between a dynamic part and any other part, exact for polygons: the compiled polygon
+        distance between two dynamic parts (:func:`~fieldassembly.physics.polygon_kernels.distance_function`, the one
+        the hand-over uses), shapely's to an obstacle."""
+        if self._pair_distances is None:
+            self._pair_distances = {
+                (i, j): polygon_kernels.distance_function([self._world_local[i][0], *self._world_local[i][1]],
+                                                          [self._world_local[j][0], *self._world_local[j][1]])
+                for i in range(self.count) for j in range(i + 1, self.count)}
+        best = math.inf
+        for (i, j), distance in self._pair_distances.items():
+            best = min(best, distance((xs[i], ys[i], ths[i]), (xs[j], ys[j], ths[j])))
+        for i in range(self.count if self._static_geoms else 0):
             c, s = math.cos(ths[i]), math.sin(ths[i])
             rot = np.array([[c, s], [-s, c]])
             shell, holes = self._world_local[i]
             off = np.array([xs[i], ys[i]])
-            geoms.append(Polygon(shell @ rot + off, [h @ rot + off for h in holes]))
-        best = math.inf
-        for i in range(self.count):
-            for j in range(i + 1, self.count):
-                best = min(best, geoms[i].distance(geoms[j]))
+            geom = Polygon(shell @ rot + off, [h @ rot + off for h in holes])
             for g in self._static_geoms:
-                best = min(best, g.distance(geoms[i]))
+                best = min(best, g.distance(geom))
         return best
 
 
@@ -283,7 +290,7 @@ def simulate_contact(parts: Sequence[Part], field: Field, state0, damping: float
     settings : ContactSettings, optional
     separation_margin : float, optional
         If given (> 0, length): stop with status ``"separated"`` once no contact is active and every
-        dynamic part is farther than this from every other part. The distance is shapely's, measured only
+        dynamic part is farther than this from every other part. The distance is exact (:meth:`_Engine.gap`), measured only
         when a bound on the travel since the last measurement cannot decide. A run that starts out of
         contact and farther apart than the margin stops at once.
     settle_speed : float, optional

@@ -132,6 +132,13 @@ class ContactRun:
         bounds = np.searchsorted(steps, np.arange(len(self.times) + 1))
         return tuple(_contact_points(table[bounds[i]:bounds[i + 1]], self.times) for i in range(len(self.times)))
 
+    def largest_impacts(self, count: int) -> tuple[ContactPoint, ...]:
+        """The ``count`` contact points of the run with the largest normal impulses, in the order of ``contacts``
+        among equal impulses (a stable sort of the table; only the points returned are built)."""
+        table = self.contact_table
+        order = np.argsort(-table[:, 5], kind="stable")[:count] if len(table) else np.empty(0, dtype=int)
+        return _contact_points(table[order], self.times)
+
     @property
     def steps(self) -> int:
         """Number of engine steps taken."""

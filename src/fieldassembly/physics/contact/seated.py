@@ -233,42 +233,62 @@ def seated_tail(engine, wrench_at, t: float, t1: float, state: np.ndarray, conta
 def _sampled(pair: _Pair, system: np.ndarray, z0: np.ndarray, wrench_at, t: float, steps: list, t1: float,
              contacts: np.ndarray, mu: float, radius: float, drift: float) -> SeatedTail | None:
     """The closed form at the ends of ``steps`` from ``t`` (the stage's end ``t1`` among them), each sample checked
-    (module docstring, step 3); None where a check fails."""
+    (module docstring, step 3); None where a check fails.
+
+    The samples' states come from one propagator per distinct interval; the checks are evaluated on all samples at
+    once. The contact cone turns with the pair (its points, its normals and P2's centroid are all points of the one
+    body), so it is built once in the pair's starting frame and P2's needed wrench is turned into that frame (a
+    rotation: the least-squares residual is the same)."""
     times = t + np.cumsum(steps)
     times[SEAT_SAMPLES - 1] = t1
     span = float(times[-1] - t)
     kS = pair.k * pair.area.sum()
     kJ = pair.k * float(np.sum(pair.polar + pair.area * np.einsum("ij,ij->i", pair.r, pair.r)))
-    points0, normals0 = contacts[:, 1:3], contacts[:, 3:5]
-    states = np.empty((len(times), 12))
-    wrenches = np.empty((len(times), 6))
     advance = {h: propagator(system, h) for h in set(steps)}     # equal sample intervals: one propagator each
-    z = z0
-    for s, ts in enumerate(times):
-        z = advance[steps[s]] @ z
-        q, qd = z[:3], z[3:6]
-        qdd = system[3:6] @ z
-        exact, w = pair.field_force(wrench_at, ts, q)
-        residual = pair.mass_matrix @ qdd - (exact - pair.damping_matrix(q[2]) @ qd)
-        if (math.hypot(residual[0], residual[1]) * span / kS > drift
-                or abs(residual[2]) * span * radius / kJ > drift):
+    z = np.empty((len(times), 7))
+    state = z0
+    for s, h in enumerate(steps):
+        state = advance[h] @ state
+        z[s] = state
+    q, qd = z[:, :3], z[:, 3:6]
+    qdd = z @ system[3:6].T
+    phi = q[:, 2]
+    cos, sin = np.cos(phi)[:, None], np.sin(phi)[:, None]
+    levers = np.stack([cos * pair.r[:, 0] - sin * pair.r[:, 1], sin * pair.r[:, 0] + cos * pair.r[:, 1]], axis=-1)
+    perps = np.stack([-levers[..., 1], levers[..., 0]], axis=-1)                 # (S, 2 parts, 2)
+    centroids = pair.cm + q[:, None, :2] + levers
+    angles = pair.th0[None, :] + phi[:, None]
+    wrenches = np.array([wrench_at(float(ts), centroids[s, :, 0].tolist(), centroids[s, :, 1].tolist(),
+                                   angles[s].tolist()) for s, ts in enumerate(times)], dtype=float)
+    forces = wrenches.reshape(-1, 2, 3)
+    # (a) the model: exact generalized force (field about c_m, damping with the turned lever arms) against M q''
+    velocities = qd[:, None, :2] + qd[:, None, 2:3] * perps                       # each centroid's velocity
+    ks = pair.k * pair.area
+    exact_xy = forces[..., :2].sum(axis=1) - (ks[None, :, None] * velocities).sum(axis=1)
+    exact_t = (forces[..., 2].sum(axis=1)
+               + (levers[..., 0] * forces[..., 1] - levers[..., 1] * forces[..., 0]).sum(axis=1)
+               - (ks[None, :] * (perps * velocities).sum(axis=-1)).sum(axis=1) - pair.k * pair.polar.sum() * qd[:, 2])
+    residual_xy = pair.total * qdd[:, :2] - exact_xy
+    residual_t = pair.moment * qdd[:, 2] - exact_t
+    if (np.any(np.hypot(residual_xy[:, 0], residual_xy[:, 1]) * span / kS > drift)
+            or np.any(np.abs(residual_t) * span * radius / kJ > drift)):
+        return None
+    # (b) the contact: the wrench P2 needs from P1 to move with the pair, about P2's centroid, in the pair's
+    # starting frame
+    a2 = qdd[:, :2] + qdd[:, 2:3] * perps[:, 1] - qd[:, 2:3] ** 2 * levers[:, 1]
+    need_world = pair.m[1] * a2 - wrenches[:, 3:5] + ks[1] * velocities[:, 1]
+    need = np.column_stack([cos[:, 0] * need_world[:, 0] + sin[:, 0] * need_world[:, 1],
+                            -sin[:, 0] * need_world[:, 0] + cos[:, 0] * need_world[:, 1],
+                            (pair.inertia[1] * qdd[:, 2] - wrenches[:, 5] + pair.k * pair.polar[1] * qd[:, 2]) / radius])
+    cone = _cone(contacts[:, 1:3], contacts[:, 3:5], pair.c0[1], mu, radius)
+    for row in need:
+        _, unexplained = nnls(cone, row)
+        if unexplained > CONE_RESIDUAL * float(np.linalg.norm(row)) + 1e-300:
             return None
-        # the wrench P2 needs from P1 to move with the pair, about P2's centroid
-        rot = _rot(q[2])
-        levers = pair.lever(q[2])
-        c2 = pair.cm + q[:2] + levers[1]
-        v2 = qd[:2] + qd[2] * _perp(levers[1])
-        a2 = qdd[:2] + qdd[2] * _perp(levers[1]) - qd[2] ** 2 * levers[1]
-        need = np.r_[pair.m[1] * a2 - w[3:5] + pair.k * pair.area[1] * v2,
-                     (pair.inertia[1] * qdd[2] - w[5] + pair.k * pair.polar[1] * qd[2]) / radius]
-        points = pair.cm + q[:2] + (points0 - pair.cm) @ rot.T
-        normals = normals0 @ rot.T
-        _, unexplained = nnls(_cone(points, normals, c2, mu, radius), need)
-        if unexplained > CONE_RESIDUAL * float(np.linalg.norm(need)) + 1e-300:
-            return None
-        for i, r in enumerate(levers):
-            c = pair.cm + q[:2] + r
-            v = qd[:2] + qd[2] * _perp(r)
-            states[s, 6 * i:6 * i + 6] = (c[0], c[1], pair.th0[i] + q[2], v[0], v[1], qd[2])
-        wrenches[s] = w
+    states = np.empty((len(times), 12))
+    for i in range(2):
+        states[:, 6 * i:6 * i + 2] = centroids[:, i]
+        states[:, 6 * i + 2] = angles[:, i]
+        states[:, 6 * i + 3:6 * i + 5] = velocities[:, i]
+        states[:, 6 * i + 5] = qd[:, 2]
     return SeatedTail(times, states, wrenches)

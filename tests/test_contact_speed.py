@@ -30,9 +30,11 @@ def _flush(name: str, trials: int):
 @pytest.mark.parametrize("name", ["peg_in_hole", "t_slot"])
 def test_the_handover_is_located_a_few_slops_before_contact_and_never_later(name, monkeypatch):
     """Along each trial's closed-form path up to its hand-over time the parts stay at least the hand-over gap
-    apart (shapely's distance at 600 times, an independent check), and at that time they are within the hybrid
-    engine's margin: the sampled bound alone handed peg_in_hole over at t ~ 14, 0.05 apart, for a contact at
-    t ~ 91 (issue 19)."""
+    apart (shapely's distance at 600 times, an independent check), and at that time they are at the gap itself, so
+    that the per-trial engine starts the contact engine at once: the sampled bound alone handed peg_in_hole over at
+    t ~ 14, 0.05 apart, for a contact at t ~ 91, and a search that stopped at the first piece its bound opened
+    handed half the trials over 1e-7 before the gap, to an integrator segment that cost more than the search
+    (issue 19)."""
     problem, plan, trials = _flush(name, 4)
     seen = {}
 
@@ -57,7 +59,7 @@ def test_the_handover_is_located_a_few_slops_before_contact_and_never_later(name
             polys[role] = [parts[role].polygon_world(Pose(*(float(v) for v in p))) for p in poses]
         d = shapely.distance(np.array(polys[Role.INSERTING]), np.array(polys[Role.INSERTED]))
         assert d.min() >= gap * (1 - 1e-9)
-        assert d[-1] < margin
+        assert d[-1] <= gap * (1 + 1e-9)
     # the trials then run on the per-trial engine from the handed state, and still succeed
     result = batch._finish(sweep, True, None)
     assert result.success.all()

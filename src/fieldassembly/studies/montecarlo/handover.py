@@ -18,10 +18,13 @@ they can. :func:`locate_handover` finds that instant:
    per-trial engine hands over too) is cut into :data:`REFINE` sub-intervals along the closed
    forms (the kinds' ``translation`` and ``angle_response`` at the sub-times), with exact distances at their
    ends and the same bound; sub-intervals still open are cut again, :data:`LEVELS` times in all. The
-   trial hands over at the start of the first sub-interval that stays open: the distance is then at
-   least the gap on the whole closed-form path before it. Where the distance falls to the gap within that
-   piece, bisection on the closed forms finds the instant to the last bit, and the per-trial engine starts
-   the contact engine there, at the distance where a trial it runs from the start hands over too.
+   first sub-interval that stays open is where the distance may first fall to the gap. Where it does within
+   that piece, bisection on the closed forms finds the instant to the last bit, and the per-trial engine starts
+   the contact engine there, at the distance where a trial it runs from the start hands over too. Where it
+   does not (the bound opened the piece, the distance stayed above the gap at its end), the piece is searched
+   again in finer pieces and the search goes on past it, for up to :data:`CONTINUATIONS` rounds; a trial still
+   undecided then hands over at the start of its undecided piece, where the distance is at least the gap on
+   the whole closed-form path before it (the per-trial engine integrates the rest of the approach).
 3. **Exits.** Where P1's kind says its closed form stops holding because of the other part
    (``FieldKind.closed_form_exits``: the seating dock holds only while P1 lies wholly inside the corridor
    and P2 wholly outside it), a trial that gets there before the located instant hands over at the sample
@@ -42,7 +45,7 @@ from fieldassembly.assembly.planning.kinds import Motion
 from fieldassembly.assembly.problem import ROLES, Role
 from fieldassembly.physics import polygon_kernels
 
-__all__ = ["Handover", "locate_handover", "HANDOVER_STRIDE", "REFINE", "LEVELS"]
+__all__ = ["Handover", "locate_handover", "HANDOVER_STRIDE", "REFINE", "LEVELS", "CONTINUATIONS"]
 
 HANDOVER_STRIDE = 16
 """The coarse grid of the screen: exact polygon distances at every 16th sample first."""
@@ -52,6 +55,10 @@ REFINE = 8
 
 LEVELS = 3
 """Levels of the search (an interval is cut into at most ``REFINE ** LEVELS`` pieces)."""
+
+CONTINUATIONS = 16
+"""Rounds of the search per block: a piece the bound opened but the distance did not cross is searched again at
+finer pieces, and the search then goes on past it."""
 
 
 @dataclass(frozen=True)
@@ -193,28 +200,96 @@ def _first_open_time(parts: dict, path: _Path, rows, t0, t1, d0, d1, gap: float,
     return first
 
 
-def _crossing(parts: dict, path: _Path, rows: np.ndarray, t0: np.ndarray, width: np.ndarray, gap: float) -> np.ndarray:
+def _crossing(parts: dict, path: _Path, rows: np.ndarray, t0: np.ndarray, width: np.ndarray,
+              gap: float) -> tuple[np.ndarray, np.ndarray]:
     """Where the distance falls to ``gap`` in the open sub-interval ``[t0, t0 + width]`` of each trial, by bisection
-    on the closed forms to the last bit; ``t0`` where the distance at the interval's end is still above the gap.
+    on the closed forms to the last bit, and whether it does (where the distance at the interval's end is still
+    above the gap, the time is ``t0``).
 
     The bisection aims a part in 1e-12 below the gap and returns the end at or below it, so that the per-trial
     engine, which compares the same distance with the gap itself, starts the contact engine at once."""
-    def distance(t: np.ndarray) -> np.ndarray:
-        m = path.at(rows, t[:, None])
-        m1, m2 = m[Role.INSERTING], m[Role.INSERTED]
-        return distances(parts["inserting"], parts["inserted"], m1.c[:, 0], m1.th[:, 0], m2.c[:, 0], m2.th[:, 0])
-
     gap = gap * (1.0 - 1e-12)
     lo, hi = t0.copy(), t0 + width
-    inside = distance(hi) <= gap
+    inside = _distance_at(parts, path, rows, hi) <= gap
     for _ in range(64):
         mid = 0.5 * (lo + hi)
         if not (inside & (mid > lo) & (mid < hi)).any():
             break
-        above = distance(mid) > gap
+        above = _distance_at(parts, path, rows, mid) > gap
         lo = np.where(inside & above, mid, lo)
         hi = np.where(inside & ~above, mid, hi)
-    return np.where(inside, hi, t0)
+    return np.where(inside, hi, t0), inside
+
+
+def _distance_at(parts: dict, path: _Path, rows: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The exact distance between the parts of trials ``rows`` at times ``t`` (one per trial) on the closed forms."""
+    m = path.at(rows, t[:, None])
+    m1, m2 = m[Role.INSERTING], m[Role.INSERTED]
+    return distances(parts["inserting"], parts["inserted"], m1.c[:, 0], m1.th[:, 0], m2.c[:, 0], m2.th[:, 0])
+
+
+def _search(parts: dict, path: _Path, t: np.ndarray, lower: np.ndarray, open_gap: np.ndarray, start: np.ndarray,
+            gap: float) -> np.ndarray | None:
+    """Per trial, the instant its distance first falls to ``gap`` in the intervals ``open_gap`` (from sample
+    ``start`` on), or the start of a piece the search could not decide in :data:`CONTINUATIONS` rounds (the distance
+    is at least the gap on the path before it); ``inf`` where every open interval was cleared. None without closed
+    forms (module docstring, step 2).
+
+    Each round searches, for every trial still searching, the piece the last round could not decide, the rest of
+    its sample interval and every open interval after it, all at once; the earliest sub-interval that stays open at
+    the last level is bisected for the crossing. Where the distance there stays above the gap (the bound opened it,
+    the distance did not fall), that piece leads the next round, searched at finer pieces."""
+    n, m = t.shape
+    found = np.full(n, np.inf)
+    rows = np.flatnonzero(start >= 0)
+    cursor = t[rows, start[rows]]                  # everything before it is cleared
+    col = start[rows].copy()                       # the sample interval [t[col], t[col + 1]] holding the cursor
+    piece_end = cursor.copy()                      # the end of the undecided piece at the cursor (= cursor: none)
+    for _ in range(CONTINUATIONS):
+        if not rows.size:
+            break
+        # the candidates: (trial k, t0, t1, d0, d1, whole)
+        k_piece = np.flatnonzero(piece_end > cursor)
+        after = np.maximum(piece_end, cursor)
+        k_rest = np.flatnonzero((after > t[rows, col]) & (after < t[rows, col + 1]) & open_gap[rows, col])
+        later = open_gap[rows] & (np.arange(m - 1)[None, :] >= np.where(after > t[rows, col], col + 1, col)[:, None])
+        k_whole, c_whole = np.nonzero(later)
+        k = np.concatenate([k_piece, k_rest, k_whole])
+        if not k.size:
+            break
+        t0 = np.concatenate([cursor[k_piece], after[k_rest], t[rows[k_whole], c_whole]])
+        t1 = np.concatenate([piece_end[k_piece], t[rows[k_rest], col[k_rest] + 1], t[rows[k_whole], c_whole + 1]])
+        d1 = np.concatenate([np.full(len(k_piece), np.nan), lower[rows[k_rest], col[k_rest] + 1],
+                             lower[rows[k_whole], c_whole + 1]])
+        d0 = np.concatenate([np.full(len(k_piece) + len(k_rest), np.nan), lower[rows[k_whole], c_whole]])
+        whole = np.r_[np.zeros(len(k_piece) + len(k_rest), dtype=bool), np.ones(len(k_whole), dtype=bool)]
+        exact0 = np.r_[k_piece, k_rest]
+        if exact0.size:
+            d0[:exact0.size] = _distance_at(parts, path, rows[exact0], t0[:exact0.size])
+        if k_piece.size:
+            d1[:k_piece.size] = _distance_at(parts, path, rows[k_piece], t1[:k_piece.size])
+        first = _first_open_time(parts, path, rows[k], t0, t1, d0, d1, gap, 1)
+        if first is None:
+            return None
+        # the finest sub-interval (a whole sample interval's as before: the samples are equally spaced in each trial)
+        width = np.where(whole, (t[rows[k], 1] - t[rows[k], 0]) / REFINE ** LEVELS, (t1 - t0) / REFINE ** LEVELS)
+        earliest = np.full(len(rows), np.inf)
+        np.minimum.at(earliest, k, first)
+        hit = np.isfinite(earliest)
+        pick = np.full(len(rows), -1)
+        chosen = np.flatnonzero(np.isfinite(first) & (first == earliest[k]))
+        pick[k[chosen[::-1]]] = chosen[::-1]       # the first candidate reaching the earliest time
+        h = np.flatnonzero(hit)
+        time, inside = _crossing(parts, path, rows[h], earliest[h], width[pick[h]], gap)
+        found[rows[h[inside]]] = time[inside]
+        # opened without a crossing: on from that piece; cleared everywhere: done (inf)
+        go = h[~inside]
+        rows, cursor = rows[go], earliest[go]
+        piece_end = cursor + width[pick[go]]
+        col = np.maximum(np.minimum((t[rows] <= cursor[:, None]).sum(axis=1) - 1, m - 2), 0)
+    # out of rounds: hand over where the search stands
+    found[rows] = cursor
+    return found
 
 
 def locate_handover(parts: dict, samples: dict, stage: StagePlan, starts: dict, a: dict, rho: dict, margin: float,
@@ -257,16 +332,8 @@ def locate_handover(parts: dict, samples: dict, stage: StagePlan, starts: dict, 
         last = np.where(within.any(axis=1), within.argmax(axis=1), m - 1)
         open_gap &= np.arange(m - 1)[None, :] < last[:, None]
         open_gap &= located[:, None]
-        rows, cols = np.nonzero(open_gap)
-        first = _first_open_time(parts, path, rows, m1.t[rows, cols], m1.t[rows, cols + 1], lower[rows, cols],
-                                 lower[rows, cols + 1], gap, 1)
-        if first is not None:
-            found = np.full(n, np.inf)
-            np.minimum.at(found, rows, first)
-            crossed = np.flatnonzero(np.isfinite(found))
-            # the finest sub-interval: the samples are equally spaced in each trial's stage time
-            width = (m1.t[crossed, 1] - m1.t[crossed, 0]) / REFINE ** LEVELS
-            found[crossed] = _crossing(parts, path, crossed, found[crossed], width, gap)
+        found = _search(parts, path, m1.t, lower, open_gap, out, gap)
+        if found is not None:
             # no open sub-interval before the first sample within the gap: hand over at that sample
             at_last = m1.t[rows_all, last]
             time = np.where(located, np.minimum(found, at_last), time)

@@ -68,20 +68,23 @@ from typing import Sequence
 import numpy as np
 import pymunk
 import shapely
+from pymunk._chipmunk_cffi import lib as _chipmunk
 from shapely.geometry import Polygon
 
 from fieldassembly.errors import InvalidFieldError, InvalidGeometryError
 from fieldassembly.geometry.part import Part
 from fieldassembly.geometry.pose import Pose
 from fieldassembly.interrupts import deferred_signals
+from fieldassembly.physics import polygon_kernels
 from fieldassembly.physics.contact.pieces import _min_width, convex_pieces
 from fieldassembly.physics.contact.records import ContactRun
 from fieldassembly.physics.contact.settings import ContactSettings
-from fieldassembly.physics import polygon_kernels
 from fieldassembly.physics.contact.stepping import run_steps
 from fieldassembly.physics.dynamics import STATE_SIZE
 from fieldassembly.physics.fields.base import Field
 from fieldassembly.validators import nonnegative, number, positive
+
+_shapes_collide = _chipmunk.cpShapesCollide
 
 __all__ = ["simulate_contact"]
 
@@ -193,23 +196,30 @@ class _Engine:
         for g in self._static_geoms:
             shapely.prepare(g)
         self._dynamic_shapes = [sh for sh in self.owner if self.owner[sh] < self.count]
+        # each dynamic piece with every piece of another part (each pair once, the dynamic piece first)
+        self._cross_pairs = [(a, b) for a in self._dynamic_shapes for b in self.owner
+                             if self.owner[b] != self.owner[a] and not (b in self._dynamic_shapes
+                                                                      and self.owner[b] < self.owner[a])]
 
     def overlap_depth(self) -> float:
         """The deepest geometric overlap of two parts (or a part and an obstacle) at the bodies' current poses.
 
-        Chipmunk's own collision of the convex pieces (``Space.shape_query``: its contact points' distances,
-        negative where they overlap), on the poses after a step and its position correction: the depth the judge
-        reads (issue 20, point 4; pymunk's contact points report the overlap found before the step's solve).
+        Chipmunk's own collision of the convex pieces (``Shape.shapes_collide`` on every pair of pieces of two
+        different parts whose bounding boxes meet, the collision ``Space.shape_query`` runs: its contact points'
+        distances, negative where they overlap), on the poses after a step and its position correction: the depth
+        the judge reads (issue 20, point 4; pymunk's contact points report the overlap found before the step's
+        solve). The pieces of one part, which share edges, are never paired.
         """
         for body in self.bodies:
             self.space.reindex_shapes_for_body(body)
         deepest = 0.0
-        for shape in self._dynamic_shapes:
-            mine = self.owner[shape]
-            for info in self.space.shape_query(shape):
-                if self.owner.get(info.shape, mine) != mine:
-                    for point in info.contact_point_set.points:
-                        deepest = max(deepest, -point.distance)
+        for shape, other in self._cross_pairs:
+            if shape.bb.intersects(other.bb):
+                # Chipmunk's cpShapesCollide itself: pymunk's Shape.shapes_collide asserts on a pair that does not
+                # touch (pymunk 7.4: "count in (1, 2)"), which bounding boxes that meet can be
+                found = _shapes_collide(shape._shape, other._shape)
+                for k in range(found.count):
+                    deepest = max(deepest, -found.points[k].distance)
         return deepest
 
     @staticmethod

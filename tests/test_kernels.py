@@ -133,6 +133,37 @@ def test_the_elementwise_kernels_are_the_numpy_closed_forms():
             _close_in_ulps(g, w)
 
 
+def test_trials_in_a_few_groups_share_the_factors_and_get_the_numpy_closed_forms():
+    """A closed loop's stage ends some trials at its checkpoint and the others at its end: the trials fall into a few
+    groups of equal rates and times, whose factors are computed once per group (``kernels.row_groups``). Each trial's
+    response is still the numpy closed form's, to rounding (the factors are combined with the initial state, not
+    evaluated at it: 1e-14 relative to the state), and the drift the per-trial recurrence's."""
+    rng = np.random.default_rng(11)
+    n, m = 64, 33
+    durations = rng.choice([3.0, 5.0, 7.5], n)
+    t = durations[:, None] * np.linspace(0.0, 1.0, m)[None, :]
+    a, c = np.full((n, 1), 0.7), rng.normal(size=(n, 1))
+    first, inverse = kernels.row_groups(a, t)
+    assert len(first) == 3 and np.array_equal(durations[first][inverse], durations)
+    assert kernels.row_groups(a, rng.uniform(0, 1, (n, m))) is None          # every trial its own: per trial
+    for got, want in zip(kernels.fadeout_response(c, a, 2.0, t), cf.fadeout_response(c, a, 2.0, t)):
+        np.testing.assert_allclose(got, want, rtol=1e-14, atol=1e-14)
+    v0, x0, w_sq = rng.normal(size=(n, 1, 2)), rng.normal(size=(n, 1, 2)), np.full((n, 1), 0.9)
+    for got, want in zip(kernels.decay_response(v0, a, t), cf.decay_response(v0, a[..., None], t[..., None])):
+        assert got.shape == (n, m, 2)
+        np.testing.assert_allclose(got, want, rtol=1e-14, atol=1e-14)
+    for got, want in zip(kernels.oscillator_response(x0, v0, a, w_sq, t),
+                         cf.oscillator_response(x0, v0, a[..., None], w_sq[..., None], t[..., None])):
+        assert got.shape == (n, m, 2)
+        np.testing.assert_allclose(got, want, rtol=1e-14, atol=1e-14)
+    z, u = rng.normal(size=n) + 1j * rng.normal(size=n), 0.01j * rng.normal(size=n)
+    rates, holds, beta = np.full(n, 0.3), np.full(n, 0.02), np.full(n, 1.1)
+    got = kernels.curl_drift(z, u, rates, holds, beta, 1.3, 7.0, durations, 64, 4)
+    want = _numpy_drift(z, u, rates, holds, beta, 1.3, 7.0, durations, 64, 4)
+    for g, w in zip(got, want):
+        np.testing.assert_allclose(g, w, rtol=1e-13, atol=1e-14)
+
+
 def _numpy_moved(c_s, th_s, step, turn):
     n, m = th_s.shape
     keep = np.zeros((n, m), dtype=bool)

@@ -120,6 +120,15 @@ def curl_drift(z0, u0, a, w_sq, beta, rho: float, tau: float, t_active, steps: i
                                          [v[:1].repeat(2) for v in flat], rho, tau, steps, keep)
         return (np.broadcast_to(t_b[:1], (n, cols)).copy(), z0[:, None] * z_b[0] + u0[:, None] * z_b[1],
                 z0[:, None] * u_b[0] + u0[:, None] * u_b[1])
+    groups = row_groups(*flat) if n > 1 else None
+    if groups is not None:
+        # the same, once per group of trials with the same values
+        first, inverse = groups
+        unit = np.tile(np.array([1.0, 0.0], dtype=complex), len(first)), np.tile(np.array([0.0, 1.0], dtype=complex),
+                                                                                  len(first))
+        t_b, z_b, u_b = _curl_drift_rows(*unit, [v[first].repeat(2) for v in flat], rho, tau, steps, keep)
+        z_1, z_2, u_1, u_2 = z_b[0::2][inverse], z_b[1::2][inverse], u_b[0::2][inverse], u_b[1::2][inverse]
+        return t_b[0::2][inverse], z0[:, None] * z_1 + u0[:, None] * z_2, z0[:, None] * u_1 + u0[:, None] * u_2
     return _curl_drift_rows(z0, u0, flat, rho, tau, steps, keep)
 
 
@@ -248,6 +257,38 @@ def _first(value: np.ndarray) -> np.ndarray:
     return value[:1] if value.ndim and value.shape[0] > 1 else value
 
 
+GROUP_SHARE = 8
+"""Trials per distinct row, at least, for the closed forms' factors to be computed once per distinct row."""
+
+
+def row_groups(*values) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(first, inverse)`` where the trials (the first axis, of more than one) fall into few groups with the same
+    values in every array: ``first`` (G,) a trial of each group, ``inverse`` (N,) each trial's group. None where
+    the groups are more than one in :data:`GROUP_SHARE` trials (or a value is not finite): the factors are then
+    computed per trial. A closed loop's stage ends some trials at its checkpoint and the others at its end, so its
+    trials share two or three sets of times, not one (issue 19)."""
+    rows = [np.asarray(v, dtype=float) for v in values]
+    many = [v for v in rows if v.ndim and v.shape[0] > 1]
+    if not many:
+        return None
+    n = many[0].shape[0]
+    if any(v.shape[0] != n for v in many):
+        return None
+    table = np.concatenate([v.reshape(n, -1) for v in many], axis=1)
+    if not np.isfinite(table).all():
+        return None
+    # rows grouped by a checksum (a sort of N numbers, not of N rows), each group then checked equal in full
+    checksum = table @ np.linspace(1.0, 2.0, table.shape[1])
+    _, first, inverse = np.unique(checksum, return_index=True, return_inverse=True)
+    if len(first) * GROUP_SHARE > n or not (table == table[first][inverse]).all():
+        return None
+    return first, inverse.ravel()
+
+
+def _pick(value: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    return value[rows] if value.ndim and value.shape[0] > 1 else value
+
+
 @functools.cache
 def _combine_kernel():
     import numba
@@ -284,6 +325,11 @@ def fadeout_response(c, a, tau, t, t0=0.0):
     if shared_rows(a, rel):
         disp, vel = _run(lambda: _elementwise()[0], 1.0, _first(a), tau, _first(rel))
         return c * disp, c * vel
+    groups = row_groups(a, tau, rel) if rel.ndim == 2 else None
+    if groups is not None:
+        first, inverse = groups
+        disp, vel = _run(lambda: _elementwise()[0], 1.0, _pick(a, first), _pick(tau, first), _pick(rel, first))
+        return c * disp[inverse], c * vel[inverse]
     return _run(lambda: _elementwise()[0], c, a, tau, rel)
 
 
@@ -293,11 +339,32 @@ def decay_response(v0, a, t):
     ``v0`` has a last axis of two (x and y); ``a`` and ``t`` broadcast against the others, and each
     exponential is computed once for both axes, and once for every trial where all have the same rate and times."""
     v0, a, t = _floats(v0, a, t)
-    if shared_rows(a, t) and v0.ndim == 3 and v0.shape[1] == 1 and t.ndim == 2:
+    planar = v0.ndim == 3 and v0.shape[1] == 1 and t.ndim == 2
+    if shared_rows(a, t) and planar:
         disp, vel = _run(lambda: _elementwise()[1], np.ones(1), _first(a), _first(t))
         zero = np.zeros(disp.size)
         return _combined(np.zeros_like(v0), v0, zero, disp.ravel(), zero, vel.ravel())
+    groups = row_groups(a, t) if planar else None
+    if groups is not None:
+        first, inverse = groups
+        disp, vel = _run(lambda: _elementwise()[1], np.ones(1), _pick(a, first), _pick(t, first))
+        disp, vel = disp.reshape(len(first), -1), vel.reshape(len(first), -1)
+        zero = np.zeros(disp.shape[1])
+        return _per_group(inverse, lambda rows, g: _combined(np.zeros_like(v0[rows]), v0[rows], zero, disp[g], zero,
+                                                             vel[g]))
     return _run(lambda: _elementwise()[1], v0, a, t)
+
+
+def _per_group(inverse: np.ndarray, combine) -> tuple[np.ndarray, np.ndarray]:
+    """``combine(rows, g) -> (pos, vel)`` for each group's trials, gathered into arrays over all trials."""
+    out = None
+    for g in range(int(inverse.max()) + 1):
+        rows = np.flatnonzero(inverse == g)
+        pos, vel = combine(rows, g)
+        if out is None:
+            out = (np.empty((len(inverse), *pos.shape[1:])), np.empty((len(inverse), *vel.shape[1:])))
+        out[0][rows], out[1][rows] = pos, vel
+    return out
 
 
 def oscillator_response(x0, v0, a, w0_sq, t):
@@ -308,11 +375,22 @@ def oscillator_response(x0, v0, a, w0_sq, t):
     trial has the same rate, stiffness and times, the two responses to ``(1, 0)`` and ``(0, 1)`` are computed once
     (as the two axes of one call) and combined."""
     x0, v0, a, w0_sq, t = _floats(x0, v0, a, w0_sq, t)
-    if shared_rows(a, w0_sq, t) and x0.ndim == 3 and x0.shape[1] == v0.shape[1] == 1 and t.ndim == 2:
+    planar = x0.ndim == 3 and x0.shape[1] == v0.shape[1] == 1 and t.ndim == 2
+    if shared_rows(a, w0_sq, t) and planar:
         pos, vel = _run(lambda: _elementwise()[2], np.array([1.0, 0.0]), np.array([0.0, 1.0]), _first(a),
                         _first(w0_sq), _first(t))
         pos, vel = pos.reshape(-1, 2), vel.reshape(-1, 2)
         return _combined(x0, v0, pos[:, 0], pos[:, 1], vel[:, 0], vel[:, 1])
+    groups = row_groups(a, w0_sq, t) if planar else None
+    if groups is not None:
+        first, inverse = groups
+        g_count = len(first)
+        pos, vel = _run(lambda: _elementwise()[2], np.array([1.0, 0.0]), np.array([0.0, 1.0]), _pick(a, first),
+                        _pick(w0_sq, first), _pick(t, first))
+        pos, vel = pos.reshape(g_count, -1, 2), vel.reshape(g_count, -1, 2)
+        return _per_group(inverse, lambda rows, g: _combined(
+            x0[rows] if x0.shape[0] > 1 else x0, v0[rows] if v0.shape[0] > 1 else v0,
+            pos[g, :, 0], pos[g, :, 1], vel[g, :, 0], vel[g, :, 1]))
     return _run(lambda: _elementwise()[2], x0, v0, a, w0_sq, t)
 
 

@@ -258,13 +258,17 @@ def _first(value: np.ndarray) -> np.ndarray:
 
 
 GROUP_SHARE = 8
-"""Trials per distinct row, at least, for the closed forms' factors to be computed once per distinct row."""
+"""Trials per distinct row, at least, for the closed forms' factors to be computed once per distinct row..."""
+
+MAX_GROUPS = 8
+"""...and at most this many distinct rows (each costs a call of its own)."""
 
 
 def row_groups(*values) -> tuple[np.ndarray, np.ndarray] | None:
     """``(first, inverse)`` where the trials (the first axis, of more than one) fall into few groups with the same
     values in every array: ``first`` (G,) a trial of each group, ``inverse`` (N,) each trial's group. None where
-    the groups are more than one in :data:`GROUP_SHARE` trials (or a value is not finite): the factors are then
+    the groups are more than one in :data:`GROUP_SHARE` trials or more than :data:`MAX_GROUPS` (or a value is not
+    finite): the factors are then
     computed per trial. A closed loop's stage ends some trials at its checkpoint and the others at its end, so its
     trials share two or three sets of times, not one (issue 19)."""
     rows = [np.asarray(v, dtype=float) for v in values]
@@ -280,7 +284,7 @@ def row_groups(*values) -> tuple[np.ndarray, np.ndarray] | None:
     # rows grouped by a checksum (a sort of N numbers, not of N rows), each group then checked equal in full
     checksum = table @ np.linspace(1.0, 2.0, table.shape[1])
     _, first, inverse = np.unique(checksum, return_index=True, return_inverse=True)
-    if len(first) * GROUP_SHARE > n or not (table == table[first][inverse]).all():
+    if len(first) > MAX_GROUPS or len(first) * GROUP_SHARE > n or not (table == table[first][inverse]).all():
         return None
     return first, inverse.ravel()
 

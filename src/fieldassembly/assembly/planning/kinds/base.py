@@ -15,7 +15,7 @@ from fieldassembly.errors import PlanningError
 from fieldassembly.physics import closed_form as cf
 from fieldassembly.physics import kernels
 from fieldassembly.physics.fields.base import Field
-from fieldassembly.physics.fields.regions import Region
+from fieldassembly.physics.fields.regions import ConvexRegion, Region
 
 RK_STEPS = 256
 """Classical RK4 steps over a curl's active phase (the off-centre drift, vectorized over trials)."""
@@ -89,6 +89,27 @@ def _checked_pieces(value, where: str) -> tuple[np.ndarray, ...]:
     if not rings or any(r.ndim != 2 or r.shape[1] != 2 or len(r) < 3 for r in rings):
         raise PlanningError(f"{where}: expected one or more convex polygons [[x, y], ...]")
     return rings
+
+
+_REGIONS: dict = {}
+_REGIONS_KEPT = 64
+
+
+def convex_regions(rings) -> tuple[ConvexRegion, ...]:
+    """The :class:`~fieldassembly.physics.fields.regions.ConvexRegion` of each ring, made once per ring array.
+
+    A batch's trials share their kind's ring arrays (only the per-trial values are taken per trial), and each
+    region checks its polygon (convexity, area) at 0.2 ms: once for a Monte Carlo run, not once per trial's field.
+    A ring is found again by identity and checked equal in value; at most :data:`_REGIONS_KEPT` sets are kept."""
+    key = tuple(id(r) for r in rings)
+    hit = _REGIONS.get(key)
+    if hit is not None and all(a is b and np.array_equal(a, c) for a, b, c in zip(hit[0], rings, hit[1])):
+        return hit[2]
+    if len(_REGIONS) >= _REGIONS_KEPT:
+        _REGIONS.clear()
+    regions = tuple(ConvexRegion(r) for r in rings)
+    _REGIONS[key] = (tuple(rings), tuple(np.array(r, dtype=float) for r in rings), regions)
+    return regions
 
 
 def _col(value) -> np.ndarray:

@@ -20,12 +20,13 @@ from fieldassembly.assembly.planning.kinds.base import (
     _points,
     _scalar,
     _value,
+    convex_regions,
 )
 from fieldassembly.errors import PlanningError
 from fieldassembly.geometry.pose import wrap_angles
 from fieldassembly.physics.fields.affine import Radial
 from fieldassembly.physics.fields.base import Field, FieldSum
-from fieldassembly.physics.fields.regions import ConvexRegion, Region
+from fieldassembly.physics.fields.regions import Region
 
 
 class _WrappedKind(FieldKind):
@@ -138,7 +139,7 @@ class Corridor:
             object.__setattr__(self, name, _value(getattr(self, name), f"corridor.{name}", nonnegative=True))
 
     def confine(self, fld: Field) -> Field:
-        pieces = [fld.within(ConvexRegion(ring)) for ring in self.rings]
+        pieces = [fld.within(region) for region in convex_regions(self.rings)]
         return pieces[0] if len(pieces) == 1 else FieldSum(tuple(pieces))
 
     @property
@@ -218,7 +219,7 @@ class HeldKind(_WrappedKind):
 
     def field(self) -> Field | None:
         hold = Radial(_scalar(self.beta, "held.hold_beta"), _point(self.center, "held.hold_center"))
-        pieces = [hold.within(ConvexRegion(ring)) for ring in self.region]
+        pieces = [hold.within(region) for region in convex_regions(self.region)]
         inner = self.inner.field()
         return FieldSum(tuple(pieces) + (() if inner is None else (inner,)))
 

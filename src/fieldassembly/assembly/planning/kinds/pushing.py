@@ -16,6 +16,7 @@ from fieldassembly.assembly.planning.kinds.base import (
     Value,
     _checked_pieces,
     _col,
+    convex_regions,
     _decay_translation,
     _plain,
     _points,
@@ -30,7 +31,6 @@ from fieldassembly.physics import kernels
 from fieldassembly.physics.fields.affine import Push, Radial
 from fieldassembly.physics.fields.base import Field, FieldSum
 from fieldassembly.physics.fields.profiles import Constant, FadeOut
-from fieldassembly.physics.fields.regions import ConvexRegion
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,8 +75,8 @@ def dock_field(beta: float, center, start: float, corridor) -> Field:
     ``corridor`` is a list of convex polygons (world frame) with disjoint interiors; on a part wholly
     inside their union the field is an ordinary radial field (:mod:`fieldassembly.assembly.planning.seating`).
     """
-    pieces = [Radial(beta, tuple(center), profile=Constant(start=float(start))).within(ConvexRegion(ring))
-              for ring in corridor]
+    radial = Radial(beta, tuple(center), profile=Constant(start=float(start)))
+    pieces = [radial.within(region) for region in convex_regions(corridor)]
     if not pieces:
         raise PlanningError("dock: the corridor has no pieces")
     return pieces[0] if len(pieces) == 1 else FieldSum(tuple(pieces))

@@ -76,7 +76,7 @@ from fieldassembly.geometry.part import Part
 from fieldassembly.geometry.pose import Pose
 from fieldassembly.interrupts import deferred_signals
 from fieldassembly.physics import polygon_kernels
-from fieldassembly.physics.contact.pieces import _min_width, convex_pieces
+from fieldassembly.physics.contact.pieces import convex_pieces, thinnest_piece
 from fieldassembly.physics.contact.records import ContactRun
 from fieldassembly.physics.contact.settings import ContactSettings
 from fieldassembly.physics.contact.stepping import run_steps
@@ -148,8 +148,7 @@ class _Engine:
         self.count = len(parts)
         self.size = min(p.radius for p in parts)
         self.slop = settings.slop_fraction * self.size
-        widths = [_min_width(piece) for p in (*parts, *(s for s, _ in statics)) for piece in convex_pieces(p)]
-        self.thinnest = min(widths)
+        self.thinnest = min(thinnest_piece(p) for p in (*parts, *(s for s, _ in statics)))
         self.mass = [p.mass for p in parts]
         self.inertia = [p.inertia for p in parts]
         self.radius = [p.radius for p in parts]

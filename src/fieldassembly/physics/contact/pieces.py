@@ -15,7 +15,7 @@ from fieldassembly.geometry.moments import signed_area
 from fieldassembly.geometry.part import Part
 from fieldassembly.geometry.polygons import convex_decomposition
 
-__all__ = ["convex_pieces"]
+__all__ = ["convex_pieces", "thinnest_piece"]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -67,6 +67,12 @@ def convex_pieces(part: Part) -> list[np.ndarray]:
     if not isinstance(part, Part):
         raise InvalidGeometryError(f"convex_pieces: expected a Part, got {type(part).__name__}")
     return list(_pieces_cached(part))
+
+
+@lru_cache(maxsize=256)
+def thinnest_piece(part: Part) -> float:
+    """The smallest width of any of the part's convex pieces (:func:`_min_width`), once per part."""
+    return min(_min_width(piece) for piece in _pieces_cached(part))
 
 
 def _min_width(ring: np.ndarray) -> float:

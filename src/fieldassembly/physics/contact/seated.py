@@ -155,13 +155,18 @@ def _settled_span(system: np.ndarray, z0: np.ndarray, span: float, radius: float
     over 64 times ``span``; ``span`` where none does. (A fixed horizon, not one that grows with the doublings: a
     direction the field does not stiffen, the pair's turn about P1's centroid under a radial dock, may keep a
     residual force of 1e-9 and creep by 1e-11 per time unit for ever.)"""
-    horizon = propagator(system, 64.0 * span)
+    # exp(A 2L) = exp(A L)^2: one propagator, then squarings (64 span is six of them)
+    step = propagator(system, span)
+    horizon = step
+    for _ in range(6):
+        horizon = horizon @ horizon
     for j in range(SETTLE_DOUBLINGS + 1):
         length = span * 2.0 ** j
-        z = propagator(system, length) @ z0
+        z = step @ z0
         later = horizon @ z
         if math.hypot(later[0] - z[0], later[1] - z[1]) + radius * abs(later[2] - z[2]) <= drift:
             return length
+        step = step @ step
     return span
 
 

@@ -367,20 +367,21 @@ class _Stepper:
         for k in range(len(tail.times) - 1):
             self.wrench_rows.extend(tail.wrenches[k])
         px, py = rows[:, 1] - before[STATE_SIZE], rows[:, 2] - before[STATE_SIZE + 1]
-        for k, t in enumerate(tail.times):
-            self.times.append(float(t))
-            state = tail.states[k]
-            self.states.extend(state)
-            turn = float(state[STATE_SIZE + 2] - before[STATE_SIZE + 2])
-            c, s = math.cos(turn), math.sin(turn)
-            moved = rows.copy()
-            moved[:, 0] = len(self.times) - 1
-            moved[:, 1] = state[STATE_SIZE] + c * px - s * py
-            moved[:, 2] = state[STATE_SIZE + 1] + s * px + c * py
-            moved[:, 3] = c * rows[:, 3] - s * rows[:, 4]
-            moved[:, 4] = s * rows[:, 3] + c * rows[:, 4]
-            engine.contacts.extend(moved.ravel())
-        self.n += len(tail.times)
+        samples = len(tail.times)
+        first_step = len(self.times)
+        self.times.extend(tail.times.tolist())
+        self.states.extend(tail.states.ravel().tolist())
+        # every sample's rows at once: (samples, points, columns), each turned and carried with P2
+        turn = tail.states[:, STATE_SIZE + 2] - before[STATE_SIZE + 2]
+        c, s = np.cos(turn)[:, None], np.sin(turn)[:, None]
+        moved = np.broadcast_to(rows, (samples, *rows.shape)).copy()
+        moved[:, :, 0] = (first_step + np.arange(samples))[:, None]
+        moved[:, :, 1] = tail.states[:, STATE_SIZE][:, None] + c * px - s * py
+        moved[:, :, 2] = tail.states[:, STATE_SIZE + 1][:, None] + s * px + c * py
+        moved[:, :, 3] = c * rows[:, 3] - s * rows[:, 4]
+        moved[:, :, 4] = s * rows[:, 3] + c * rows[:, 4]
+        engine.contacts.extend(moved.ravel().tolist())
+        self.n += samples
         self.t = float(tail.times[-1])
         last = tail.states[-1]
         for i in range(self.count):

@@ -30,6 +30,7 @@ from pydantic import (
 )
 
 from fieldassembly.assembly.planning import PlannerSettings
+from fieldassembly.assembly.planning.plan import SCALE_RANGE
 from fieldassembly.assembly.planning.policy import FeedbackSettings, SensingModel
 from fieldassembly.assembly.problem import ANGLE_LIMIT, RESOLUTION, AssemblyProblem, AssemblySpec, Tolerance, Workspace
 from fieldassembly.errors import FieldAssemblyError, ScenarioError
@@ -210,7 +211,24 @@ class _ContactSwitch(_Strict):
 ContactSpec = settings_spec("ContactSpec", ContactSettings, ("restitution", "friction"), base=_ContactSwitch)
 
 
-PlannerSpec = settings_spec("PlannerSpec", PlannerSettings)
+PlannerSpec = settings_spec("PlannerSpec", PlannerSettings,
+                            tuple(key for key in PlannerSettings.BOUNDS if key != "max_force"))
+
+
+class ActuatorsSpec(_Strict):
+    """The actuator array's limits: ``max_force``, the largest force per unit area any stage may ask for."""
+
+    max_force: Any = None
+
+    @field_validator("max_force", mode="before")
+    @classmethod
+    def _force(cls, v: Any) -> Any:
+        if v is None:
+            return v
+        ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and 0 < v <= SCALE_RANGE[1]
+        if not ok:
+            raise ValueError(f"expected a positive finite number, got {describe(v)}")
+        return float(v)
 IntegratorSpec = settings_spec("IntegratorSpec", IntegratorSettings, ("rtol", "atol"))
 
 
@@ -305,6 +323,7 @@ class Scenario(_Strict):
     assembly: AssemblySpecModel
     tolerance: ToleranceSpec = ToleranceSpec()
     planner: PlannerSpec = PlannerSpec()
+    actuators: ActuatorsSpec = ActuatorsSpec()
     contact: ContactSpec = ContactSpec()
     integrator: IntegratorSpec = IntegratorSpec()
     monte_carlo: MonteCarloSection = MonteCarloSection()
@@ -409,7 +428,8 @@ class Scenario(_Strict):
         return ContactSettings(restitution=self.contact.restitution, friction=self.contact.friction)
 
     def planner_settings(self) -> PlannerSettings:
-        return PlannerSettings(**self.planner.model_dump())
+        """The ``planner`` section with the ``actuators`` force bound, as the planner's settings."""
+        return PlannerSettings(**self.planner.model_dump(), max_force=self.actuators.max_force)
 
     def feedback_settings(self) -> FeedbackSettings | None:
         """The ``feedback`` section as the closed loop's settings (None: the plan runs open loop)."""

@@ -37,8 +37,12 @@ from fieldassembly.assembly.planning.stages import (
     design_push,
     design_rotation,
 )
+from fieldassembly.assembly.planning.bounds import LowerBound, total_time_lower_bound
+from fieldassembly.assembly.planning.fast import CenterAndTurnPlanner
 from fieldassembly.assembly.planning.strategy import (
+    FAST_STRATEGY,
     PAPER_STRATEGY,
+    STRATEGIES,
     STAGE_BUDGET,
     Strategy,
     check_simulation_budget,
@@ -74,6 +78,11 @@ __all__ = [
     "design_push",
     "Strategy",
     "PAPER_STRATEGY",
+    "FAST_STRATEGY",
+    "STRATEGIES",
+    "CenterAndTurnPlanner",
+    "LowerBound",
+    "total_time_lower_bound",
     "plan_assembly",
     "STAGE_BUDGET",
     "stage_time_scales",

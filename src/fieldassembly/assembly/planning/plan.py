@@ -15,6 +15,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from fieldassembly.assembly.planning.bounds import LowerBound
 from fieldassembly.assembly.planning.kinds import FieldKind, NoField
 from fieldassembly.assembly.problem import PAPER_LINE, ROLES, SIDES, DividingLine, Role, Side
 from fieldassembly.errors import PlanningError
@@ -70,6 +71,12 @@ class PlannerSettings:
         ``d / (1 + 2 b)`` and a docking field presses P1 home (:mod:`fieldassembly.assembly.planning.seating`), so
         that push and dock gains anywhere in ``[1 - b, 1 + b]`` seat P1 without an impact. Default 0.1
         (five standard deviations of a 2 % gain error).
+    strategy : {"paper", "fast"}
+        The strategy :func:`~fieldassembly.assembly.planning.strategy.plan_assembly` runs when it is given none:
+        the paper's three stages, or the fast one (``docs/strategies.md``, "The fast strategy").
+    max_force : float or None
+        The actuator force bound ``F`` (force per unit area, the scenario's ``actuators.max_force``): no stage may
+        ask for ``|f| > F`` anywhere on a part. None (the default): no bound, the paper's magnitudes as they are.
     """
 
     radial_stiffness: float = 1.0
@@ -79,6 +86,8 @@ class PlannerSettings:
     hold_during_rotation: bool = True
     adjust: bool = True
     seating_budget: float = 0.1
+    strategy: str = "paper"
+    max_force: float | None = None
 
     BOUNDS: ClassVar[dict[str, Bound]] = {
         "radial_stiffness": Bound(float, *SCALE_RANGE),
@@ -88,6 +97,8 @@ class PlannerSettings:
         "hold_during_rotation": Bound(bool),
         "adjust": Bound(bool),
         "seating_budget": Bound(float, 0.0, 0.5, low_open=True, high_open=True),
+        "strategy": Bound(str, choices=("paper", "fast")),
+        "max_force": Bound(float, 0.0, SCALE_RANGE[1], low_open=True, optional=True),
     }
     """The range of each setting (the scenario's ``planner`` section is built from it)."""
 
@@ -291,6 +302,9 @@ class AssemblyPlan:
     settings : PlannerSettings
     strategy : str
         The name of the strategy that composed the stages.
+    bound : LowerBound or None
+        The least total time the actuator force bound allows
+        (:func:`~fieldassembly.assembly.planning.bounds.total_time_lower_bound`); None without a bound.
     """
 
     stages: tuple[StagePlan, ...]
@@ -303,6 +317,12 @@ class AssemblyPlan:
     damping: float
     settings: PlannerSettings
     strategy: str = "paper"
+    bound: LowerBound | None = None
+
+    @property
+    def lower_bound(self) -> float | None:
+        """The least total time the force bound allows (report.json's ``plan.lower_bound``), or None."""
+        return None if self.bound is None else self.bound.time
 
     @property
     def line(self) -> DividingLine:
@@ -359,6 +379,9 @@ class AssemblyPlan:
             "pushes": self.pushes,
             "damping": self.damping,
             "total_duration": self.total_duration,
+            "lower_bound": self.lower_bound,
+            "lower_bound_parts": None if self.bound is None else self.bound.to_dict()["parts"],
+            "max_force": self.settings.max_force,
             "magnitudes": self.magnitudes,
             "targets": {str(k): v.as_array().tolist() for k, v in self.targets.items()},
             "checks": [{"name": c.name, "passed": c.passed, "adjusted": c.adjusted, "detail": c.detail}
@@ -384,6 +407,9 @@ class AssemblyPlan:
         out.append(f"{'symmetric' if self.symmetric else 'asymmetric'} pair, inserting part in the "
                    f"{self.inserting_side} half plane, {self.pushes} push(es); total {self.total_duration:.3f}; "
                    f"{status}")
+        if self.bound is not None:
+            out.append(f"lower bound on the total time at max_force {self.bound.max_force:.6g}: "
+                       f"{self.bound.time:.3f} (bang-bang, docs/strategies.md)")
         for c in self.checks:
             mark = "ok" if c.passed else "FAILED"
             out.append(f"  check {c.name}: {mark}{' (adjusted)' if c.adjusted else ''} — {c.detail}")

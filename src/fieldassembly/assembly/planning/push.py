@@ -51,8 +51,40 @@ from fieldassembly.physics.hybrid import handover_margin
 __all__ = ["PushPlanner", "approach_corridor", "CORRIDOR_REACH"]
 
 
+def push_tau_for_force(state: PlanningState, distance: float) -> float:
+    """The shortest push time scale the force bound allows for ``distance``: ``gamma = d k / (tau (pi/2 - 1))`` (eq.
+    17 inverted) and ``|f| = gamma g <= gamma``, so ``tau >= d k / ((pi/2 - 1) F)``; 0 without a bound."""
+    force = state.settings.max_force
+    if force is None:
+        return 0.0
+    return abs(float(distance)) * state.damping / ((math.pi / 2 - 1.0) * force)
+
+
+def check_hold_force(state: PlanningState, name: str, beta: float, reach: float) -> None:
+    """Record the force bound of a radial hold or dock ``beta`` on a part whose points lie within ``reach`` of its
+    centre: ``|f| <= beta reach`` must be at most ``actuators.max_force`` (no repair: the stiffness is fixed by the
+    damping, :mod:`fieldassembly.assembly.planning.seating`)."""
+    force = state.settings.max_force
+    if force is None:
+        return
+    peak = beta * reach
+    state.check(f"force bound ({name})", peak <= force,
+                f"beta {beta:.4g} x reach {reach:.4g} = {peak:.4g} vs max_force {force:.6g}",
+                failure=f"force bound ({name}): the field asks for {peak:.4g} > max_force {force:.6g}")
+
+
 class PushPlanner(StagePlanner):
-    """Stage 3: one or two pushes slide P1 to its assembly pose relative to P2 (eq. 17)."""
+    """Stage 3: one or two pushes slide P1 to its assembly pose relative to P2 (eq. 17).
+
+    Parameters
+    ----------
+    at_bound : bool
+        With a force bound, start the final push's time scale at the shortest the bound allows (its magnitude at
+        the bound) rather than at ``planner.push_tau`` (the fast strategy).
+    """
+
+    def __init__(self, at_bound: bool = False):
+        self.at_bound = bool(at_bound)
 
     def plan(self, state: PlanningState) -> None:
         problem, settings, k = state.problem, state.settings, state.damping
@@ -82,7 +114,7 @@ class PushPlanner(StagePlanner):
 
         distance = seat_distance / (1.0 + 2.0 * budget) if seated else seat_distance
         toward_line = (dx > 0) == (s1 is Side.LEFT)
-        tau = self._active_phase(state, c_start, theta1, distance)
+        tau = self._active_phase(state, c_start, theta1, distance, self.at_bound)
         self._approach(state, start_poly, p2_target, dx, toward_line)
         profile = FadeOut(tau=tau)
         design = design_push(p1, (math.copysign(distance, dx), 0.0), push_tol, k, profile)
@@ -91,6 +123,10 @@ class PushPlanner(StagePlanner):
         if seated:
             dock, seat = self._seating(state, start_poly, p2_target, c_start, c_goal, target, direction, dy, distance,
                                        seat_distance, tau)
+            # P1 approaches the dock's centre from the push's start (the dock is critically damped at the largest
+            # gain of the budget): its points stay within the start's distance plus its radius
+            check_hold_force(state, "seating dock", seat.dock_beta,
+                             float(np.hypot(*(np.asarray(seat.dock_center) - c_start))) + p1.radius)
             fields = {s1: PushKind(**push, dock=dock), s2: DockKind(dock)}
             magnitudes["beta_dock"] = seat.dock_beta
             profile_text = f"FadeOut(tau={tau:.6g}); dock from t = {seat.dock_start:.6g}"
@@ -109,7 +145,8 @@ class PushPlanner(StagePlanner):
         ))
 
     @staticmethod
-    def _active_phase(state: PlanningState, c_start: np.ndarray, theta1: float, distance: float) -> float:
+    def _active_phase(state: PlanningState, c_start: np.ndarray, theta1: float, distance: float,
+                      at_bound: bool = False) -> float:
         """The push's time scale: P1 must stay wholly in its half plane while the push is on (docs/notes.md: d1/d
         depends on ``a = k tau / rho``); repaired by lowering tau. Returns the tau to use."""
         problem, settings, k = state.problem, state.settings, state.damping
@@ -118,7 +155,8 @@ class PushPlanner(StagePlanner):
         dxmin, dxmax, _, _ = extents(p1, theta1)
         lead = -(c_start[0] + dxmax) if s1 is Side.LEFT else (c_start[0] + dxmin)
         margin = tol.position
-        tau = settings.push_tau
+        tau_force = push_tau_for_force(state, distance)
+        tau = tau_force if at_bound and tau_force > 0 else max(settings.push_tau, tau_force)
 
         def active_distance(tau_: float) -> float:
             return cf.active_phase_fraction(rho1, k, tau_) * distance
@@ -129,7 +167,7 @@ class PushPlanner(StagePlanner):
                   f"{cf.active_phase_fraction(rho1, k, tau):.4f} at k/rho = {k / rho1:.4g}, "
                   f"tau = {tau:.4g}); the leading edge is {lead:.4g} from the dividing line")
         # the smallest time scale tried: a = k tau / rho of 1e-3, where d1/d is about 1e-3 (docs/notes.md)
-        tau_floor = 1e-3 * rho1 / k
+        tau_floor = max(1e-3 * rho1 / k, tau_force)
         room = 0.9 * (lead - margin)
         if not ok and settings.adjust and lead - margin > 0 and tau_floor < tau and active_distance(tau_floor) < room:
             tau_new = optimize.brentq(lambda t_: active_distance(t_) - room, tau_floor, tau, xtol=1e-12 * tau)
@@ -138,9 +176,13 @@ class PushPlanner(StagePlanner):
                       f"{cf.active_phase_fraction(rho1, k, tau):.4f} -> "
                       f"{cf.active_phase_fraction(rho1, k, tau_new):.4f})")
             tau, ok, adjusted = tau_new, True, True
+        if tau_force > settings.push_tau:
+            detail += f"; tau at least {tau_force:.4g} for gamma <= max_force {settings.max_force:.6g}"
         state.check("active push phase", ok, detail, adjusted,
                     failure=f"active push phase: the inserting part would leave its half plane while the push "
-                            f"is on (d1 = {active_distance(tau):.4g} > {lead - margin:.4g})")
+                            f"is on (d1 = {active_distance(tau):.4g} > {lead - margin:.4g})"
+                            + ("" if tau_force <= settings.push_tau else
+                               f"; a push within max_force {settings.max_force:.6g} needs tau >= {tau_force:.4g}"))
         return tau
 
     @staticmethod
@@ -198,12 +240,13 @@ class PushPlanner(StagePlanner):
         problem, settings, k = state.problem, state.settings, state.damping
         p1 = problem.inserting
         theta1 = state.angle[Role.INSERTING]
-        profile = FadeOut(tau=settings.push_tau)
+        tau = max(settings.push_tau, push_tau_for_force(state, abs(dy)))
+        profile = FadeOut(tau=tau)
         design = design_push(p1, (0.0, dy), push_tol, k, profile)
         push = {"gamma": design.magnitude, "angle": math.copysign(math.pi / 2, dy), "distance": abs(dy),
-                "tau": settings.push_tau}
+                "tau": tau}
         hold, duration, magnitudes, profile_text = None, design.duration, {"gamma_y": design.magnitude}, \
-            f"FadeOut(tau={settings.push_tau:g})"
+            f"FadeOut(tau={tau:g})"
         if budget is not None:
             rho = p1.density
             beta = k * k / (4.0 * rho * (1.0 + budget))
@@ -214,6 +257,8 @@ class PushPlanner(StagePlanner):
                 cf.centering_settle_time(g * reach - abs(dy), push_tol, rho, k, beta * h, g * speed)
                 for g in (1.0 - budget, 1.0 + budget) for h in (1.0 - budget, 1.0 + budget))
             hold = RadialHold(beta, c_start + np.array([0.0, dy]), t_hold)
+            check_hold_force(state, "alignment hold", beta, max(abs(g * reach - abs(dy)) + g * speed * rho / k
+                                                                for g in (1.0 - budget, 1.0 + budget)) + p1.radius)
             magnitudes["beta_align"] = beta
             profile_text += f"; radial hold from t = {t_hold:.6g}"
         xmin, xmax, ymin, ymax = allowed_centroids(p1, theta1, problem.workspace.half_bounds(state.side(Role.INSERTING)))

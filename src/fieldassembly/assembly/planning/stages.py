@@ -48,6 +48,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy import optimize
 
+from fieldassembly.assembly.planning.bounds import total_time_lower_bound
 from fieldassembly.assembly.planning.kinds import CurlKind, RadialKind
 from fieldassembly.assembly.planning.plan import (
     AssemblyPlan,
@@ -272,6 +273,8 @@ class PlanningState:
             damping=self.damping,
             settings=self.settings,
             strategy=strategy,
+            bound=None if self.settings.max_force is None else
+            total_time_lower_bound(self.problem, self.settings.max_force),
         )
 
 
@@ -357,6 +360,47 @@ def _overshoot_excess(part: Part, theta: float, bounds, origin, density, damping
     return worst <= 0.0, worst, f"overshoot ratio {ratio:.4f}"
 
 
+def _capped_stiffness(state: PlanningState, role: Role, beta_r: float, offset: float) -> float:
+    """The radial stiffness within the force bound: ``|f| = beta_r |p - o| <= beta_r (offset + R)``.
+
+    The centroid of a centering part never lies farther from the field's centre than at its start (the
+    oscillator's energy ``rho v^2 / 2 + beta_r x^2 / 2`` only falls), so ``offset + R`` (``R`` the part's radius
+    about its centroid) bounds ``|p - o|`` over the whole stage. Records the check "force bound (centering, ...)".
+    """
+    force = state.settings.max_force
+    if force is None:
+        return beta_r
+    reach = offset + state.problem.part(role).radius
+    cap = force / reach
+    capped = min(beta_r, cap)
+    state.check(f"force bound (centering, {role})", True,
+                f"beta_r {capped:.6g} x (worst offset {offset:.4g} + radius "
+                f"{state.problem.part(role).radius:.4g}) <= max_force {force:.6g}"
+                + (f" (lowered from {beta_r:.6g})" if capped < beta_r else ""), adjusted=capped < beta_r)
+    return capped
+
+
+def rotation_tau_for_force(state: PlanningState, turns: dict, holds: dict, reach: dict, tau: float) -> float:
+    """The curls' time scale: at least ``tau``, and long enough that no curl asks for more than the force bound.
+
+    A curl ``beta g rot90(r)`` with a radial hold ``-beta_r r`` (orthogonal to it) has ``|f| = |r| sqrt(beta^2 g^2 +
+    beta_r^2) <= reach sqrt(beta^2 + beta_r^2)``; eq. 15 gives ``|beta| = |turn| k / (tau (pi/2 - 1))``, so the
+    bound asks for ``tau >= |turn| k / ((pi/2 - 1) sqrt((F / reach)^2 - beta_r^2))``. ``turns``, ``holds`` (radial
+    hold stiffness, 0 for none) and ``reach`` (the largest ``|r|`` on the part) map each role.
+    """
+    force = state.settings.max_force
+    if force is None:
+        return tau
+    g_unit = math.pi / 2 - 1.0
+    for r, turn in turns.items():
+        room = (force / reach[r]) ** 2 - holds[r] ** 2
+        if room <= 0.0:
+            raise PlanningError(f"actuators.max_force: {force:.6g} leaves no force for the {r} part's curl over its "
+                                f"radial hold (beta_r {holds[r]:.6g} at reach {reach[r]:.4g})")
+        tau = max(tau, abs(float(turn)) * state.damping / (g_unit * math.sqrt(room)))
+    return tau
+
+
 class CenteringPlanner(StagePlanner):
     """Stage 1: radial fields center both parts; the overshoot check lowers the stiffness if needed."""
 
@@ -367,7 +411,7 @@ class CenteringPlanner(StagePlanner):
             part, side, origin, rho = problem.part(r), state.side(r), state.origin(r), state.density(r)
             theta = state.angle[r]
             bounds = ws.half_bounds(side)
-            beta_r = state.stiffness[r]
+            beta_r = _capped_stiffness(state, r, state.stiffness[r], worst_offset(part, theta, bounds, origin))
             ok, worst, detail = _overshoot_excess(part, theta, bounds, origin, rho, k, beta_r)
             adjusted = False
             if not ok and math.isfinite(worst) and settings.adjust:
@@ -413,23 +457,35 @@ class RotationPlanner(StagePlanner):
 
     def plan(self, state: PlanningState) -> None:
         settings, k = state.settings, state.damping
-        profile = FadeOut(tau=settings.rotation_tau)
         tol = settings.settle_fraction * state.problem.tolerance.orientation
         fields, magnitudes, durations = {state.side(r): None for r in ROLES}, {}, []
         # P2 first: P1's assembly angle is relative to where P2 ends up
+        turns = {}
         for r in (Role.INSERTED, Role.INSERTING):
             target = state.target_angle(r)
-            turn = wrap_angle(target - state.angle[r])
+            turns[r] = (target, wrap_angle(target - state.angle[r]))
+            state.angle[r] = target
+        holds = {r: state.stiffness[r] if settings.hold_during_rotation else 0.0 for r in ROLES}
+        # a centered part is within the centering's settle tolerance of the curl's centre
+        settled = settings.settle_fraction * state.problem.tolerance.position
+        reach = {r: state.problem.part(r).radius + settled for r in ROLES}
+        tau = rotation_tau_for_force(state, {r: turn for r, (_, turn) in turns.items()}, holds, reach,
+                                     settings.rotation_tau)
+        if tau != settings.rotation_tau:
+            state.check("force bound (rotation)", True, f"curl time scale tau {settings.rotation_tau:g} -> {tau:.6g} "
+                        f"so that |f| <= max_force {settings.max_force:.6g} on both parts", adjusted=True)
+        profile = FadeOut(tau=tau)
+        for r in (Role.INSERTED, Role.INSERTING):
+            turn = turns[r][1]
             center = state.centroid[r]
             design = design_rotation(state.problem.part(r), turn, tol, k, profile, center)
             hold = state.stiffness[r] if settings.hold_during_rotation else None
-            fields[state.side(r)] = CurlKind(design.magnitude, turn, settings.rotation_tau, center, hold)
+            fields[state.side(r)] = CurlKind(design.magnitude, turn, tau, center, hold)
             magnitudes[f"beta_{r.key}"] = design.magnitude
             durations.append(design.duration)
-            state.angle[r] = target
         state.add_stage(state.stage("rotation", StageKind.ROTATION, fields,
                                   {key: magnitudes[key] for key in sorted(magnitudes)},
-                                  f"FadeOut(tau={settings.rotation_tau:g})", max(durations), state.poses(),
+                                  f"FadeOut(tau={tau:g})", max(durations), state.poses(),
                                   # a closed loop senses when the curls are over: the turn so far against the
                                   # turn at the end measures the damping (RotationPlanner.measure)
                                   planner=self, checkpoint=profile.duration))

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from fieldassembly.assembly.planning.fast import CenterAndTurnPlanner
 from fieldassembly.assembly.planning.plan import AssemblyPlan, PlannerSettings, StagePlan
 from fieldassembly.assembly.planning.push import PushPlanner
 from fieldassembly.assembly.planning.stages import (
@@ -24,7 +25,7 @@ from fieldassembly.assembly.planning.stages import (
 from fieldassembly.assembly.problem import ROLES, AssemblyProblem
 from fieldassembly.errors import PlanningError
 
-__all__ = ["Strategy", "PAPER_STRATEGY", "plan_assembly", "STAGE_BUDGET", "stage_time_scales",
+__all__ = ["Strategy", "PAPER_STRATEGY", "FAST_STRATEGY", "STRATEGIES", "plan_assembly", "STAGE_BUDGET", "stage_time_scales",
            "check_simulation_budget"]
 
 STAGE_BUDGET = 1e4
@@ -96,17 +97,24 @@ class Strategy:
 PAPER_STRATEGY = Strategy("paper", (WorkspaceCheck(), CenteringPlanner(), RotationPlanner(), PushPlanner()))
 """The paper's strategy (sections 1.3 and 3): center, turn, then one or two pushes."""
 
+FAST_STRATEGY = Strategy("fast", (WorkspaceCheck(), CenterAndTurnPlanner(), PushPlanner(at_bound=True)))
+"""Centering and rotation at once, P1 centred on its line, then the final push at the force bound
+(``docs/strategies.md``, "The fast strategy")."""
+
+STRATEGIES = {"paper": PAPER_STRATEGY, "fast": FAST_STRATEGY}
+"""The strategies ``planner.strategy`` names."""
+
 
 def plan_assembly(problem: AssemblyProblem, settings: PlannerSettings | None = None,
-                  strategy: Strategy = PAPER_STRATEGY) -> AssemblyPlan:
-    """Plan the paper's stages for both parts.
+                  strategy: Strategy | None = None) -> AssemblyPlan:
+    """Plan the stages for both parts.
 
     Parameters
     ----------
     problem : AssemblyProblem
     settings : PlannerSettings, optional
-    strategy : Strategy
-        The sequence of stage planners (default: the paper's).
+    strategy : Strategy, optional
+        The sequence of stage planners (default: the one ``settings.strategy`` names, the paper's by default).
 
     Returns
     -------
@@ -122,4 +130,5 @@ def plan_assembly(problem: AssemblyProblem, settings: PlannerSettings | None = N
     """
     if not isinstance(problem, AssemblyProblem):
         raise PlanningError(f"problem: expected an AssemblyProblem, got {type(problem).__name__}")
-    return strategy.plan(problem, settings)
+    settings = settings or PlannerSettings()
+    return (strategy or STRATEGIES[settings.strategy]).plan(problem, settings)

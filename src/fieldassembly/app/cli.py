@@ -179,11 +179,16 @@ def view(source: Path = typer.Argument(..., help="A folder written by 'fieldasse
 def plan(scenario: Optional[Path] = ScenarioArg, example: Optional[str] = ExampleOpt,
          as_json: bool = JsonOpt) -> None:
     """Print the plan as a table in the spirit of the paper's Table 1 (exit 1 when it is not feasible)."""
-    result = jobs.plan_scenario(jobs.load(scenario, example))
+    loaded = jobs.load(scenario, example)
+    result = jobs.plan_scenario(loaded)
+    plans = jobs.compare_strategies(loaded)
     if as_json:
-        _print_json(result.to_dict())
+        _print_json({**result.to_dict(), "strategies": {name: {"total_duration": p.total_duration,
+                                                               "feasible": p.feasible}
+                                                        for name, p in plans.items()}})
     else:
         out.print(result.table(), markup=False)
+        out.print(jobs.strategies_line(plans), markup=False)
     if not result.feasible:
         raise typer.Exit(EXIT_FAILED)
 

@@ -18,8 +18,8 @@ from __future__ import annotations
 from fieldassembly.lazy import lazy_exports
 
 _MODULES = {
-    "fieldassembly.app.jobs.common": ("load", "plan_scenario", "ValidationOutcome", "validate_scenario",
-                                      "shape_from_spec", "check_run_options", "scenario_uncertainty",
+    "fieldassembly.app.jobs.common": ("load", "plan_scenario", "compare_strategies", "strategies_line",
+                                      "ValidationOutcome", "validate_scenario", "shape_from_spec", "check_run_options", "scenario_uncertainty",
                                       "monte_carlo_spec"),
     "fieldassembly.app.jobs.examples": ("example_listing", "export_example"),
     "fieldassembly.app.jobs.run": ("OUTPUT_FILES", "VIEWER_PAGE", "RunOutcome", "build_report", "run_assembly"),

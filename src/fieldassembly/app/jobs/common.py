@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from fieldassembly.assembly.execution import ExecutionResult, execute
-from fieldassembly.assembly.planning import AssemblyPlan, plan_assembly
+from fieldassembly.assembly.planning import STRATEGIES, AssemblyPlan, plan_assembly
 from fieldassembly.assembly.problem import AssemblyProblem
 from fieldassembly.errors import MonteCarloError, ScenarioError
 from fieldassembly.geometry.shapes import make_shape
@@ -28,6 +28,7 @@ from fieldassembly.studies.uncertainty.assembly import UncertaintyReport, analyz
 __all__ = [
     "load",
     "plan_scenario",
+    "compare_strategies",
     "ValidationOutcome",
     "validate_scenario",
     "shape_from_spec",
@@ -54,6 +55,23 @@ def load(path: str | Path | None = None, example: str | None = None) -> Scenario
 def plan_scenario(scenario: Scenario) -> AssemblyPlan:
     """The scenario's plan (``fieldassembly plan``)."""
     return plan_assembly(scenario.to_problem(), scenario.planner_settings())
+
+
+def compare_strategies(scenario: Scenario) -> dict[str, AssemblyPlan]:
+    """The scenario's problem planned by every strategy (``fieldassembly plan`` prints their total times)."""
+    problem = scenario.to_problem()
+    settings = scenario.planner_settings()
+    return {name: plan_assembly(problem, settings, strategy) for name, strategy in STRATEGIES.items()}
+
+
+def strategies_line(plans: dict[str, AssemblyPlan]) -> str:
+    """One line: each strategy's total time, and the lower bound where the scenario has a force bound."""
+    times = ", ".join(f"{name} {plan.total_duration:.3f}" + ("" if plan.feasible else " (not feasible)")
+                      for name, plan in plans.items())
+    first = next(iter(plans.values()))
+    bound = ("no actuators.max_force, no lower bound" if first.bound is None else
+             f"lower bound {first.lower_bound:.3f} at max_force {first.bound.max_force:.6g}")
+    return f"total time by strategy: {times}; {bound}"
 
 
 @dataclass(frozen=True, eq=False)

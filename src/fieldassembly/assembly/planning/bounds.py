@@ -33,6 +33,7 @@ from scipy import optimize
 from fieldassembly.assembly.problem import ROLES, AssemblyProblem, Role, allowed_centroids
 from fieldassembly.errors import PlanningError
 from fieldassembly.geometry.part import Part
+from fieldassembly.geometry.polygons import radial_integrals
 from fieldassembly.geometry.pose import wrap_angle
 from fieldassembly.validators import positive
 
@@ -40,13 +41,8 @@ __all__ = ["radial_moment", "bang_bang_time", "PartBound", "LowerBound", "total_
 
 
 def radial_moment(part: Part) -> float:
-    """``W``, the integral of the distance ``|r|`` to the centroid over the part's area (exact).
-
-    Each oriented edge ``PQ`` of the rings (shell counter-clockwise, holes clockwise) closes a triangle with the
-    centroid ``O``. In polar coordinates about ``O`` the triangle contributes ``integral of rho(phi)^3 / 3 dphi``,
-    with ``rho = h / cos(psi)`` on the edge's line at distance ``h``; with ``s`` the position along the edge from the
-    foot of the perpendicular this is ``[h s |r| + h^3 asinh(s / h)] / 6`` between the edge's ends, signed by the
-    triangle's orientation.
+    """``W``, the integral of the distance ``|r|`` to the centroid over the part's area (exact edge integrals,
+    :func:`~fieldassembly.geometry.polygons.radial_integrals`).
 
     Examples
     --------
@@ -54,27 +50,7 @@ def radial_moment(part: Part) -> float:
     >>> round(radial_moment(make_shape("rectangle", width=1.0, height=1.0)), 6)  # (sqrt 2 + asinh 1) / 6
     0.382598
     """
-    total = 0.0
-    for ring in part.rings_local:
-        p = np.asarray(ring, dtype=float) - part.centroid
-        q = np.roll(p, -1, axis=0)
-        edge = q - p
-        length = np.hypot(edge[:, 0], edge[:, 1])
-        keep = length > 0
-        p, q, edge, length = p[keep], q[keep], edge[keep], length[keep]
-        u = edge / length[:, None]
-        cross = p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]
-        h = np.abs(p[:, 0] * u[:, 1] - p[:, 1] * u[:, 0])
-        sp, sq = np.sum(p * u, axis=1), np.sum(q * u, axis=1)
-        ok = h > 0
-        safe = np.where(ok, h, 1.0)
-
-        def antiderivative(s, point):
-            rad = np.hypot(point[:, 0], point[:, 1])
-            return (safe * s * rad + safe ** 3 * np.arcsinh(s / safe)) / 6.0
-
-        total += float(np.sum(np.where(ok, np.sign(cross) * (antiderivative(sq, q) - antiderivative(sp, p)), 0.0)))
-    return total
+    return float(radial_integrals(part.rings_local, part.centroid).distance)
 
 
 def bang_bang_time(distance: float, density: float, damping: float, bound: float) -> float:

@@ -219,14 +219,18 @@ class CenterAndTurnPlanner(RotationPlanner):
         z0 = corners[:, 0] + 1j * corners[:, 1]
         moved = phi[:, None] * z0[None, :]
         slack = 1e-12 * max(abs(b) for b in bounds)
-        # the allowed box changes with the angle only while the part turns: sample it there
-        for j in range(t.size):
-            xmin, xmax, ymin, ymax = allowed_centroids(part, float(theta[j]), bounds)
-            x = moved[j].real + center[0]
-            y = moved[j].imag + center[1]
-            if np.any(x < xmin - slack) or np.any(x > xmax + slack) or np.any(y < ymin - slack) or \
-                    np.any(y > ymax + slack):
-                return False, (f"could leave its half plane at t = {t[j]:.4g} (tau {tau:.4g})")
+        # the allowed box at every sample's angle (allowed_centroids, for all angles at once)
+        rel = part.vertices_local - part.centroid
+        cos, sin = np.cos(theta)[:, None], np.sin(theta)[:, None]
+        xs = cos * rel[None, :, 0] - sin * rel[None, :, 1]
+        ys = sin * rel[None, :, 0] + cos * rel[None, :, 1]
+        x = moved.real + center[0]
+        y = moved.imag + center[1]
+        out = (x < (bounds[0] - xs.min(axis=1) - slack)[:, None]) | (x > (bounds[1] - xs.max(axis=1) + slack)[:, None]) \
+            | (y < (bounds[2] - ys.min(axis=1) - slack)[:, None]) | (y > (bounds[3] - ys.max(axis=1) + slack)[:, None])
+        bad = np.flatnonzero(out.any(axis=1))
+        if bad.size:
+            return False, f"could leave its half plane at t = {t[bad[0]]:.4g} (tau {tau:.4g})"
         if force is not None:
             g = np.clip(1.0 - np.sin(np.minimum(t / tau, math.pi / 2)), 0.0, None)
             peak = float(np.max((np.abs(phi) * offset + part.radius) * np.sqrt(beta_r ** 2 + (beta * g) ** 2)))

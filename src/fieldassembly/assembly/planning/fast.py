@@ -121,7 +121,7 @@ class CenterAndTurnPlanner(RotationPlanner):
             targets[r] = (start, targets[r])
         # one time scale for both curls (the closed loop reads one checkpoint): the longest either part needs
         tau = settings.rotation_tau
-        for _ in range(2):
+        for _ in range(REPAIRS + 1):
             designs = {r: self._design(state, r, centers[r], targets[r], tau) for r in ROLES}
             if designs[Role.INSERTING] is None and not np.allclose(centers[Role.INSERTING],
                                                                    state.origin(Role.INSERTING)):
@@ -137,8 +137,10 @@ class CenterAndTurnPlanner(RotationPlanner):
         fields, magnitudes = {}, {}
         for r in ROLES:
             design = designs[r] or self._design(state, r, centers[r], targets[r], tau, record_failure=True)
-            kind, duration = design
+            kind, duration, ok, detail = design
             designs[r] = design
+            state.check(f"centering and rotation ({r})", ok, detail, adjusted=ok and kind.tau > settings.rotation_tau,
+                        failure=f"centering and rotation: the {r} part {detail}")
             fields[state.side(r)] = kind
             magnitudes[f"beta_r{r.key}"] = float(kind.hold_beta_r)
             magnitudes[f"beta_{r.key}"] = float(kind.beta)
@@ -198,19 +200,15 @@ class CenterAndTurnPlanner(RotationPlanner):
                 settle = t[min(above[-1] + 1, t.size - 1)] if above.size else 0.0
                 turn_settle = cf.first_order_settle_time(beta, rho, k, profile, tol_rot)
                 kind = CurlKind(beta, turn, tau, tuple(center), beta_r)
-                state.check(f"centering and rotation ({role})", True,
-                            f"every start allowed at the sensed angle stays in the {state.side(role)} half plane "
-                            f"while the part turns {turn:.4g} rad (beta_r {beta_r:.4g}, beta {beta:.4g}, tau "
-                            f"{tau:.4g}); the curl stretches the offset by at most {np.max(np.abs(phi)):.4f} "
-                            f"(proven bound {coupling_bound(rho, k, beta_r, beta, tau):.4f})",
-                            adjusted=tau > settings.rotation_tau)
-                return kind, float(max(settle, turn_settle))
+                detail = (f"every start allowed at the sensed angle stays in the {state.side(role)} half plane "
+                          f"while the part turns {turn:.4g} rad (beta_r {beta_r:.4g}, beta {beta:.4g}, tau "
+                          f"{tau:.4g}); the curl stretches the offset by at most {np.max(np.abs(phi)):.4f} "
+                          f"(proven bound {coupling_bound(rho, k, beta_r, beta, tau):.4f})")
+                return kind, float(max(settle, turn_settle)), True, detail
             tau *= 2.0
         if record_failure:
-            state.check(f"centering and rotation ({role})", False, last,
-                        failure=f"centering and rotation: the {role} part {last}")
             kind = CurlKind(cf.curl_beta_for_angle(turn, k, FadeOut(tau=tau)), turn, tau, tuple(center), beta_r)
-            return kind, float(cf.centering_settle_time(offset, tol_pos, rho, k, beta_r))
+            return kind, float(cf.centering_settle_time(offset, tol_pos, rho, k, beta_r)), False, last
         return None
 
     @staticmethod

@@ -66,7 +66,7 @@ def coupling_bound(density: float, damping: float, stiffness: float, beta: float
     >>> coupling_bound(1.0, 0.3, 1.0, 0.0, 1.0)
     1.0
     """
-    return math.exp(beta * beta * tau * _G2 / (4.0 * damping * stiffness))
+    return math.exp(min(beta * beta * tau * _G2 / (4.0 * damping * stiffness), 700.0))
 
 
 def offset_response(density: float, damping: float, stiffness: float, beta: float, tau: float, t) -> np.ndarray:
@@ -189,14 +189,16 @@ class CenterAndTurnPlanner(RotationPlanner):
         for _ in range(REPAIRS + 1):
             profile = FadeOut(tau=tau)
             beta = cf.curl_beta_for_angle(turn, k, profile)
-            horizon = profile.duration + 2.0 * cf.centering_settle_time(
-                coupling_bound(rho, k, beta_r, beta, tau) * offset, tol_pos, rho, k, beta_r)
+            # the samples reach past the centering's settle time from the worst offset: the curl is over by then
+            horizon = 2.0 * (profile.duration + cf.centering_settle_time(offset, tol_pos, rho, k, beta_r))
             t = np.linspace(0.0, horizon, SAMPLES)
             phi = offset_response(rho, k, beta_r, beta, tau, t)
             theta = theta0 + cf.fadeout_response(beta / rho, k / rho, tau, t)[0]
             ok, last = self._checks(part, bounds, center, corners, phi, theta, t, beta_r, beta, tau, offset, force)
+            above = np.flatnonzero(offset * np.abs(phi) > tol_pos)
+            if ok and above.size and above[-1] >= t.size - SAMPLES // 4:
+                ok, last = False, f"would not settle to {tol_pos:.3g} within {horizon:.4g} (tau {tau:.4g})"
             if ok:
-                above = np.flatnonzero(offset * np.abs(phi) > tol_pos)
                 settle = t[min(above[-1] + 1, t.size - 1)] if above.size else 0.0
                 turn_settle = cf.first_order_settle_time(beta, rho, k, profile, tol_rot)
                 kind = CurlKind(beta, turn, tau, tuple(center), beta_r)

@@ -156,7 +156,10 @@ class PushPlanner(StagePlanner):
         lead = -(c_start[0] + dxmax) if s1 is Side.LEFT else (c_start[0] + dxmin)
         margin = tol.position
         tau_force = push_tau_for_force(state, distance)
-        tau = tau_force if at_bound and tau_force > 0 else max(settings.push_tau, tau_force)
+        # at the bound: as short as the bound allows, but no shorter than a = k tau / rho of 0.1 (d1/d = 0.109,
+        # docs/notes.md): the push is then nearly an impulse, a shorter one saves no time and a far shorter one
+        # would break the stage-duration budget (STAGE_BUDGET)
+        tau = max(tau_force, 0.1 * rho1 / k) if at_bound and tau_force > 0 else max(settings.push_tau, tau_force)
 
         def active_distance(tau_: float) -> float:
             return cf.active_phase_fraction(rho1, k, tau_) * distance

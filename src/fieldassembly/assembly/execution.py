@@ -353,8 +353,7 @@ def _contact_summary(problem: AssemblyProblem, results: list[StageResult], pair:
         for p in report.largest_impacts():
             impacts.append(p)
             stages.append(result.name)
-    # a trial resumed by its policy with nothing left to run has no stage (as ``result`` allows for)
-    last = results[-1].trajectory.contact if results else None
+    last = results[-1].trajectory.contact
     if last is not None and last.final is not None:
         final = last.final.contacts
     order = np.argsort([-p.impulse for p in impacts])[:8]

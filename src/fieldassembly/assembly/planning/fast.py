@@ -151,7 +151,7 @@ class CenterAndTurnPlanner(RotationPlanner):
                                     {key: magnitudes[key] for key in sorted(magnitudes)},
                                     f"radial, and curl FadeOut(tau={tau:.6g})", max(d[1] for d in designs.values()),
                                     state.poses(), planner=self, checkpoint=tau * math.pi / 2))
-        if settings.max_force is not None:
+        if settings.max_force is not None and all(d[2] for d in designs.values()):
             state.check("force bound (centering and rotation)", True,
                         f"|f| <= max_force {settings.max_force:.6g} at every sample on both parts")
 

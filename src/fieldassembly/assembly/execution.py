@@ -500,8 +500,12 @@ class _StageRunner:
         if self.progress is not None:
             self.progress(len(self.results), stage.name)
         if float(stage.duration) <= t_start:
-            # a correction this trial does not need (the others of its batch do): nothing moves
-            return self.poses
+            if self.results or stage.kind == StageKind.CORRECTION:
+                # a correction this trial does not need (the others of its batch do): nothing moves
+                return self.poses
+            # a plan stage resumed at its very end (the batch engine hands a trial over at its last sample): a
+            # vanishing slice of it is run, so that the run has a stage and its end state on record
+            stage = replace(stage, duration=t_start * (1.0 + 1e-12) + 1e-12)
         events = [line_depth_event(problem, r, stage) for r in ROLES]
         traj = simulate_stage(problem, stage, self.damping, self.poses, self.velocities, self.settings, events,
                               t_start)

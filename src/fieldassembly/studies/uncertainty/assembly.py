@@ -65,6 +65,8 @@ def sources_from_plan(problem: AssemblyProblem, plan: AssemblyPlan, errors: Sour
                for role in roles}
     m = plan.magnitudes
     rotation = plan.stage(StageKind.ROTATION)
+    # the fast strategy centres the parts in its rotation stage (planning.fast): the radial field acts through it
+    centering = next((s for s in plan.stages if s.kind == StageKind.CENTERING), rotation)
     first = plan.stages.index(rotation)
     to_push = sum(s.duration for s in plan.stages[first:plan.final_push_index])
     rot_tau = rotation.acting(Role.INSERTING).tau
@@ -77,7 +79,7 @@ def sources_from_plan(problem: AssemblyProblem, plan: AssemblyPlan, errors: Sour
         density_inserted=problem.inserted.density,
         initial_offset_inserting=offsets["inserting"],
         initial_offset_inserted=offsets["inserted"],
-        centering_duration=plan.stage(StageKind.CENTERING).duration,
+        centering_duration=centering.duration,
         curl_beta_inserting=m["beta_1"],
         curl_beta_inserted=m["beta_2"],
         rotation_duration=to_push,

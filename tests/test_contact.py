@@ -928,7 +928,7 @@ def _natural_entry(theta: float, mu: float):
 
 @pytest.mark.slow
 def test_a_natural_entry_arrives_glancing_and_a_predicted_wedge_slides_in():
-    """Issue 20, point 3, the route the docs take (docs/contact.md, "Natural entry"): a peg pushed in from rest reaches
+    """Issue 20, point 3, the route the docs take (docs/contact.md, "Results": the natural entry): a peg pushed in from rest reaches
     two-point contact sliding fast and turning slowly, so the impact at A is a glancing one, and a rigid pair of
     contacts holds no preload; a predicted wedge then slides in. Started at the instant of impact at the same tilt
     (the swing protocol, which reproduces Whitney's rule in 45 of 47 cells), the same peg with the same friction

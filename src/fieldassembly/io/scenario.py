@@ -229,6 +229,8 @@ class ActuatorsSpec(_Strict):
         if not ok:
             raise ValueError(f"expected a positive finite number, got {describe(v)}")
         return float(v)
+
+
 IntegratorSpec = settings_spec("IntegratorSpec", IntegratorSettings, ("rtol", "atol"))
 
 

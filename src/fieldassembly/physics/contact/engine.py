@@ -61,6 +61,7 @@ changes gradually while contacts carry impulse.
 
 from __future__ import annotations
 
+import functools
 import math
 from array import array
 from typing import Sequence
@@ -85,6 +86,13 @@ from fieldassembly.physics.fields.base import Field
 from fieldassembly.validators import nonnegative, number, positive
 
 _shapes_collide = _chipmunk.cpShapesCollide
+
+
+@functools.lru_cache(maxsize=256)
+def _centroid_pieces(part: Part) -> tuple[list[tuple[float, float]], ...]:
+    """The part's convex pieces as pymunk vertex lists about its centroid (once per part, not once per run)."""
+    c = part.centroid
+    return tuple([(float(x - c[0]), float(y - c[1])) for x, y in piece] for piece in convex_pieces(part))
 
 __all__ = ["simulate_contact"]
 
@@ -223,10 +231,9 @@ class _Engine:
 
     @staticmethod
     def _shapes(body, part: Part, first: bool, mu: float, e: float) -> list[pymunk.Poly]:
-        c = part.centroid
         out = []
-        for piece in convex_pieces(part):
-            shape = pymunk.Poly(body, [(float(x - c[0]), float(y - c[1])) for x, y in piece])
+        for piece in _centroid_pieces(part):
+            shape = pymunk.Poly(body, piece)
             # pymunk multiplies the two shapes' values (docs/contact.md): mu and e on one side, 1 on the other
             shape.friction = mu if first else 1.0
             shape.elasticity = e if first else 1.0

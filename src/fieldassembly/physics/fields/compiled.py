@@ -47,6 +47,8 @@ class CompiledPlan:
         self.lines = np.array(lines, dtype=float).reshape(-1, 3)
         self._parts: dict = {}
         self._kernel = None
+        self._gain_time = math.nan
+        self._gains = np.empty(0)
 
     def _part(self, part):
         data = self._parts.get(id(part))
@@ -63,7 +65,11 @@ class CompiledPlan:
     def evaluate(self, part, x: float, y: float, theta: float, time: float) -> tuple[float, float, float]:
         """``resultant_floats(field, part, x, y, theta, time)``, compiled."""
         _, xs, ys, start, floats = self._part(part)
-        gains = np.array([p.value_at(time) for p in self.profiles], dtype=float)
+        if time != self._gain_time:
+            # the profiles' values at this time, once for every part evaluated at it (an engine step asks for both)
+            self._gains = np.array([p.value_at(time) for p in self.profiles], dtype=float)
+            self._gain_time = time
+        gains = self._gains
         args = (xs, ys, start, floats, float(x), float(y), float(theta), self.laws, gains, self.key_start, self.keys,
                 self.lines)
         if self._kernel is None:

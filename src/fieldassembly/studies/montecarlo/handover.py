@@ -45,7 +45,7 @@ from fieldassembly.assembly.planning.kinds import Motion
 from fieldassembly.assembly.problem import ROLES, Role
 from fieldassembly.physics import polygon_kernels
 
-__all__ = ["Handover", "locate_handover", "HANDOVER_STRIDE", "REFINE", "LEVELS", "CONTINUATIONS"]
+__all__ = ["Handover", "locate_handover", "HANDOVER_STRIDE", "REFINE", "LEVELS", "CONTINUATIONS", "CROSSING_TOLERANCE"]
 
 HANDOVER_STRIDE = 16
 """The coarse grid of the screen: exact polygon distances at every 16th sample first."""
@@ -55,6 +55,9 @@ REFINE = 8
 
 LEVELS = 3
 """Levels of the search (an interval is cut into at most ``REFINE ** LEVELS`` pieces)."""
+
+CROSSING_TOLERANCE = 1e-12
+"""The hand-over instant's bracket, relative to the stage time (at the flush examples' speeds, 1e-11 slop)."""
 
 CONTINUATIONS = 16
 """Rounds of the search per block: a piece the bound opened but the distance did not cross is searched again at
@@ -202,22 +205,38 @@ def _first_open_time(parts: dict, path: _Path, rows, t0, t1, d0, d1, gap: float,
 
 def _crossing(parts: dict, path: _Path, rows: np.ndarray, t0: np.ndarray, width: np.ndarray,
               gap: float) -> tuple[np.ndarray, np.ndarray]:
-    """Where the distance falls to ``gap`` in the open sub-interval ``[t0, t0 + width]`` of each trial, by bisection
-    on the closed forms to the last bit, and whether it does (where the distance at the interval's end is still
-    above the gap, the time is ``t0``).
+    """Where the distance falls to ``gap`` in the open sub-interval ``[t0, t0 + width]`` of each trial, and whether it
+    does (where the distance at the interval's end is still above the gap, the time is ``t0``).
 
-    The bisection aims a part in 1e-12 below the gap and returns the end at or below it, so that the per-trial
-    engine, which compares the same distance with the gap itself, starts the contact engine at once."""
+    Regula falsi with the Illinois rule on the closed forms (the distance is smooth near a crossing: a few steps,
+    where bisection to the last bit took 52), to :data:`CROSSING_TOLERANCE` of the stage time. It aims a part in
+    1e-12 below the gap and returns the end of its bracket at or below it, so that the per-trial engine, which
+    compares the same distance with the gap itself, starts the contact engine at once."""
     gap = gap * (1.0 - 1e-12)
     lo, hi = t0.copy(), t0 + width
-    inside = _distance_at(parts, path, rows, hi) <= gap
+    f_hi = _distance_at(parts, path, rows, hi) - gap
+    inside = f_hi <= 0.0
+    f_lo = np.full(len(rows), np.nan)
+    if inside.any():
+        f_lo[inside] = _distance_at(parts, path, rows[inside], lo[inside]) - gap
+    inside &= f_lo > 0.0
+    kept = np.zeros(len(rows), dtype=int)           # +1: lo kept last time, -1: hi kept last time
     for _ in range(64):
-        mid = 0.5 * (lo + hi)
-        if not (inside & (mid > lo) & (mid < hi)).any():
+        open_ = inside & (hi - lo > CROSSING_TOLERANCE * np.maximum(1.0, np.abs(hi)))
+        if not open_.any():
             break
-        above = _distance_at(parts, path, rows, mid) > gap
-        lo = np.where(inside & above, mid, lo)
-        hi = np.where(inside & ~above, mid, hi)
+        k = np.flatnonzero(open_)
+        mid = hi[k] - f_hi[k] * (hi[k] - lo[k]) / (f_hi[k] - f_lo[k])
+        halve = ~((mid > lo[k]) & (mid < hi[k]))
+        mid[halve] = 0.5 * (lo[k][halve] + hi[k][halve])
+        f_mid = _distance_at(parts, path, rows[k], mid) - gap
+        above = f_mid > 0.0
+        # Illinois: the end kept twice in a row has its value halved, so that the bracket closes from both sides
+        up, down = k[above], k[~above]
+        f_hi[up] = np.where(kept[up] == -1, 0.5 * f_hi[up], f_hi[up])
+        f_lo[down] = np.where(kept[down] == 1, 0.5 * f_lo[down], f_lo[down])
+        lo[up], f_lo[up], kept[up] = mid[above], f_mid[above], -1
+        hi[down], f_hi[down], kept[down] = mid[~above], f_mid[~above], 1
     return np.where(inside, hi, t0), inside
 
 

@@ -186,7 +186,14 @@ class ConvexRegion(Region):
         object.__setattr__(self, "vertices", v)
 
     def halfplanes(self) -> list[tuple[np.ndarray, float]]:
-        return convex_halfplanes(self.vertices)
+        # computed once per region (a batch's trials share their corridor's regions); a new list each call
+        cached = self.__dict__.get("_halfplanes")
+        if cached is None:
+            cached = convex_halfplanes(self.vertices)
+            for normal, _ in cached:
+                normal.setflags(write=False)
+            object.__setattr__(self, "_halfplanes", cached)
+        return list(cached)
 
 
 @dataclass(frozen=True)

@@ -262,10 +262,14 @@ class AssemblyProblem:
     against P2 where the assembly is a contact configuration; None leaves the parts passing through
     each other, as in the paper's model.
 
+    The parts may start anywhere (both in one half plane, over the dividing line): each part is assigned a
+    half plane (:meth:`side_of`), and a start that does not have each part wholly in its own is planned with
+    a separation stage first (:mod:`fieldassembly.assembly.planning.separation`).
+
     Raises
     ------
     PlanningError
-        For a damping rate k/rho outside :data:`RATE_RANGE`, or both parts in one half plane.
+        For a damping rate k/rho outside :data:`RATE_RANGE`.
     """
 
     inserting: Part
@@ -301,12 +305,6 @@ class AssemblyProblem:
         for role in ROLES:
             _check_angle(self.pose(role).theta, f"parts.{role}.pose")
             _check_angle(self.sensed_theta(role), f"parts.{role}.sensed_theta")
-        sides = {self.side_of(Role.INSERTING), self.side_of(Role.INSERTED)}
-        if len(sides) != 2:
-            raise PlanningError(
-                f"parts: both parts start in the {sides.pop()} half plane; the strategy needs one part in each "
-                "(paper, assumption 1)"
-            )
 
     def part(self, role: Role | str) -> Part:
         return self.inserting if Role(role) is Role.INSERTING else self.inserted
@@ -318,9 +316,14 @@ class AssemblyProblem:
         return float(self.inserting_sensed_theta if Role(role) is Role.INSERTING else self.inserted_sensed_theta)
 
     def side_of(self, role: Role | str) -> Side:
-        """The half plane a part starts in, from the sign of its centroid's x."""
-        c = self.part(role).centroid_world(self.pose(role))
-        return Side.LEFT if c[0] < 0 else Side.RIGHT
+        """The half plane a part is assigned: the one its centroid starts in when the centroids start on either
+        side of ``x = 0``; otherwise the part whose centroid starts further left is assigned the left one
+        (P1 on a tie), and a separation stage moves the parts there first."""
+        c = {r: self.part(r).centroid_world(self.pose(r))[0] for r in ROLES}
+        if (c[Role.INSERTING] < 0) != (c[Role.INSERTED] < 0):
+            return Side.LEFT if c[Role(role)] < 0 else Side.RIGHT
+        left = Role.INSERTING if c[Role.INSERTING] <= c[Role.INSERTED] else Role.INSERTED
+        return Side.LEFT if Role(role) is left else Side.RIGHT
 
     @property
     def inserting_side(self) -> Side:

@@ -346,12 +346,6 @@ class Scenario(_Strict):
                 f"({RESOLUTION * size:.3g}), got {self.tolerance.position!r}; double precision cannot resolve less")
         for role, part in parts.items():
             poly = part.polygon_world(poses[role])
-            xs = np.asarray(poly.exterior.coords)[:, 0]
-            if xs.min() < 0 < xs.max():
-                raise ScenarioError(
-                    f"parts.{role}.pose: the part lies over the dividing line x = 0 at the start "
-                    f"(x from {xs.min():.4g} to {xs.max():.4g}); it must start wholly in one half plane"
-                )
             if not region.buffer(slack).contains(poly):
                 b = poly.bounds
                 raise ScenarioError(
@@ -370,13 +364,9 @@ class Scenario(_Strict):
         overlap = parts["inserting"].polygon_world(poses["inserting"]).intersection(
             parts["inserted"].polygon_world(poses["inserted"])).area
         if overlap > 0:
-            raise ScenarioError(f"parts: the parts overlap at the start (area {overlap:.4g})")
-        sides = {("left" if parts[r].centroid_world(poses[r])[0] < 0 else "right") for r in parts}
-        if len(sides) == 1:
             raise ScenarioError(
-                f"parts: both parts start in the {sides.pop()} half plane; put one part in each "
-                "(paper, assumption 1)"
-            )
+                f"parts.inserted.pose: expected the inserted part clear of the inserting part at the start, got an "
+                f"overlap of area {overlap:.4g} with the inserting part at {list(self.parts.inserting.pose)}")
         problem = AssemblyProblem(
             inserting, inserted, self.damping, ws, poses["inserting"], poses["inserted"],
             AssemblySpec(self.assembly.inserted_theta, Pose(*self.assembly.relative_pose)),

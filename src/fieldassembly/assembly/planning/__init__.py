@@ -25,6 +25,7 @@ from fieldassembly.assembly.planning.plan import (
     StagePlan,
 )
 from fieldassembly.assembly.planning.push import PushPlanner
+from fieldassembly.assembly.planning.separation import SeparationPlanner, needs_separation, separating_lines
 from fieldassembly.assembly.planning.stages import (
     GEOMETRY_RTOL,
     CenteringPlanner,
@@ -68,6 +69,9 @@ __all__ = [
     "CenteringPlanner",
     "RotationPlanner",
     "PushPlanner",
+    "SeparationPlanner",
+    "needs_separation",
+    "separating_lines",
     "PartStage",
     "design_centering",
     "design_rotation",

@@ -35,6 +35,7 @@ __all__ = [
 class StageKind(StrEnum):
     """The kinds of stage the built-in stage planners make (a new planner may bring its own)."""
 
+    SEPARATION = "separation"
     CENTERING = "centering"
     ROTATION = "rotation"
     VERTICAL_PUSH = "vertical push"

@@ -3,7 +3,7 @@
 Conventions: ``docs/conventions.md``. A :class:`Strategy` runs its stage planners in order on one
 planning state (:mod:`fieldassembly.assembly.planning.stages`), then checks every stage against the
 simulation budget. The paper's strategy, :data:`PAPER_STRATEGY`, is: workspace checks, centering,
-rotation, push. A new kind of stage is a new :class:`~fieldassembly.assembly.planning.stages.StagePlanner`
+rotation, push (after a separation stage where the parts do not start one per half plane). A new kind of stage is a new :class:`~fieldassembly.assembly.planning.stages.StagePlanner`
 placed in a strategy; the other planners stay as they are.
 """
 
@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 from fieldassembly.assembly.planning.plan import AssemblyPlan, PlannerSettings, StagePlan
 from fieldassembly.assembly.planning.push import PushPlanner
+from fieldassembly.assembly.planning.separation import SeparationPlanner
 from fieldassembly.assembly.planning.stages import (
     CenteringPlanner,
     PlanningState,
@@ -93,8 +94,10 @@ class Strategy:
         return state.result(self.name)
 
 
-PAPER_STRATEGY = Strategy("paper", (WorkspaceCheck(), CenteringPlanner(), RotationPlanner(), PushPlanner()))
-"""The paper's strategy (sections 1.3 and 3): center, turn, then one or two pushes."""
+PAPER_STRATEGY = Strategy("paper", (SeparationPlanner(), WorkspaceCheck(), CenteringPlanner(), RotationPlanner(),
+                                    PushPlanner()))
+"""The paper's strategy (sections 1.3 and 3): center, turn, then one or two pushes; first, where the parts do not
+start one per half plane, the part separation of section 5 (:class:`SeparationPlanner`: no stage otherwise)."""
 
 
 def plan_assembly(problem: AssemblyProblem, settings: PlannerSettings | None = None,

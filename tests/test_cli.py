@@ -125,14 +125,10 @@ BAD_INPUTS = [
      "parts.inserting.vertices: part 'inserting': polygon self-intersects at (0.5, 0.5)"),
     ("bad shape parameter", with_change(["parts", "inserted", "shape"], {"library": "slot_block", "widht": 4}),
      "parts.inserted.shape: shape 'slot_block': unknown parameter(s) widht"),
-    ("same half plane", with_change(["parts", "inserted", "pose"], [-8.0, -2.5, 0.0]),
-     "parts: both parts start in the left half plane"),
-    ("over the dividing line", with_change(["parts", "inserting", "pose"], [-1.0, 2.0, 0.0]),
-     "parts.inserting.pose: the part lies over the dividing line x = 0"),
     ("overlapping start", {**BASE, "parts": {
         "inserting": {**BASE["parts"]["inserting"], "pose": [3.0, -1.0, 0.0]},
         "inserted": {**BASE["parts"]["inserted"], "pose": [2.0, -1.5, 0.0]}}},
-     "parts: the parts overlap at the start"),
+     "parts.inserted.pose: expected the inserted part clear of the inserting part at the start"),
     ("assembly overlap", with_change(["assembly", "relative_pose"], [-1.0, 1.0, 0.0]),
      "assembly.relative_pose: the parts overlap when assembled"),
     ("workspace too small", {**BASE, "workspace": {"width": 20.0, "height": 5.0}, "parts": {

@@ -65,8 +65,8 @@ class SeparationGoal:
     stiffness : float
         beta_r of the radial field.
     margin : float
-        The smallest distance (length) by which the part's hull, at the goal and along its path, stays
-        inside the regions it must stay in (the linear program's objective).
+        The smallest distance (length) by which the part's hull, at the goal and at the first overshoot, stays
+        inside the regions it must stay in there (the linear program's objective; the start is where it is).
     overshoot : float
         The first overshoot past the goal as a fraction of the start's distance to it (docs/notes.md).
     """

@@ -1,0 +1,223 @@
+"""The part separation (paper section 5): the separating line, the separation stage, starts anywhere."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import shapely
+from hypothesis import given
+from hypothesis import strategies as st
+
+from fieldassembly.assembly.execution import execute
+from fieldassembly.assembly.planning import (
+    CenteringPlanner,
+    PushPlanner,
+    RotationPlanner,
+    StageKind,
+    Strategy,
+    WorkspaceCheck,
+    needs_separation,
+    plan_assembly,
+    separating_lines,
+)
+from fieldassembly.assembly.planning.separation import goal_point, start_hulls
+from fieldassembly.assembly.problem import PAPER_LINE, ROLES, Role, Side
+from fieldassembly.errors import ScenarioError
+from fieldassembly.geometry.pose import Pose
+from fieldassembly.io.catalog import list_examples
+from fieldassembly.io.scenario import load_example, parse_scenario
+from fieldassembly.physics.contact.settings import ContactSettings
+from tests.conftest import star_polygon
+
+DATA = Path(__file__).resolve().parent / "data"
+WITHOUT_SEPARATION = Strategy("paper", (WorkspaceCheck(), CenteringPlanner(), RotationPlanner(), PushPlanner()))
+
+
+def left_start(name: str):
+    """An example with both parts in the left half plane: P1 about (-W/4, H/4), P2 about (-W/4, -H/4), at the
+    example's angles, with contact on (the example's own settings where it has them)."""
+    sc = load_example(name)
+    problem = sc.to_problem()
+    ws = problem.workspace
+    centres = {Role.INSERTING: (-ws.width / 4, ws.height / 4), Role.INSERTED: (-ws.width / 4, -ws.height / 4)}
+    poses = {r: problem.part(r).pose_from_centroid(np.array(centres[r]), problem.pose(r).theta) for r in ROLES}
+    return sc, problem.with_changes(
+        inserting_pose=poses[Role.INSERTING], inserted_pose=poses[Role.INSERTED],
+        inserting_sensed_theta=None, inserted_sensed_theta=None,
+        contact=problem.contact or ContactSettings())
+
+
+# ---- the separating line --------------------------------------------------------------------
+
+
+convex = st.builds(lambda radii, phase: shapely.Polygon(star_polygon(radii, phase)).convex_hull,
+                   st.lists(st.floats(0.3, 1.5), min_size=3, max_size=8), st.floats(0, 2 * math.pi))
+
+
+@given(convex, convex, st.floats(0.05, 3.0), st.floats(-math.pi, math.pi))
+def test_the_first_line_has_the_largest_margin_and_every_line_separates(a, b, gap, direction):
+    # b moved clear of a along `direction` (its support distance plus `gap`)
+    n = np.array([math.cos(direction), math.sin(direction)])
+    pa, pb = np.asarray(a.exterior.coords), np.asarray(b.exterior.coords)
+    shift = (pa @ n).max() - (pb @ n).min() + gap
+    b = shapely.affinity.translate(b, *(shift * n))
+    lines = separating_lines(a, b)
+    assert lines
+    # reference: GEOS's distance between the polygons; the hard-margin separator's margin is half of it
+    assert lines[0][1] == pytest.approx(0.5 * a.distance(b), rel=1e-9, abs=1e-12)
+    for line, margin in lines:
+        assert margin <= lines[0][1] * (1 + 1e-12)
+        da = line.signed_distance(np.asarray(a.exterior.coords))
+        db = line.signed_distance(np.asarray(b.exterior.coords))
+        assert da.max() == pytest.approx(-margin, abs=1e-9) and db.min() == pytest.approx(margin, abs=1e-9)
+
+
+def test_intersecting_hulls_have_no_separating_line():
+    assert separating_lines(shapely.box(0, 0, 2, 2), shapely.box(1, 1, 3, 3)) == []
+
+
+def test_the_goal_keeps_the_hull_inside_its_regions_along_the_whole_path():
+    _, problem = left_start("figure1")
+    hulls = start_hulls(problem)
+    ws = problem.workspace.polygon()
+    sides = {Role.INSERTING: Side.LEFT, Role.INSERTED: Side.RIGHT}
+    # the first line with a goal for both parts at the paper's stiffness (the overshoot ratio 0.62 in play)
+    for line, _ in separating_lines(hulls[Role.INSERTING], hulls[Role.INSERTED]):
+        goals = {r: goal_point(problem, r, hulls[r], line, sides[r], problem.side_of(r), 1.0) for r in ROLES}
+        if None not in goals.values():
+            break
+    for role, line_side in sides.items():
+        goal = goals[role]
+        assert goal.overshoot > 0.6
+        c0 = problem.part(role).centroid_world(problem.pose(role))
+        # independent check with GEOS: the hull at the goal and at the first overshoot stays the LP's margin inside
+        # the regions, and swept from the start to the first overshoot (the convex hull of the copies) inside them
+        far = goal.center - goal.overshoot * (c0 - goal.center)
+        at = {p: shapely.affinity.translate(hulls[role], *(np.asarray(p) - c0)) for p in (tuple(goal.center), tuple(far))}
+        swept = shapely.union_all([hulls[role], *at.values()]).convex_hull
+        half = _half_plane_polygon(line, line_side)
+        inner = ws.intersection(half).buffer(-goal.margin * (1 - 1e-6))
+        assert all(inner.contains(copy) for copy in at.values())
+        assert ws.intersection(half).buffer(1e-9).contains(swept)
+        paper = _half_plane_polygon(PAPER_LINE, problem.side_of(role))
+        assert ws.intersection(half).intersection(paper).buffer(-goal.margin * (1 - 1e-6)).contains(
+            at[tuple(goal.center)])
+
+
+def _half_plane_polygon(line, side, size=1e3):
+    """A half plane of a line as a large polygon (for GEOS containment tests)."""
+    n = line.normal * Side(side).sign
+    t = np.array([-n[1], n[0]])
+    foot = n * line.offset * Side(side).sign
+    return shapely.Polygon([foot + size * t, foot - size * t, foot - size * t - size * n, foot + size * t - size * n])
+
+
+# ---- acceptance 1: both parts in the left half plane -----------------------------------------
+
+
+@pytest.mark.parametrize("name", sorted(list_examples()))
+def test_both_parts_in_the_left_half_plane_are_separated_and_assembled_with_contact(name):
+    sc, problem = left_start(name)
+    assert needs_separation(problem)
+    plan = plan_assembly(problem, sc.planner_settings())
+    assert plan.feasible, plan.reason
+    assert plan.stages[0].kind == StageKind.SEPARATION and plan.stages[0].line != PAPER_LINE
+    assert all(s.line == PAPER_LINE for s in plan.stages[1:])
+    result = execute(problem, plan)
+    assert result.success, result.failure
+    assert not result.violations
+    # the separation stage leaves each part wholly in its own half plane of x = 0
+    for role in ROLES:
+        poly = problem.part(role).polygon_world(result.stages[0].end_poses[role])
+        assert PAPER_LINE.depth(np.asarray(poly.exterior.coords), problem.side_of(role)) < 0
+
+
+# ---- acceptance 4: one part per half plane plans exactly as before -----------------------------
+
+
+def test_one_part_per_half_plane_plans_exactly_as_before_the_separation():
+    # reference: report.json's plan of every example by the code before the separation stage (main at 92a495b)
+    before = json.loads((DATA / "plans_one_per_half.json").read_text())
+    assert sorted(before) == sorted(list_examples())
+    for name, reference in before.items():
+        sc = load_example(name)
+        plan = plan_assembly(sc.to_problem(), sc.planner_settings())
+        now = json.loads(json.dumps(plan.to_dict(), sort_keys=True,
+                                    default=lambda o: o.item() if hasattr(o, "item") else repr(o)))
+        assert now == reference, name
+
+
+@given(st.floats(-9.0, -3.0), st.floats(-3.0, 3.0), st.floats(3.0, 9.0), st.floats(-3.0, 3.0))
+def test_one_per_half_starts_get_no_separation_stage(x1, y1, x2, y2):
+    sc = load_example("rectangle_in_slot")
+    problem = sc.to_problem()
+    problem = problem.with_changes(
+        inserting_pose=problem.part(Role.INSERTING).pose_from_centroid(np.array([x1, y1]), problem.pose("inserting").theta),
+        inserted_pose=problem.part(Role.INSERTED).pose_from_centroid(np.array([x2, y2]), problem.pose("inserted").theta))
+    plan = plan_assembly(problem)
+    assert plan.to_dict() == WITHOUT_SEPARATION.plan(problem).to_dict()
+
+
+# ---- acceptance 3 (refusals) and bad input ---------------------------------------------------
+
+
+def test_interlocked_hulls_are_refused_with_the_reason():
+    # P1 half way into P2's slot: the parts are apart, their convex hulls overlap
+    problem = load_example("rectangle_in_slot").to_problem()
+    target = problem.target_poses()
+    inserting = target[Role.INSERTING].compose(Pose(-0.5, 0.0, 0.0))
+    problem = problem.with_changes(inserting_pose=inserting, inserted_pose=target[Role.INSERTED],
+                                   inserting_sensed_theta=None, inserted_sensed_theta=None)
+    polys = {r: problem.part(r).polygon_world(problem.pose(r)) for r in ROLES}
+    assert polys[Role.INSERTING].intersection(polys[Role.INSERTED]).area == 0
+    plan = plan_assembly(problem)
+    assert not plan.feasible
+    assert "convex hulls overlap" in plan.reason
+
+
+def test_a_start_without_room_to_separate_is_refused_with_the_reason():
+    # two 3 x 1 bars stacked over x = 0 in a 6.4 x 3.2 workspace (each half plane just holds a bar turning, room
+    # 1.6 vs radius 1.58): only nearly horizontal lines separate them, and each bar's strip of the workspace holds
+    # no goal in its own half plane (found by a search of 3000 random starts, the only one of them refused)
+    from fieldassembly.assembly.problem import Workspace
+
+    problem = load_example("rectangle_pair").to_problem().with_changes(workspace=Workspace(6.4, 3.2))
+    problem = problem.with_changes(
+        inserting_pose=problem.part(Role.INSERTING).pose_from_centroid(np.array([0.68, -0.96]), 3.06),
+        inserted_pose=problem.part(Role.INSERTED).pose_from_centroid(np.array([0.29, 0.29]), -0.19),
+        inserting_sensed_theta=None, inserted_sensed_theta=None)
+    plan = plan_assembly(problem)
+    assert not plan.feasible
+    assert "separating lines leaves room in the workspace" in plan.reason
+
+
+def test_an_overlapping_start_is_bad_input_naming_the_key():
+    data = json.loads(json.dumps(_scenario_dict("rectangle_in_slot")))
+    data["parts"]["inserting"]["pose"] = [-5.0, 0.0, 0.0]
+    data["parts"]["inserted"]["pose"] = [-5.0, 0.0, 0.0]
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario(data).to_problem()
+    message = str(info.value)
+    assert message.startswith("parts.inserted.pose: expected the inserted part clear of the inserting part")
+    assert "got an overlap of area" in message
+
+
+def test_a_scenario_with_both_parts_in_one_half_plane_is_accepted():
+    data = _scenario_dict("rectangle_in_slot")
+    data["parts"]["inserted"]["pose"] = [-5.0, -2.5, 0.0]
+    data["parts"]["inserting"]["pose"] = [-5.0, 2.5, 0.0]
+    problem = parse_scenario(data).to_problem()
+    assert {problem.side_of(r) for r in ROLES} == {Side.LEFT, Side.RIGHT}
+    assert plan_assembly(problem).stages[0].name == "separation"
+
+
+def _scenario_dict(name: str) -> dict:
+    import yaml
+
+    from fieldassembly.io.catalog import example_text
+
+    return yaml.safe_load(example_text(name))

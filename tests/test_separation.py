@@ -87,7 +87,8 @@ def test_the_goal_keeps_the_hull_inside_its_regions_along_the_whole_path():
     sides = {Role.INSERTING: Side.LEFT, Role.INSERTED: Side.RIGHT}
     # the first line with a goal for both parts at the paper's stiffness (the overshoot ratio 0.62 in play)
     for line, _ in separating_lines(hulls[Role.INSERTING], hulls[Role.INSERTED]):
-        goals = {r: goal_point(problem, r, hulls[r], line, sides[r], problem.side_of(r), 1.0) for r in ROLES}
+        goals = {r: goal_point(problem, r, problem.part(r).centroid_world(problem.pose(r)), hulls[r], line, sides[r],
+                               PAPER_LINE, problem.side_of(r), 1.0) for r in ROLES}
         if None not in goals.values():
             break
     for role, line_side in sides.items():
@@ -180,19 +181,24 @@ def test_interlocked_hulls_are_refused_with_the_reason():
 
 
 def test_a_start_without_room_to_separate_is_refused_with_the_reason():
-    # two 3 x 1 bars stacked over x = 0 in a 6.4 x 3.2 workspace (each half plane just holds a bar turning, room
-    # 1.6 vs radius 1.58): only nearly horizontal lines separate them, and each bar's strip of the workspace holds
-    # no goal in its own half plane (found by a search of 3000 random starts, the only one of them refused)
+    # two upright 3 x 1 bars side by side in the left half plane of a 20 x 5 workspace, P2 further left: P1 stays
+    # left and P2 must reach the right half plane (the paper's arrangement), past P1. A separating line runs through
+    # the 3-wide gap between the bars, so it is steep, and P2's side of it reaches x > 0 only in a corner lower than
+    # the bar; two stages would stack the bars, and their heights add up to 6 > 5
     from fieldassembly.assembly.problem import Workspace
 
-    problem = load_example("rectangle_pair").to_problem().with_changes(workspace=Workspace(6.4, 3.2))
+    problem = load_example("rectangle_pair").to_problem().with_changes(workspace=Workspace(20.0, 5.0))
     problem = problem.with_changes(
-        inserting_pose=problem.part(Role.INSERTING).pose_from_centroid(np.array([0.68, -0.96]), 3.06),
-        inserted_pose=problem.part(Role.INSERTED).pose_from_centroid(np.array([0.29, 0.29]), -0.19),
+        inserting_pose=problem.part(Role.INSERTING).pose_from_centroid(np.array([-3.0, 0.0]), 0.5 * math.pi),
+        inserted_pose=problem.part(Role.INSERTED).pose_from_centroid(np.array([-7.0, 0.0]), 0.5 * math.pi),
         inserting_sensed_theta=None, inserted_sensed_theta=None)
+    assert problem.side_of(Role.INSERTING) is Side.LEFT
     plan = plan_assembly(problem)
     assert not plan.feasible
     assert "separating lines leaves room in the workspace" in plan.reason
+    # the same bars with P1 further left are separated (one per half plane after one stage)
+    swapped = problem.with_changes(inserting_pose=problem.inserted_pose, inserted_pose=problem.inserting_pose)
+    assert plan_assembly(swapped).feasible
 
 
 def test_an_overlapping_start_is_bad_input_naming_the_key():

@@ -17,7 +17,8 @@ line when the plan did not allow it is named first (on its own, in an assembly t
 within the tolerance, it is a warning, not a failure); then penetration, overlap; then, for a pair
 that ends in contact short of the goal, wedged (stuck at two points on opposing faces, as a tilted
 peg in a hole) or jammed (stuck in any other contact); then the position and orientation errors; last
-the placement of the pair.
+the placement of the pair. A Monte Carlo trial that starts anywhere and whose part separation the planner
+refuses fails with the last cause, ``separation refused`` (:mod:`fieldassembly.studies.montecarlo.anywhere`).
 
 The final state of the pair (:class:`PairState`) is reported with the verdict: free (no contact at
 the end), seated (in contact and within the tolerance), wedged or jammed.
@@ -64,6 +65,7 @@ class FailureCause(StrEnum):
     POSITION = "position error"
     ORIENTATION = "orientation error"
     PLACEMENT = "placement"
+    SEPARATION = "separation refused"
 
 
 FAILURE_CAUSES = tuple(c.value for c in FailureCause)

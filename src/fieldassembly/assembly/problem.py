@@ -284,10 +284,17 @@ class AssemblyProblem:
     inserted_sensed_theta: float | None = None
     name: str = "assembly"
     contact: ContactSettings | None = None
+    inserting_half: Side | None = None
 
     def __post_init__(self) -> None:
         if self.contact is not None and not isinstance(self.contact, ContactSettings):
             raise PlanningError(f"contact: expected ContactSettings or None, got {type(self.contact).__name__}")
+        if self.inserting_half is not None:
+            try:
+                object.__setattr__(self, "inserting_half", Side(self.inserting_half))
+            except ValueError:
+                raise PlanningError(f"inserting_half: expected 'left', 'right' or None, got {self.inserting_half!r}") \
+                    from None
         k = positive(self.damping, "damping", PlanningError)
         object.__setattr__(self, "damping", k)
         for role in ROLES:
@@ -316,14 +323,18 @@ class AssemblyProblem:
         return float(self.inserting_sensed_theta if Role(role) is Role.INSERTING else self.inserted_sensed_theta)
 
     def side_of(self, role: Role | str) -> Side:
-        """The half plane a part is assigned: the one its centroid starts in when the centroids start on either
-        side of ``x = 0``; otherwise the part whose centroid starts further left is assigned the left one
-        (P1 on a tie), and a separation stage moves the parts there first."""
+        """The half plane a part is assigned: P1's is ``inserting_half`` when given; otherwise the one each
+        centroid starts in when the centroids start on either side of ``x = 0`` (the paper's assumption 1),
+        and else the left one for P1 (the paper's Figure 1). P2 is assigned the other. A separation stage
+        moves parts that do not start wholly in their own half plane there first."""
         c = {r: self.part(r).centroid_world(self.pose(r))[0] for r in ROLES}
-        if (c[Role.INSERTING] < 0) != (c[Role.INSERTED] < 0):
-            return Side.LEFT if c[Role(role)] < 0 else Side.RIGHT
-        left = Role.INSERTING if c[Role.INSERTING] <= c[Role.INSERTED] else Role.INSERTED
-        return Side.LEFT if Role(role) is left else Side.RIGHT
+        if self.inserting_half is not None:
+            inserting = self.inserting_half
+        elif (c[Role.INSERTING] < 0) != (c[Role.INSERTED] < 0):
+            inserting = Side.LEFT if c[Role.INSERTING] < 0 else Side.RIGHT
+        else:
+            inserting = Side.LEFT
+        return inserting if Role(role) is Role.INSERTING else inserting.other
 
     @property
     def inserting_side(self) -> Side:

@@ -247,7 +247,7 @@ class MonteCarloSection(_Strict):
     trials: Annotated[int, Field(ge=1, le=MAX_TRIALS, strict=True)] = 1000
     seed: Annotated[int, Field(ge=0, lt=2**63, strict=True)] = 0
     chunk_size: Annotated[int, Field(ge=1, le=1_000_000, strict=True)] = 500
-    initial_positions: Literal["uniform", "nominal"] = "uniform"
+    initial_positions: Literal["uniform", "nominal", "anywhere"] = "uniform"
     initial_orientations: Literal["fixed", "uniform"] = "fixed"
     sensing_error: AngleErrorSpec = AngleErrorSpec()
     field_error: FieldErrorSpec = FieldErrorSpec()

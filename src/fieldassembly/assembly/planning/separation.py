@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 from scipy import optimize
+from shapely import affinity
 from shapely.geometry import Polygon
 
 from fieldassembly.assembly.planning.kinds import RadialKind
@@ -44,7 +45,7 @@ from fieldassembly.assembly.problem import PAPER_LINE, ROLES, AssemblyProblem, D
 from fieldassembly.physics import closed_form as cf
 
 __all__ = ["SeparationPlanner", "SeparationGoal", "separating_lines", "goal_point", "start_hulls",
-           "LINE_ANGLES", "MIN_MARGIN_TOLERANCES", "needs_separation"]
+           "LINE_ANGLES", "MIN_MARGIN_TOLERANCES", "middle_line", "needs_separation"]
 
 MIN_MARGIN_TOLERANCES = 10.0
 """The least margin of a separation goal, in position tolerances: the stage settles to a tenth of one
@@ -141,43 +142,46 @@ def _constraints(normals: np.ndarray, offsets: np.ndarray, hull_local: np.ndarra
     return normals, offsets - _support(hull_local, normals)
 
 
-def _regions(problem: AssemblyProblem, line: DividingLine, line_side: Side, paper_side: Side):
-    """Half planes ``n · p <= b`` (unit normals) of the workspace, of a half plane of ``line``, and of a half
-    plane of ``x = 0``: ``(normals, offsets)`` of the path region and of the goal region."""
+def _regions(problem: AssemblyProblem, line: DividingLine, line_side: Side, goal_line: DividingLine,
+             goal_side: Side):
+    """Half planes ``n · p <= b`` (unit normals) of the workspace and of a half plane of ``line`` (the path
+    region), and of those and a half plane of ``goal_line`` (the goal region): ``(normals, offsets)`` of each."""
     w, h = problem.workspace.width / 2, problem.workspace.height / 2
     box_n = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0]])
     box_b = np.array([w, w, h, h])
     s = line_side.sign
     path_n = np.vstack([box_n, s * line.normal])
     path_b = np.concatenate([box_b, [s * line.offset]])
-    paper = PAPER_LINE.region(paper_side)
-    goal_n = np.vstack([path_n, np.asarray(paper.normal)])
-    goal_b = np.concatenate([path_b, [paper.offset]])
+    g = goal_side.sign
+    goal_n = np.vstack([path_n, g * goal_line.normal])
+    goal_b = np.concatenate([path_b, [g * goal_line.offset]])
     return (path_n, path_b), (goal_n, goal_b)
 
 
-def goal_point(problem: AssemblyProblem, role: Role, hull: Polygon, line: DividingLine, line_side: Side,
-               paper_side: Side, stiffness: float) -> SeparationGoal | None:
-    """The radial centre of largest margin that takes a part into ``paper_side`` without leaving ``line_side``.
+def goal_point(problem: AssemblyProblem, role: Role, c0, hull: Polygon, line: DividingLine, line_side: Side,
+               goal_line: DividingLine, goal_side: Side, stiffness: float) -> SeparationGoal | None:
+    """The radial centre of largest margin that takes a part into ``goal_side`` of ``goal_line`` without leaving
+    ``line_side`` of ``line``.
 
     A linear program in the goal ``g`` and the margin ``t``: maximize ``t`` subject to the part's hull at ``g``
-    lying ``t`` inside the workspace, its half plane of ``line`` and its half plane ``paper_side`` of ``x = 0``,
-    and its hull at the first overshoot ``g - r (c0 - g)`` lying ``t`` inside the workspace and its half plane
-    of ``line`` (the path between lies in between: the regions are convex). ``r`` is the overshoot ratio of
-    ``stiffness`` (docs/notes.md). None when the best margin is not positive.
+    lying ``t`` inside the workspace, its half plane of ``line`` and its half plane of ``goal_line``, and its hull
+    at the first overshoot ``g - r (c0 - g)`` lying ``t`` inside the workspace and its half plane of ``line`` (the
+    path from the start ``c0`` lies in between: the regions are convex). ``r`` is the overshoot ratio of
+    ``stiffness`` (docs/notes.md). None when the best margin is below :data:`MIN_MARGIN_TOLERANCES` position
+    tolerances.
     """
     part = problem.part(role)
-    c0 = part.centroid_world(problem.pose(role))
+    c0 = np.asarray(c0, dtype=float)
     rel = np.asarray(hull.exterior.coords)[:-1] - c0
     r = cf.centering_overshoot(part.density, problem.damping, stiffness)
-    (pn, pb), (gn, gb) = _regions(problem, line, line_side, paper_side)
+    (pn, pb), (gn, gb) = _regions(problem, line, line_side, goal_line, goal_side)
     an, ab = _constraints(gn, gb, rel)
     bn, bb = _constraints(pn, pb, rel)
     # rows: n·g + t <= b (goal); (1 + r) n·g + t <= b + r n·c0 (overshoot); variables (gx, gy, t)
     a_ub = np.vstack([np.hstack([an, np.ones((len(an), 1))]), np.hstack([(1 + r) * bn, np.ones((len(bn), 1))])])
     b_ub = np.concatenate([ab, bb + r * (bn @ c0)])
-    res = optimize.linprog([0.0, 0.0, -1.0], A_ub=a_ub, b_ub=b_ub, bounds=[(None, None)] * 2 + [(None, problem.workspace.size)],
-                           method="highs")
+    res = optimize.linprog([0.0, 0.0, -1.0], A_ub=a_ub, b_ub=b_ub,
+                           bounds=[(None, None)] * 2 + [(None, problem.workspace.size)], method="highs")
     if res.status != 0 or res.x[2] < MIN_MARGIN_TOLERANCES * problem.tolerance.position:
         return None
     return SeparationGoal(np.asarray(res.x[:2], dtype=float), float(stiffness), float(res.x[2]), float(r))
@@ -192,17 +196,44 @@ def needs_separation(problem: AssemblyProblem) -> bool:
     return False
 
 
+def middle_line(problem: AssemblyProblem, hulls: dict, upper: Role) -> DividingLine | None:
+    """The line ``y = c`` of a two-stage separation's second stage, with ``upper``'s hull above it and the other's
+    below: ``c`` halfway along the range that leaves each hull's height room on its side; None when the heights
+    add up to more than the workspace's (the parts' angles do not change in a separation)."""
+    h = problem.workspace.height / 2
+    heights = {r: float(np.ptp(np.asarray(hulls[r].exterior.coords)[:, 1])) for r in ROLES}
+    lower = Role.INSERTED if upper is Role.INSERTING else Role.INSERTING
+    low, high = -h + heights[lower], h - heights[upper]
+    if low >= high:
+        return None
+    return DividingLine(0.5 * math.pi, 0.5 * (low + high))
+
+
+@dataclass(frozen=True)
+class _Move:
+    """One planned separation stage: its line, where each part is on it, and each part's goal."""
+
+    rank: int
+    count: int
+    line: DividingLine
+    margin: float
+    line_sides: dict
+    goals: dict
+
+
 class SeparationPlanner(StagePlanner):
     """The separation stage (the paper's part separation, section 5): nothing when the parts start one per half
     plane; otherwise radial fields confined to the two half planes of the separating line of largest margin
-    move each part into its own half plane of ``x = 0`` (module docstring)."""
+    move each part into its own half plane of ``x = 0`` (module docstring). Where no line does in one stage (P1
+    starts on P2's side of it, side by side), two: the first puts one part above a line ``y = c`` and the other below
+    (:func:`middle_line`), the second, on that line, moves each across ``x = 0`` into its own half plane."""
 
     def plan(self, state: PlanningState) -> None:
         problem = state.problem
         if not needs_separation(problem):
             return
+        starts = {r: problem.part(r).centroid_world(problem.pose(r)) for r in ROLES}
         hulls = start_hulls(problem, state.angle)
-        # the line's left half plane holds P1 (a line's two sides are its angle and the angle + pi)
         lines = separating_lines(hulls[Role.INSERTING], hulls[Role.INSERTED])
         if not lines:
             area = hulls[Role.INSERTING].intersection(hulls[Role.INSERTED]).area
@@ -211,26 +242,52 @@ class SeparationPlanner(StagePlanner):
                         failure="separation: the parts' convex hulls overlap at the start (interlocked parts); no "
                                 "dividing line separates them")
             return
-        line_sides = {Role.INSERTING: Side.LEFT, Role.INSERTED: Side.RIGHT}
-        for tried, (line, margin) in enumerate(lines, start=1):
-            goals = self._goals(state, hulls, line, line_sides)
+        across = {r: (PAPER_LINE, state.side(r)) for r in ROLES}
+        one = self._first(state, starts, hulls, lines, across)
+        if one is not None:
+            self._add_stage(state, "separation", starts, one)
+            return
+        for upper in ROLES:
+            lower = Role.INSERTED if upper is Role.INSERTING else Role.INSERTING
+            middle_at = middle_line(problem, hulls, upper)
+            first = None if middle_at is None else self._first(
+                state, starts, hulls, lines, {upper: (middle_at, Side.RIGHT), lower: (middle_at, Side.LEFT)})
+            if first is None:
+                continue
+            middle = {r: first.goals[r].center for r in ROLES}
+            moved = {r: affinity.translate(hulls[r], *(middle[r] - starts[r])) for r in ROLES}
+            sides = {upper: Side.RIGHT, lower: Side.LEFT}
+            goals = self._goals(state, middle, moved, middle_at, sides, across)
             if goals is not None:
-                self._add_stage(state, line, margin, goals, line_sides, tried, len(lines))
+                self._add_stage(state, "separation", starts, first)
+                self._add_stage(state, "separation (across)", middle, _Move(1, 1, middle_at, 0.0, sides, goals))
                 return
         state.check("separation (dividing line)", False,
-                    f"none of {len(lines)} separating lines leaves room to move each part into its own half plane",
+                    f"none of {len(lines)} separating lines leaves room to move each part into its own half plane, "
+                    "in one stage or in two",
                     failure=f"separation: none of {len(lines)} separating lines leaves room in the workspace to move "
                             "each part into its own half plane of x = 0")
 
+    def _first(self, state: PlanningState, starts: dict, hulls: dict, lines: list, targets: dict) -> _Move | None:
+        """The first line (by margin) with a goal for both parts in their ``targets`` (role -> (line, side))."""
+        line_sides = {Role.INSERTING: Side.LEFT, Role.INSERTED: Side.RIGHT}
+        for rank, (line, margin) in enumerate(lines, start=1):
+            goals = self._goals(state, starts, hulls, line, line_sides, targets)
+            if goals is not None:
+                return _Move(rank, len(lines), line, margin, line_sides, goals)
+        return None
+
     @staticmethod
-    def _goals(state: PlanningState, hulls: dict, line: DividingLine, line_sides: dict) -> dict | None:
+    def _goals(state: PlanningState, starts: dict, hulls: dict, line: DividingLine, line_sides: dict,
+               targets: dict) -> dict | None:
+        """Each part's goal on ``line``: at the paper's stiffness, else at the critically damped one (no overshoot)."""
         problem = state.problem
         k = problem.damping
         goals = {}
         for r in ROLES:
             rho = problem.part(r).density
             for stiffness in (state.settings.radial_stiffness, k * k / (4.0 * rho)):
-                goal = goal_point(problem, r, hulls[r], line, line_sides[r], state.side(r), stiffness)
+                goal = goal_point(problem, r, starts[r], hulls[r], line, line_sides[r], *targets[r], stiffness)
                 if goal is not None:
                     break
             if goal is None:
@@ -238,33 +295,31 @@ class SeparationPlanner(StagePlanner):
             goals[r] = goal
         return goals
 
-    def _add_stage(self, state: PlanningState, line: DividingLine, margin: float, goals: dict,
-                   line_sides: dict, rank: int, count: int) -> None:
+    def _add_stage(self, state: PlanningState, name: str, starts: dict, move: _Move) -> None:
         problem = state.problem
         tol = state.settings.settle_fraction * problem.tolerance.position
         durations, ends = [], {}
         for r in ROLES:
             part = problem.part(r)
-            c0 = part.centroid_world(problem.pose(r))
-            distance = float(np.hypot(*(c0 - goals[r].center)))
+            distance = float(np.hypot(*(starts[r] - move.goals[r].center)))
             durations.append(cf.centering_settle_time(max(distance, tol), tol, part.density, problem.damping,
-                                                      goals[r].stiffness))
-            ends[r] = part.pose_from_centroid(goals[r].center, state.angle[r])
-        state.check("separation (dividing line)", True,
-                    f"line {rank} of {count} by margin: angle {line.angle:.4f} rad, offset {line.offset:.4g}, margin "
-                    f"{margin:.4g} to each hull; the {Role.INSERTING} part in its {line_sides[Role.INSERTING]} half "
-                    "plane")
+                                                      move.goals[r].stiffness))
+            ends[r] = part.pose_from_centroid(move.goals[r].center, state.angle[r])
+        line = move.line
+        state.check(f"{name} (dividing line)", True,
+                    f"line {move.rank} of {move.count} by margin: angle {line.angle:.4f} rad, offset {line.offset:.4g}"
+                    f"{f', margin {move.margin:.4g} to each hull' if move.margin else ''}; the {Role.INSERTING} part "
+                    f"in its {move.line_sides[Role.INSERTING]} half plane")
         for r in ROLES:
-            g = goals[r]
-            state.check(f"separation room ({r})", True,
+            g = move.goals[r]
+            state.check(f"{name} room ({r})", True,
                         f"radial field about ({g.center[0]:.4g}, {g.center[1]:.4g}), beta_r {g.stiffness:.6g}, "
                         f"overshoot ratio {g.overshoot:.4f}: the part stays {g.margin:.4g} inside the workspace and its "
-                        f"half plane of the line, and ends in the {state.side(r)} half plane of x = 0")
+                        f"half plane of the line at its goal and its overshoot")
         stage = StagePlan(
-            "separation", StageKind.SEPARATION,
-            {line_sides[r]: RadialKind(goals[r].stiffness, tuple(goals[r].center)) for r in ROLES},
-            {f"beta_s{r.key}": goals[r].stiffness for r in ROLES}, "constant", float(max(durations)), ends,
-            {r: PartMotion(line_sides[r]) for r in ROLES}, line, self)
+            name, StageKind.SEPARATION,
+            {move.line_sides[r]: RadialKind(move.goals[r].stiffness, tuple(move.goals[r].center)) for r in ROLES},
+            {f"beta_s{r.key}": move.goals[r].stiffness for r in ROLES}, "constant", float(max(durations)), ends,
+            {r: PartMotion(move.line_sides[r]) for r in ROLES}, line, self)
         state.add_stage(stage)
         state.line = PAPER_LINE
-

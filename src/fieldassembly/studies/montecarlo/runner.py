@@ -42,6 +42,7 @@ from fieldassembly.assembly.problem import ROLES, AssemblyProblem, Role
 from fieldassembly.errors import MonteCarloError
 from fieldassembly.geometry.pose import wrap_angles
 from fieldassembly.interrupts import check_stop
+from fieldassembly.studies.montecarlo.anywhere import run_anywhere
 from fieldassembly.studies.montecarlo.batch import centroids_of, run_batch, seen_from_target
 from fieldassembly.studies.montecarlo.sampling import ErrorModel, MonteCarloSpec, draw_trials
 from fieldassembly.studies.montecarlo.store import ResultStore
@@ -231,7 +232,11 @@ def compute_chunk(blob: bytes, start: int, stop: int) -> dict:
     point = _unpacked(blob)
     problem, plan, spec = point.problem, point.plan, point.spec
     trials = draw_trials(problem, plan, spec, start, stop)
-    res = run_batch(problem, plan, trials, actuator_pitch=spec.actuator_pitch, feedback=point.feedback, seed=spec.seed)
+    if spec.initial_positions == "anywhere":
+        res = run_anywhere(problem, plan.settings, trials, feedback=point.feedback, seed=spec.seed).batch
+    else:
+        res = run_batch(problem, plan, trials, actuator_pitch=spec.actuator_pitch, feedback=point.feedback,
+                        seed=spec.seed)
     f1, f2 = res.final_poses[Role.INSERTING], res.final_poses[Role.INSERTED]
     starts = {r: np.column_stack([trials.centroid[r], trials.theta[r]]) for r in ROLES}
     final = plan.final_push_index

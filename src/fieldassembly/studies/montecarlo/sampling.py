@@ -7,7 +7,9 @@ worker.
 Sources of variation (all optional):
 
 * initial positions, uniform over each part's allowed region of its half plane (the box of
-  centroid positions that keep the part, at its angle, inside its half plane of the workspace);
+  centroid positions that keep the part, at its angle, inside its half plane of the workspace), or
+  ``anywhere``: both parts uniform over the whole workspace (each part's box of the workspace at its
+  angle), drawn again while the two parts overlap (:func:`draw_anywhere`);
 * the true initial angles, fixed at the scenario's or uniform on (-pi, pi];
 * orientation sensing error, Gaussian or bounded (uniform);
 * relative errors on the radial, curl and push magnitudes: the fields apply ``(1 + e)`` times what
@@ -30,7 +32,7 @@ import numpy as np
 from fieldassembly.assembly.planning import AssemblyPlan, FieldGains, StagePlan
 from fieldassembly.assembly.planning.kinds import ActuatedKind
 from fieldassembly.assembly.planning.policy import FeedbackSettings, PolicyRun
-from fieldassembly.assembly.problem import ROLES, AssemblyProblem, allowed_centroids
+from fieldassembly.assembly.problem import ROLES, AssemblyProblem, Role, allowed_centroids
 from fieldassembly.errors import MonteCarloError
 
 __all__ = [
@@ -43,7 +45,17 @@ __all__ = [
     "trial_plan",
     "trial_problem",
     "actuated_plan",
+    "draw_anywhere",
+    "INITIAL_POSITIONS",
+    "ANYWHERE_DRAWS",
 ]
+
+INITIAL_POSITIONS = ("uniform", "nominal", "anywhere")
+"""The values of ``monte_carlo.initial_positions`` (``docs/scenario.md``)."""
+
+ANYWHERE_DRAWS = 1000
+"""How many times an ``anywhere`` trial draws its two positions before it gives up on a start without overlap."""
+
 
 @dataclass(frozen=True)
 class ErrorModel:
@@ -87,14 +99,17 @@ class MonteCarloSpec:
             raise MonteCarloError(f"monte_carlo.trials: expected an integer >= 1, got {self.trials!r}")
         if self.chunk_size < 1:
             raise MonteCarloError(f"monte_carlo.chunk_size: expected an integer >= 1, got {self.chunk_size!r}")
-        if self.initial_positions not in ("uniform", "nominal"):
-            raise MonteCarloError(f"monte_carlo.initial_positions: expected 'uniform' or 'nominal', "
-                                f"got {self.initial_positions!r}")
+        if self.initial_positions not in INITIAL_POSITIONS:
+            raise MonteCarloError(f"monte_carlo.initial_positions: expected one of {', '.join(INITIAL_POSITIONS)}, "
+                                  f"got {self.initial_positions!r}")
         if self.initial_orientations not in ("fixed", "uniform"):
             raise MonteCarloError(f"monte_carlo.initial_orientations: expected 'fixed' or 'uniform', "
                                 f"got {self.initial_orientations!r}")
         if self.actuator_pitch is not None and not (math.isfinite(self.actuator_pitch) and self.actuator_pitch > 0):
             raise MonteCarloError(f"monte_carlo.actuator_pitch: expected a number > 0, got {self.actuator_pitch!r}")
+        if self.actuator_pitch is not None and self.initial_positions == "anywhere":
+            raise MonteCarloError("monte_carlo.initial_positions: anywhere runs on ideal fields only; expected no "
+                                  f"actuator_pitch with it, got {self.actuator_pitch!r}")
 
     @classmethod
     def from_section(cls, section: dict) -> "MonteCarloSpec":
@@ -170,6 +185,7 @@ def draw_trials(problem: AssemblyProblem, plan: AssemblyPlan, spec: MonteCarloSp
     nominal_durations = np.array([s.duration for s in plan.stages])
     ws = problem.workspace
     uniform, fixed_angle = spec.initial_positions == "uniform", spec.initial_orientations == "fixed"
+    anywhere = spec.initial_positions == "anywhere"
     start_pose = {role: problem.pose(role) for role in ROLES}
     # a uniform position is drawn as rng.uniform(low, high) would draw it, low + (high - low) u, with u drawn here
     # and the box (which depends on the drawn angle) computed for every trial at once after the loop
@@ -182,6 +198,10 @@ def draw_trials(problem: AssemblyProblem, plan: AssemblyPlan, spec: MonteCarloSp
                 unit[role][row] = rng.random(2)
             theta[role][row] = th
             sensed[role][row] = th + spec.sensing_error.draw(rng)
+        if anywhere:
+            placed = draw_anywhere(problem, {r: theta[r][row] for r in ROLES}, rng, index)
+            for role in ROLES:
+                centroid[role][row] = placed[role]
         gains[row] = 1.0 + np.array([spec.radial_error.draw(rng), spec.curl_error.draw(rng),
                                      spec.push_error.draw(rng)])
         damping[row] = problem.damping * (1.0 + spec.damping_error.draw(rng))
@@ -191,6 +211,8 @@ def draw_trials(problem: AssemblyProblem, plan: AssemblyPlan, spec: MonteCarloSp
         push_angle[row] = spec.push_direction_error.draw(rng)
     for role in ROLES:
         part = problem.part(role)
+        if anywhere:
+            continue
         if not uniform:
             centroid[role][:] = part.centroid_world(start_pose[role])
             continue
@@ -205,6 +227,38 @@ def draw_trials(problem: AssemblyProblem, plan: AssemblyPlan, spec: MonteCarloSp
         raise MonteCarloError("monte_carlo: an error draw made a damping or a field gain <= 0; use smaller scales")
     return TrialSet(np.arange(start, stop), centroid, theta, sensed, gains[:, 0], gains[:, 1], gains[:, 2],
                     damping, durations, push_angle)
+
+
+def draw_anywhere(problem: AssemblyProblem, theta: dict, rng: np.random.Generator, index: int = 0) -> dict:
+    """Both parts' centroids uniform over the workspace at their angles, drawn again while the parts overlap.
+
+    Each centroid is uniform over the box that keeps its part, at its angle, inside the workspace; a pair
+    that overlaps (GEOS area > 0) is rejected, so the start is uniform over the starts without overlap.
+
+    Returns
+    -------
+    dict
+        ``{Role: (2,) centroid}``.
+
+    Raises
+    ------
+    MonteCarloError
+        When :data:`ANYWHERE_DRAWS` draws all overlap (parts too large for the workspace).
+    """
+    ws = problem.workspace
+    bounds = (-ws.width / 2, ws.width / 2, -ws.height / 2, ws.height / 2)
+    boxes = {r: allowed_centroids(problem.part(r), float(theta[r]), bounds) for r in ROLES}
+    for _ in range(ANYWHERE_DRAWS):
+        placed = {}
+        for r in ROLES:
+            xmin, xmax, ymin, ymax = boxes[r]
+            placed[r] = np.array([xmin, ymin]) + np.array([xmax - xmin, ymax - ymin]) * rng.random(2)
+        polys = [problem.part(r).polygon_world(problem.part(r).pose_from_centroid(placed[r], float(theta[r])))
+                 for r in ROLES]
+        if polys[0].intersection(polys[1]).area <= 0.0:
+            return placed
+    raise MonteCarloError(f"monte_carlo.initial_positions: anywhere: trial {index} drew {ANYWHERE_DRAWS} starts "
+                          "and the parts overlapped in every one; the parts are too large for the workspace")
 
 
 def _allowed_boxes(part, theta: np.ndarray, bounds) -> tuple[np.ndarray, np.ndarray]:
@@ -277,10 +331,13 @@ def actuated_plan(plan: AssemblyPlan, problem: AssemblyProblem, pitch: float) ->
 
 
 def trial_problem(problem: AssemblyProblem, trials: TrialSet, row: int) -> AssemblyProblem:
-    """The problem one trial starts from: its true initial poses and sensed angles."""
+    """The problem one trial starts from: its true initial poses and sensed angles (and, where the problem's own
+    start has each part in its half plane, P1's half plane: a trial that starts anywhere is assembled from the same
+    half planes as its scenario)."""
     poses = {r: problem.part(r).pose_from_centroid(trials.centroid[r][row], float(trials.theta[r][row]))
              for r in ROLES}
     return problem.with_changes(
+        inserting_half=problem.inserting_half or problem.side_of(Role.INSERTING),
         inserting_pose=poses["inserting"], inserted_pose=poses["inserted"],
         inserting_sensed_theta=float(trials.sensed["inserting"][row]),
         inserted_sensed_theta=float(trials.sensed["inserted"][row]),

@@ -177,7 +177,7 @@ def test_interlocked_hulls_are_refused_with_the_reason():
     assert polys[Role.INSERTING].intersection(polys[Role.INSERTED]).area == 0
     plan = plan_assembly(problem)
     assert not plan.feasible
-    assert "convex hulls overlap" in plan.reason
+    assert "convex hulls meet" in plan.reason
 
 
 def test_a_start_without_room_to_separate_is_refused_with_the_reason():

@@ -59,6 +59,17 @@ def _workspace_axes(ax, problem: AssemblyProblem, title: str) -> None:
     ax.tick_params(labelsize=7)
 
 
+def _draw_line(ax, problem: AssemblyProblem, line) -> None:
+    """A stage's dividing line ``n · p = offset`` across the workspace (a separation stage's, at any angle)."""
+    w, h = problem.workspace.width / 2, problem.workspace.height / 2
+    n = line.normal
+    foot, t = n * line.offset, np.array([-n[1], n[0]])
+    ends = foot + np.outer([-2 * (w + h), 2 * (w + h)], t)
+    ax.plot(ends[:, 0], ends[:, 1], color="tab:purple", lw=1.0, ls="-.")
+    ax.set_xlim(-w, w)
+    ax.set_ylim(-h, h)
+
+
 def _quiver(ax, field, problem: AssemblyProblem, time: float, n: int = 17, **kwargs) -> None:
     w, h = problem.workspace.width / 2, problem.workspace.height / 2
     xs, ys = np.meshgrid(np.linspace(-w, w, 2 * n), np.linspace(-h, h, n))
@@ -104,14 +115,18 @@ def plot_snapshots(problem: AssemblyProblem, plan: AssemblyPlan, result: Executi
     # the result's stages are the plan's, with a closed loop's corrections between them
     in_plan = [i for i, s in enumerate(result.stages) if not s.correction]
     i_rot = in_plan[plan.stages.index(plan.stage(StageKind.ROTATION))]
+    i_center = in_plan[plan.stages.index(plan.stage(StageKind.CENTERING))]
+    separations = [s for s in plan.stages if s.kind == StageKind.SEPARATION]
     i_push = in_plan[plan.final_push_index]
     rot_plan = plan.stages[plan.stages.index(plan.stage(StageKind.ROTATION))]
     push_plan = result.stages[i_push].stage or plan.final_push
     t_curl = 0.5 * rot_plan.acting(Role.INSERTING).active_end
     t_push = 0.5 * push_plan.acting(Role.INSERTING).active_end
     panels = [
-        ("(a) initial", {r: problem.pose(r) for r in ROLES}, None, 0.0),
-        ("(b) centered (radial)", result.stages[0].end_poses, None, 0.0),
+        ("(a) initial" + (", separation line" if separations else ""), {r: problem.pose(r) for r in ROLES}, None,
+         0.0),
+        (("(b) separated, centered" if separations else "(b) centered") + " (radial)", result.stages[i_center].end_poses,
+         None, 0.0),
         ("(c) curl applied", _poses_at(result, i_rot, t_curl, problem), rot_plan.world_field(), t_curl),
         ("(d) oriented", result.stages[i_rot].end_poses, None, 0.0),
         ("(e) push applied", _poses_at(result, i_push, t_push, problem), push_plan.world_field(), t_push),
@@ -124,6 +139,8 @@ def plot_snapshots(problem: AssemblyProblem, plan: AssemblyPlan, result: Executi
         if fld is not None:
             _quiver(ax, fld, problem, t, n=11)
         _draw_parts(ax, problem, poses)
+    for stage in separations:
+        _draw_line(axes[0, 0], problem, stage.line)
     _draw_contacts(axes[1, 2], result, 0.25 * min(problem.inserting.radius, problem.inserted.radius))
     axes[0, 0].legend(handles=[part_patch(problem.part(r), Pose(0, 0, 0), COLORS[r]) for r in ROLES],
                       labels=[LABELS[r] for r in ROLES], fontsize=7, loc="lower left")

@@ -406,7 +406,8 @@ def build_viewer_data(problem: AssemblyProblem, plan: AssemblyPlan, result: Exec
         - ``targets``: ``{inserting, inserted}`` assembled poses ``[x, y, theta]``;
         - ``assembly``: ``relative_pose`` (P1's frame in P2's frame), ``inserted_theta``;
         - ``stages``: list of ``name``, ``start``, ``end``, ``duration``, ``start_frame``,
-          ``end_frame``, ``profile`` (words), ``magnitudes``, ``end_poses`` and ``fields``
+          ``end_frame``, ``profile`` (words), ``magnitudes``, ``line`` (the stage's dividing line ``angle`` and
+          ``offset``, drawn while the stage runs), ``end_poses`` and ``fields``
           ``{left, right}``: ``kind``, ``parameters``, ``terms`` (see :func:`describe_field`; the
           profiles read the stage-local time);
         - ``frames``: ``t`` (increasing), ``stage`` (the stage each frame is displayed in),
@@ -554,6 +555,7 @@ def _stages_data(plan: AssemblyPlan, result: ExecutionResult, timeline: dict) ->
             "end_frame": frame_of[ends[i]],
             "profile": sp.profile,
             "magnitudes": to_jsonable(sp.magnitudes),
+            "line": {"angle": _num(sp.line.angle), "offset": _num(sp.line.offset)},
             "end_poses": {r: _nums(sr.end_poses[r].as_array()) for r in ROLES},
             "fields": fields,
         })

@@ -385,6 +385,10 @@ class AssemblyPlan:
         out.append(f"{'symmetric' if self.symmetric else 'asymmetric'} pair, inserting part in the "
                    f"{self.inserting_side} half plane, {self.pushes} push(es); total {self.total_duration:.3f}; "
                    f"{status}")
+        for s in self.stages:
+            if s.line != PAPER_LINE:
+                out.append(f"  stage {s.name}: dividing line n · p = {s.line.offset:.6g}, n at angle {s.line.angle:.6g} "
+                           f"rad; the {Role.INSERTING} part in its {s.side_of(Role.INSERTING)} half plane")
         for c in self.checks:
             mark = "ok" if c.passed else "FAILED"
             out.append(f"  check {c.name}: {mark}{' (adjusted)' if c.adjusted else ''} — {c.detail}")

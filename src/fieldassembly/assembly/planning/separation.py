@@ -238,9 +238,9 @@ class SeparationPlanner(StagePlanner):
         if not lines:
             area = hulls[Role.INSERTING].intersection(hulls[Role.INSERTED]).area
             state.check("separation (dividing line)", False,
-                        f"the parts' convex hulls overlap at the start (area {area:.4g}): no line separates them",
-                        failure="separation: the parts' convex hulls overlap at the start (interlocked parts); no "
-                                "dividing line separates them")
+                        f"the parts' convex hulls meet at the start (overlap area {area:.4g}): no line separates them",
+                        failure="separation: the parts' convex hulls meet at the start (interlocked or touching parts); "
+                                "no dividing line separates them")
             return
         across = {r: (PAPER_LINE, state.side(r)) for r in ROLES}
         one = self._first(state, starts, hulls, lines, across)

@@ -146,7 +146,25 @@
   svg("rect", { "class": "half left", x: -W, y: -H, width: W, height: 2 * H }, world);
   svg("rect", { "class": "half right", x: 0, y: -H, width: W, height: 2 * H }, world);
   svg("rect", { "class": "workspace", x: -W, y: -H, width: 2 * W, height: 2 * H }, world);
-  svg("line", { "class": "divider", x1: ws.dividing_line_x, y1: -H, x2: ws.dividing_line_x, y2: H }, world);
+  var divider = svg("line", { "class": "divider", x1: ws.dividing_line_x, y1: -H, x2: ws.dividing_line_x, y2: H }, world);
+  // A stage's dividing line n · p = offset, n = (cos angle, sin angle), drawn across the workspace: the paper's
+  // x = 0, or a separation stage's line at any angle.
+  function drawDivider(line) {
+    var n = [Math.cos(line.angle), Math.sin(line.angle)];
+    var foot = [n[0] * line.offset, n[1] * line.offset], t = [-n[1], n[0]], half = [W, H];
+    var lo = -Infinity, hi = Infinity;
+    // foot + s t inside |x| <= W, |y| <= H: clip the parameter s on each axis (Liang-Barsky)
+    [0, 1].forEach(function (i) {
+      if (Math.abs(t[i]) < 1e-12) { if (Math.abs(foot[i]) > half[i]) { lo = 1; hi = 0; } return; }
+      var a = (-half[i] - foot[i]) / t[i], b = (half[i] - foot[i]) / t[i];
+      lo = Math.max(lo, Math.min(a, b)); hi = Math.min(hi, Math.max(a, b));
+    });
+    divider.style.display = lo < hi ? "" : "none";
+    if (lo < hi) {
+      divider.setAttribute("x1", foot[0] + lo * t[0]); divider.setAttribute("y1", foot[1] + lo * t[1]);
+      divider.setAttribute("x2", foot[0] + hi * t[0]); divider.setAttribute("y2", foot[1] + hi * t[1]);
+    }
+  }
   var mark = 0.02 * ws.width;
   SIDES.forEach(function (side) {
     var o = ws.origins[side];
@@ -419,6 +437,7 @@
     ROLES.forEach(function (role) { groups[role].setAttribute("transform", poseTransform(poses[role])); });
     drawTrails(k, poses);
     drawQuiver(stageIndex, t - data.stages[stageIndex].start);
+    drawDivider(data.stages[stageIndex].line);
     drawContacts(k);
     state.errors = drawReadout(t, k, stageIndex, poses);
     var stage = data.stages[stageIndex];

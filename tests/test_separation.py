@@ -166,18 +166,42 @@ def test_one_per_half_starts_get_no_separation_stage(x1, y1, x2, y2):
 # ---- acceptance 3 (refusals) and bad input ---------------------------------------------------
 
 
-def test_interlocked_hulls_are_refused_with_the_reason():
-    # P1 half way into P2's slot: the parts are apart, their convex hulls overlap
-    problem = load_example("rectangle_in_slot").to_problem()
+@pytest.mark.parametrize("name", ["rectangle_in_slot", "dovetail"])
+def test_interlocked_parts_are_slid_apart_then_assembled_with_contact(name):
+    # P1 half way out of its seat in P2 (the dovetail's tail slides out only along the socket): the parts are apart,
+    # their convex hulls overlap, so no line separates them
+    problem = load_example(name).to_problem()
     target = problem.target_poses()
-    inserting = target[Role.INSERTING].compose(Pose(-0.5, 0.0, 0.0))
-    problem = problem.with_changes(inserting_pose=inserting, inserted_pose=target[Role.INSERTED],
-                                   inserting_sensed_theta=None, inserted_sensed_theta=None)
+    problem = problem.with_changes(inserting_pose=target[Role.INSERTING].compose(Pose(-0.5, 0.0, 0.0)),
+                                   inserted_pose=target[Role.INSERTED], inserting_sensed_theta=None,
+                                   inserted_sensed_theta=None, contact=problem.contact or ContactSettings())
     polys = {r: problem.part(r).polygon_world(problem.pose(r)) for r in ROLES}
     assert polys[Role.INSERTING].intersection(polys[Role.INSERTED]).area == 0
+    assert polys[Role.INSERTING].convex_hull.intersection(polys[Role.INSERTED].convex_hull).area > 0
+    plan = plan_assembly(problem)
+    assert plan.feasible, plan.reason
+    assert [s.name for s in plan.stages[:2]] == ["extraction", "separation"]
+    result = execute(problem, plan)
+    assert result.success, result.failure
+    # the slide moved P1 only: P2 stays where it started until the separation stage
+    start2 = problem.part(Role.INSERTED).centroid_world(problem.pose(Role.INSERTED))
+    end2 = problem.part(Role.INSERTED).centroid_world(result.stages[0].end_poses[Role.INSERTED])
+    assert np.hypot(*(end2 - start2)) < problem.tolerance.position
+
+
+def test_a_part_enclosed_by_the_other_is_refused_with_the_reason():
+    # P1, a unit square, inside the 4 x 4 hole of a 6 x 6 frame: no slide in the plane frees it
+    from fieldassembly import Part
+
+    problem = load_example("rectangle_pair").to_problem()
+    frame = Part([[0, 0], [6, 0], [6, 6], [0, 6]], holes=[[[1, 1], [5, 1], [5, 5], [1, 5]]], name="frame")
+    square = Part([[0, 0], [1, 0], [1, 1], [0, 1]], name="square")
+    problem = problem.with_changes(inserting=square, inserted=frame, inserting_pose=Pose(-4.5, -0.5, 0.0),
+                                   inserted_pose=Pose(-7.0, -3.0, 0.0), inserting_sensed_theta=None,
+                                   inserted_sensed_theta=None)
     plan = plan_assembly(problem)
     assert not plan.feasible
-    assert "convex hulls meet" in plan.reason
+    assert "no slide of either part out of the other clears them" in plan.reason
 
 
 def test_a_start_without_room_to_separate_is_refused_with_the_reason():

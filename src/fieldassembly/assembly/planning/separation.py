@@ -23,8 +23,9 @@ for starts whose convex hulls are disjoint (both parts in one half plane, a part
    strategy runs unchanged: centering, rotation, push, to the problem's targets.
 
 The planner uses the parts' sensed start positions (like the sensed angles of assumption 2); this stage is
-the only one that does. Where the hulls overlap (interlocked parts) no line separates them, and the plan is
-not feasible, with that reason. ``docs/strategies.md`` gives the method's limits in numbers.
+the only one that does. Where the hulls meet (interlocked parts) no line separates them: one part first slides
+out of the other in a corridor (:mod:`fieldassembly.assembly.planning.extraction`), then the stages above run.
+``docs/strategies.md`` gives the method's limits in numbers.
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ from scipy import optimize
 from shapely import affinity
 from shapely.geometry import Polygon
 
+from fieldassembly.assembly.planning.extraction import extraction_stage, plan_extraction
 from fieldassembly.assembly.planning.kinds import RadialKind
 from fieldassembly.assembly.planning.plan import PartMotion, StageKind, StagePlan
 from fieldassembly.assembly.planning.stages import PlanningState, StagePlanner
@@ -237,11 +239,26 @@ class SeparationPlanner(StagePlanner):
         lines = separating_lines(hulls[Role.INSERTING], hulls[Role.INSERTED])
         if not lines:
             area = hulls[Role.INSERTING].intersection(hulls[Role.INSERTED]).area
-            state.check("separation (dividing line)", False,
-                        f"the parts' convex hulls meet at the start (overlap area {area:.4g}): no line separates them",
-                        failure="separation: the parts' convex hulls meet at the start (interlocked or touching parts); "
-                                "no dividing line separates them")
-            return
+            polygons = {r: problem.part(r).polygon_world(problem.part(r).pose_from_centroid(starts[r], state.angle[r]))
+                        for r in ROLES}
+            slide = plan_extraction(problem, polygons)
+            if slide is None:
+                state.check("separation (extraction)", False,
+                            f"the parts' convex hulls meet at the start (overlap area {area:.4g}) and no slide of either "
+                            "part clears them inside the workspace",
+                            failure="separation: the parts' convex hulls meet at the start (interlocked or touching "
+                                    "parts), no dividing line separates them, and no slide of either part out of the "
+                                    "other clears them inside the workspace")
+                return
+            stage, starts = extraction_stage(state, slide, starts, self)
+            state.check("separation (extraction)", True,
+                        f"the convex hulls meet (overlap area {area:.4g}): the {slide.mover} part slides "
+                        f"{slide.distance:.4g} along ({slide.direction[0]:.4f}, {slide.direction[1]:.4f}) in a corridor "
+                        f"that keeps {slide.corridor.clearance:.3g} from the other part, which no field moves")
+            state.add_stage(stage)
+            hulls = {r: affinity.translate(hulls[r], *(starts[r] - stage_start)) for r, stage_start in
+                     ((r, problem.part(r).centroid_world(problem.pose(r))) for r in ROLES)}
+            lines = separating_lines(hulls[Role.INSERTING], hulls[Role.INSERTED])
         across = {r: (PAPER_LINE, state.side(r)) for r in ROLES}
         one = self._first(state, starts, hulls, lines, across)
         if one is not None:

@@ -251,3 +251,50 @@ def _scenario_dict(name: str) -> dict:
     from fieldassembly.io.catalog import example_text
 
     return yaml.safe_load(example_text(name))
+
+
+# ---- Monte Carlo: initial_positions: anywhere --------------------------------------------------
+
+
+def test_anywhere_draws_lie_in_the_workspace_never_overlap_and_repeat_by_index():
+    from fieldassembly.studies.montecarlo.sampling import MonteCarloSpec, draw_trials, trial_problem
+
+    problem = load_example("rectangle_in_slot").to_problem()
+    plan = plan_assembly(problem)
+    spec = MonteCarloSpec(trials=60, seed=3, initial_positions="anywhere", initial_orientations="uniform")
+    block = draw_trials(problem, plan, spec, 0, 60)
+    alone = draw_trials(problem, plan, spec, 41, 42)
+    np.testing.assert_array_equal(block.centroid["inserted"][41], alone.centroid["inserted"][0])
+    ws = problem.workspace.polygon().buffer(1e-9)
+    sides = set()
+    for row in range(60):
+        trial = trial_problem(problem, block, row)
+        polys = [trial.part(r).polygon_world(trial.pose(r)) for r in ROLES]
+        assert all(ws.contains(p) for p in polys)
+        assert polys[0].intersection(polys[1]).area == 0     # GEOS: the rejection left no overlap
+        assert trial.side_of(Role.INSERTING) is Side.LEFT    # assembled from the scenario's half planes
+        sides.add(needs_separation(trial))
+    assert sides == {True, False}                         # both kinds of start occur in 60 draws
+
+
+def test_anywhere_trials_separate_and_assemble():
+    from fieldassembly.studies.montecarlo.anywhere import run_anywhere
+    from fieldassembly.studies.montecarlo.sampling import MonteCarloSpec, draw_trials
+
+    sc = load_example("rectangle_pair")
+    problem = sc.to_problem()
+    plan = plan_assembly(problem)
+    spec = MonteCarloSpec(trials=6, seed=5, initial_positions="anywhere", initial_orientations="uniform")
+    trials = draw_trials(problem, plan, spec, 0, 6)
+    res = run_anywhere(problem, sc.planner_settings(), trials)
+    assert res.separated.any() and not res.separated.all()
+    assert res.batch.success.all(), res.batch.failure_names()
+    assert (res.separation_time[res.separated] > 0).all() and (res.separation_time[~res.separated] == 0).all()
+
+
+def test_anywhere_with_an_actuator_array_is_refused():
+    from fieldassembly.errors import MonteCarloError
+    from fieldassembly.studies.montecarlo.sampling import MonteCarloSpec
+
+    with pytest.raises(MonteCarloError, match="anywhere runs on ideal fields only"):
+        MonteCarloSpec(initial_positions="anywhere", actuator_pitch=0.5)

@@ -37,7 +37,8 @@ class AnywhereResult:
     Attributes
     ----------
     batch : BatchResult
-        Every trial's outcome, in the block's order (a refused separation: cause ``separation refused``).
+        Every trial's outcome, in the block's order (a refused separation: cause ``separation refused``; a separation
+        that left a part over its line or overlapped the parts: ``half-plane violation``, ``overlap``).
     separated : (N,) bool
         The trials that needed a separation stage.
     separation_time : (N,) float
@@ -61,7 +62,9 @@ def _group_plan(problem: AssemblyProblem, settings: PlannerSettings, start: Asse
 
 
 def _separate(trial: AssemblyProblem, settings: PlannerSettings, trials: TrialSet, row: int):
-    """Plan a trial from its own start and run its separation stages: ``(end poses or None, duration)``."""
+    """Plan a trial from its own start and run its separation stages: ``(end poses, duration, cause)``, the poses
+    None and ``cause`` the failure's where the planner refused (``separation refused``) or the run left a part over a
+    stage's line (``half-plane violation``) or overlapped the parts (``overlap``)."""
     plan = plan_assembly(trial, settings)
     stages = []
     for stage in plan.stages:
@@ -69,15 +72,17 @@ def _separate(trial: AssemblyProblem, settings: PlannerSettings, trials: TrialSe
             break
         stages.append(stage)
     if not plan.feasible or not stages:
-        return None, 0.0
+        return None, 0.0, FailureCause.SEPARATION
     gains = FieldGains(trials.gain_radial[row], trials.gain_curl[row], trials.gain_push[row], trials.push_angle[row])
     stages = tuple(s.with_fields({side: kind.perturbed(gains) for side, kind in s.fields.items()}) for s in stages)
     duration = float(sum(s.duration for s in stages))
     result = execute(trial, replace(plan, stages=stages, damping=float(trials.damping[row])))
-    if result.violations or result.overlap or needs_separation(trial.with_changes(
+    if result.overlap:
+        return None, duration, FailureCause.OVERLAP
+    if result.violations or needs_separation(trial.with_changes(
             inserting_pose=result.final_poses[Role.INSERTING], inserted_pose=result.final_poses[Role.INSERTED])):
-        return None, duration
-    return result.final_poses, duration
+        return None, duration, FailureCause.HALF_PLANE_VIOLATION
+    return result.final_poses, duration, None
 
 
 def run_anywhere(problem: AssemblyProblem, settings: PlannerSettings, trials: TrialSet,
@@ -100,6 +105,7 @@ def run_anywhere(problem: AssemblyProblem, settings: PlannerSettings, trials: Tr
     separated = np.zeros(n, dtype=bool)
     separation_time = np.zeros(n)
     refused = np.zeros(n, dtype=bool)
+    cause = np.full(n, -1)
     centroid = {r: trials.centroid[r].copy() for r in ROLES}
     theta = {r: trials.theta[r].copy() for r in ROLES}
     for row in range(n):
@@ -107,9 +113,10 @@ def run_anywhere(problem: AssemblyProblem, settings: PlannerSettings, trials: Tr
         if not needs_separation(trial):
             continue
         separated[row] = True
-        ends, separation_time[row] = _separate(trial, settings, trials, row)
+        ends, separation_time[row], failure = _separate(trial, settings, trials, row)
         if ends is None:
             refused[row] = True
+            cause[row] = FAILURE_CAUSES.index(failure.value)
             continue
         for r in ROLES:
             centroid[r][row] = problem.part(r).centroid_world(ends[r])
@@ -123,7 +130,7 @@ def run_anywhere(problem: AssemblyProblem, settings: PlannerSettings, trials: Tr
     parts = [(np.asarray(rows), run_batch(nominal, plan, _durations(moved.take(np.asarray(rows)), plan, problem,
                                                                     settings, cache), feedback=feedback, seed=seed))
              for nominal, plan, rows in groups.values()]
-    return AnywhereResult(_merge(problem, moved, parts), separated, separation_time)
+    return AnywhereResult(_merge(problem, moved, parts, cause), separated, separation_time)
 
 
 def _durations(trials: TrialSet, plan: AssemblyPlan, problem: AssemblyProblem, settings: PlannerSettings,
@@ -140,9 +147,9 @@ def _durations(trials: TrialSet, plan: AssemblyPlan, problem: AssemblyProblem, s
     return replace(trials, durations=np.maximum(planned + columns, 0.1 * planned))
 
 
-def _merge(problem: AssemblyProblem, trials: TrialSet, parts: list) -> BatchResult:
-    """One BatchResult in the block's order from the groups' results; the other trials (refused) fail with the
-    cause ``separation refused`` where they started."""
+def _merge(problem: AssemblyProblem, trials: TrialSet, parts: list, cause: np.ndarray) -> BatchResult:
+    """One BatchResult in the block's order from the groups' results; the other trials fail where their separation
+    left them, with their ``cause``."""
     n = len(trials)
     poses = {r: np.column_stack([trials.centroid[r], trials.theta[r]]) for r in ROLES}
     final = {r: np.array([problem.part(r).pose_from_centroid(poses[r][i, :2], poses[r][i, 2]).as_array()
@@ -150,8 +157,9 @@ def _merge(problem: AssemblyProblem, trials: TrialSet, parts: list) -> BatchResu
     errors = assembly_errors_batch(problem, final[Role.INSERTING], final[Role.INSERTED])
     out = dict(index=trials.index.copy(), final_poses=final, push_start=final[Role.INSERTING].copy(),
                success=np.zeros(n, dtype=bool),
-               cause=np.full(n, FAILURE_CAUSES.index(FailureCause.SEPARATION.value)),
-               violated=np.zeros(n, dtype=bool), overlapped=np.zeros(n, dtype=bool), overlap_area=np.zeros(n),
+               cause=cause.copy(),
+               violated=cause == FAILURE_CAUSES.index(FailureCause.HALF_PLANE_VIOLATION.value),
+               overlapped=cause == FAILURE_CAUSES.index(FailureCause.OVERLAP.value), overlap_area=np.zeros(n),
                exact=np.zeros(n, dtype=bool), contact=np.zeros(n, dtype=bool), pair=np.zeros(n, dtype=int),
                penetration=np.zeros(n), first_contact=np.full(n, np.nan), corrections=np.zeros(n, dtype=int),
                correction_time=np.zeros(n))

@@ -24,6 +24,7 @@ import numpy as np
 from fieldassembly.app.jobs.common import monte_carlo_spec
 from fieldassembly.assembly.planning import plan_assembly
 from fieldassembly.assembly.planning.policy import FeedbackSettings, SensingModel
+from fieldassembly.errors import FieldAssemblyError
 from fieldassembly.io.catalog import list_examples
 from fieldassembly.io.scenario import load_example
 from fieldassembly.physics.contact.settings import ContactSettings
@@ -57,17 +58,34 @@ def run_example(name: str, trials: int, seed: int) -> dict:
         t0 = time.process_time()
         for start in range(0, trials, CHUNK):
             block = draw_trials(problem, plan, spec, start, min(trials, start + CHUNK))
-            if mode == "anywhere":
-                res = run_anywhere(problem, settings, block, feedback=feedback, seed=seed)
-                separated += int(res.separated.sum())
-                batch = res.batch
-            else:
-                batch = run_batch(problem, plan, block, feedback=feedback, seed=seed)
-            success += int(batch.success.sum())
-            causes.update(c for c in batch.failure_names() if c)
+            try:
+                outcome = _run(mode, problem, settings, plan, block, feedback, seed)
+            except FieldAssemblyError:
+                # a block that raises is run trial by trial, and the trials that raise are counted by their error
+                outcome = [0, 0, collections.Counter()]
+                for row in range(len(block)):
+                    try:
+                        one = _run(mode, problem, settings, plan, block.take([row]), feedback, seed)
+                    except FieldAssemblyError as exc:
+                        print(f"  {name} {mode} trial {int(block.index[row])}: {type(exc).__name__}: {exc}", flush=True)
+                        one = [0, 0, collections.Counter({f"error ({type(exc).__name__})": 1})]
+                    outcome = [outcome[0] + one[0], outcome[1] + one[1], outcome[2] + one[2]]
+            success += outcome[0]
+            separated += outcome[1]
+            causes.update(outcome[2])
         out[mode] = dict(success=success, causes=dict(causes), separated=separated,
                          cpu=time.process_time() - t0)
     return out
+
+
+def _run(mode, problem, settings, plan, block, feedback, seed) -> list:
+    """``[successes, separated, causes]`` of a block of trials."""
+    if mode == "anywhere":
+        res = run_anywhere(problem, settings, block, feedback=feedback, seed=seed)
+        batch, separated = res.batch, int(res.separated.sum())
+    else:
+        batch, separated = run_batch(problem, plan, block, feedback=feedback, seed=seed), 0
+    return [int(batch.success.sum()), separated, collections.Counter(c for c in batch.failure_names() if c)]
 
 
 def main() -> None:

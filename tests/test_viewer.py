@@ -389,7 +389,10 @@ def test_a_dock_switched_on_mid_stage_is_drawn_from_its_start(contact_run):
 def test_a_straddling_start_is_reported_as_a_violation_event():
     sc = load_example()
     problem = sc.to_problem().with_changes(inserted_pose=Pose(0.6, -1.0, 0.3))  # P2 over x = 0
-    plan = plan_assembly(problem, sc.planner_settings())
+    # the paper's stages without the part separation (which would move P2 off the line first)
+    from fieldassembly.assembly.planning import PAPER_STRATEGY, Strategy
+
+    plan = plan_assembly(problem, sc.planner_settings(), Strategy("paper", PAPER_STRATEGY.planners[1:]))
     result = execute(problem, plan)
     data = build_viewer_data(problem, plan, result, frames=100)
     violations = [e for e in data["events"] if e["kind"] == "violation"]

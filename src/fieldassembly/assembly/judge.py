@@ -17,8 +17,9 @@ line when the plan did not allow it is named first (on its own, in an assembly t
 within the tolerance, it is a warning, not a failure); then penetration, overlap; then, for a pair
 that ends in contact short of the goal, wedged (stuck at two points on opposing faces, as a tilted
 peg in a hole) or jammed (stuck in any other contact); then the position and orientation errors; last
-the placement of the pair. A Monte Carlo trial that starts anywhere and whose part separation the planner
-refuses fails with the last cause, ``separation refused`` (:mod:`fieldassembly.studies.montecarlo.anywhere`).
+the placement of the pair. Before all of them comes a cause the verdict does not test: a Monte Carlo trial that
+starts anywhere and whose part separation the planner refuses never runs the paper's stages and fails with
+``separation refused`` (:mod:`fieldassembly.studies.montecarlo.anywhere`).
 
 The final state of the pair (:class:`PairState`) is reported with the verdict: free (no contact at
 the end), seated (in contact and within the tolerance), wedged or jammed.
@@ -57,6 +58,7 @@ __all__ = [
 class FailureCause(StrEnum):
     """Why an assembly failed, in the order the verdict tests them."""
 
+    SEPARATION = "separation refused"
     HALF_PLANE_VIOLATION = "half-plane violation"
     PENETRATION = "penetration"
     OVERLAP = "overlap"
@@ -65,7 +67,6 @@ class FailureCause(StrEnum):
     POSITION = "position error"
     ORIENTATION = "orientation error"
     PLACEMENT = "placement"
-    SEPARATION = "separation refused"
 
 
 FAILURE_CAUSES = tuple(c.value for c in FailureCause)
@@ -248,7 +249,9 @@ def judge(problem: AssemblyProblem, violated, overlapped, position_error, orient
     placed = np.asarray(placement_error, dtype=float) <= tolerance.placement
     success = ~overlapped & ~deep & within & placed
     stuck = (contact != NO_CONTACT) & ~within
+    tested = (FailureCause.HALF_PLANE_VIOLATION, FailureCause.PENETRATION, FailureCause.OVERLAP, FailureCause.WEDGED,
+              FailureCause.JAMMED, FailureCause.POSITION, FailureCause.ORIENTATION, FailureCause.PLACEMENT)
     cause = np.select([violated, deep, overlapped, stuck & (contact == OPPOSING_CONTACT), stuck, ~pos_ok, ~ori_ok,
-                       ~placed], [0, 1, 2, 3, 4, 5, 6, 7], default=-1)
+                       ~placed], [FAILURE_CAUSES.index(c.value) for c in tested], default=-1)
     pair = np.where(contact == NO_CONTACT, 0, np.where(within, 1, np.where(contact == OPPOSING_CONTACT, 2, 3)))
     return Verdict(success[()], np.where(success, -1, cause)[()], pair[()])

@@ -26,7 +26,7 @@ import pytest
 
 from fieldassembly.app.viz.viewer import build_viewer_data, write_viewer
 from fieldassembly.assembly.execution import execute
-from fieldassembly.assembly.planning import PushKind, plan_assembly
+from fieldassembly.assembly.planning import PAPER_STRATEGY, PushKind, Strategy, plan_assembly
 from fieldassembly.assembly.problem import ROLES
 from fieldassembly.geometry.pose import Pose
 from fieldassembly.io.scenario import load_example
@@ -117,7 +117,10 @@ def runs(tmp_path_factory):
                {"t": push_start - 20.0, "kind": "sensing", "label": "camera fix"}]
     out["contact"] = make_run(tmp, "contact", problem, plan, contact)
     straddle = problem.with_changes(inserted_pose=Pose(0.6, -1.0, 0.3))  # P2 starts over x = 0
-    out["straddle"] = make_run(tmp, "straddle", straddle, plan_assembly(straddle, sc.planner_settings()))
+    # the paper's stages without the part separation (which would move P2 off the line first)
+    without_separation = Strategy("paper", PAPER_STRATEGY.planners[1:])
+    out["straddle"] = make_run(tmp, "straddle", straddle, plan_assembly(straddle, sc.planner_settings(),
+                                                                        without_separation))
     out["failed"] = make_run(tmp, "failed", problem, perturbed_push(plan, problem, 0.8))
     return out
 
@@ -497,4 +500,29 @@ def test_a_contact_run_draws_its_contacts_and_marks_the_first(browser, written_r
         assert f"{len(expected)} · impulse" in v.page.inner_text("#readout")
     v.page.keyboard.press("Home")
     assert v.page.locator("#contacts circle.contact-point").count() == 0
+    v.assert_clean()
+
+
+def test_the_divider_is_each_stages_own_dividing_line(browser, tmp_path):
+    # both parts in the left half plane: the separation stage's line at an angle, then the paper's x = 0
+    from fieldassembly.assembly.planning import StageKind
+
+    sc = load_example("figure1")
+    base = sc.to_problem()
+    problem = base.with_changes(
+        inserting_pose=base.part("inserting").pose_from_centroid(np.array([-5.0, 2.5]), base.inserting_pose.theta),
+        inserted_pose=base.part("inserted").pose_from_centroid(np.array([-5.0, -2.5]), base.inserted_pose.theta),
+        inserting_sensed_theta=None, inserted_sensed_theta=None)
+    plan = plan_assembly(problem, sc.planner_settings())
+    assert plan.stages[0].kind == StageKind.SEPARATION
+    run = make_run(tmp_path, "separated", problem, plan)
+    v = Viewer(browser, run)
+    w, h = problem.workspace.width / 2, problem.workspace.height / 2
+    for frame, line in ((0, plan.stages[0].line), (len(run.data["frames"]["t"]) - 1, plan.stages[-1].line)):
+        v.slide_to(frame)
+        ends = np.array(v.js("['x1', 'y1', 'x2', 'y2'].map(a => +document.querySelector('.divider').getAttribute(a))"))
+        ends = ends.reshape(2, 2)
+        # both ends on the stage's line, on the workspace's boundary
+        np.testing.assert_allclose(line.signed_distance(ends), 0.0, atol=1e-9)
+        assert all(abs(abs(x) - w) < 1e-9 or abs(abs(y) - h) < 1e-9 for x, y in ends)
     v.assert_clean()

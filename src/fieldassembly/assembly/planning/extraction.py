@@ -8,7 +8,9 @@ clearance, cut out (the seating's corridor, :func:`~fieldassembly.assembly.plann
 mover lies wholly inside the corridor while it slides, so it feels the whole push and no torque (a uniform field):
 it translates by exactly ``d``; the other part lies outside the corridor and feels nothing, so it stays where it
 is. :func:`plan_extraction` tries both parts as the mover and :data:`EXTRACTION_DIRECTIONS` directions, and keeps
-the shortest slide whose swept area keeps the clearance from the other part and stays inside the workspace.
+the shortest slide whose swept area keeps twice the clearance from the other part and stays inside the workspace.
+The clearance is the seating corridor's, or a quarter of the parts' distance at the start where they start closer;
+parts that touch cannot be slid apart this way.
 """
 
 from __future__ import annotations
@@ -77,7 +79,11 @@ def plan_extraction(problem: AssemblyProblem, polygons: dict) -> Extraction | No
     """
     ws = problem.workspace
     region = ws.polygon().buffer(1e-9 * ws.size)
-    clearance = corridor_clearance(problem.inserting, problem.inserted)
+    apart = polygons[Role.INSERTING].distance(polygons[Role.INSERTED])
+    if apart <= 0.0:
+        return None
+    # the corridor keeps its clearance from the other part, and P1 starts inside it: at most a quarter of the gap
+    clearance = min(corridor_clearance(problem.inserting, problem.inserted), 0.25 * apart)
     gap = HULL_GAP_RADII * problem.length_scale
     best = None
     for mover in ROLES:

@@ -262,10 +262,14 @@ class AssemblyProblem:
     against P2 where the assembly is a contact configuration; None leaves the parts passing through
     each other, as in the paper's model.
 
+    The parts may start anywhere (both in one half plane, over the dividing line): each part is assigned a
+    half plane (:meth:`side_of`), and a start that does not have each part wholly in its own is planned with
+    a separation stage first (:mod:`fieldassembly.assembly.planning.separation`).
+
     Raises
     ------
     PlanningError
-        For a damping rate k/rho outside :data:`RATE_RANGE`, or both parts in one half plane.
+        For a damping rate k/rho outside :data:`RATE_RANGE`.
     """
 
     inserting: Part
@@ -280,10 +284,17 @@ class AssemblyProblem:
     inserted_sensed_theta: float | None = None
     name: str = "assembly"
     contact: ContactSettings | None = None
+    inserting_half: Side | None = None
 
     def __post_init__(self) -> None:
         if self.contact is not None and not isinstance(self.contact, ContactSettings):
             raise PlanningError(f"contact: expected ContactSettings or None, got {type(self.contact).__name__}")
+        if self.inserting_half is not None:
+            try:
+                object.__setattr__(self, "inserting_half", Side(self.inserting_half))
+            except ValueError:
+                raise PlanningError(f"inserting_half: expected 'left', 'right' or None, got {self.inserting_half!r}") \
+                    from None
         k = positive(self.damping, "damping", PlanningError)
         object.__setattr__(self, "damping", k)
         for role in ROLES:
@@ -301,12 +312,6 @@ class AssemblyProblem:
         for role in ROLES:
             _check_angle(self.pose(role).theta, f"parts.{role}.pose")
             _check_angle(self.sensed_theta(role), f"parts.{role}.sensed_theta")
-        sides = {self.side_of(Role.INSERTING), self.side_of(Role.INSERTED)}
-        if len(sides) != 2:
-            raise PlanningError(
-                f"parts: both parts start in the {sides.pop()} half plane; the strategy needs one part in each "
-                "(paper, assumption 1)"
-            )
 
     def part(self, role: Role | str) -> Part:
         return self.inserting if Role(role) is Role.INSERTING else self.inserted
@@ -318,9 +323,18 @@ class AssemblyProblem:
         return float(self.inserting_sensed_theta if Role(role) is Role.INSERTING else self.inserted_sensed_theta)
 
     def side_of(self, role: Role | str) -> Side:
-        """The half plane a part starts in, from the sign of its centroid's x."""
-        c = self.part(role).centroid_world(self.pose(role))
-        return Side.LEFT if c[0] < 0 else Side.RIGHT
+        """The half plane a part is assigned: P1's is ``inserting_half`` when given; otherwise the one each
+        centroid starts in when the centroids start on either side of ``x = 0`` (the paper's assumption 1),
+        and else the left one for P1 (the paper's Figure 1). P2 is assigned the other. A separation stage
+        moves parts that do not start wholly in their own half plane there first."""
+        c = {r: self.part(r).centroid_world(self.pose(r))[0] for r in ROLES}
+        if self.inserting_half is not None:
+            inserting = self.inserting_half
+        elif (c[Role.INSERTING] < 0) != (c[Role.INSERTED] < 0):
+            inserting = Side.LEFT if c[Role.INSERTING] < 0 else Side.RIGHT
+        else:
+            inserting = Side.LEFT
+        return inserting if Role(role) is Role.INSERTING else inserting.other
 
     @property
     def inserting_side(self) -> Side:

@@ -36,6 +36,7 @@ __all__ = [
 class StageKind(StrEnum):
     """The kinds of stage the built-in stage planners make (a new planner may bring its own)."""
 
+    SEPARATION = "separation"
     CENTERING = "centering"
     ROTATION = "rotation"
     VERTICAL_PUSH = "vertical push"
@@ -410,6 +411,10 @@ class AssemblyPlan:
         if self.bound is not None:
             out.append(f"lower bound on the total time at max_force {self.bound.max_force:.6g}: "
                        f"{self.bound.time:.3f} (bang-bang, docs/strategies.md)")
+        for s in self.stages:
+            if s.line != PAPER_LINE:
+                out.append(f"  stage {s.name}: dividing line n · p = {s.line.offset:.6g}, n at angle {s.line.angle:.6g} "
+                           f"rad; the {Role.INSERTING} part in its {s.side_of(Role.INSERTING)} half plane")
         for c in self.checks:
             mark = "ok" if c.passed else "FAILED"
             out.append(f"  check {c.name}: {mark}{' (adjusted)' if c.adjusted else ''} — {c.detail}")

@@ -3,7 +3,7 @@
 Conventions: ``docs/conventions.md``. A :class:`Strategy` runs its stage planners in order on one
 planning state (:mod:`fieldassembly.assembly.planning.stages`), then checks every stage against the
 simulation budget. The paper's strategy, :data:`PAPER_STRATEGY`, is: workspace checks, centering,
-rotation, push. A new kind of stage is a new :class:`~fieldassembly.assembly.planning.stages.StagePlanner`
+rotation, push (after a separation stage where the parts do not start one per half plane). A new kind of stage is a new :class:`~fieldassembly.assembly.planning.stages.StagePlanner`
 placed in a strategy; the other planners stay as they are.
 """
 
@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from fieldassembly.assembly.planning.fast import CenterAndTurnPlanner
 from fieldassembly.assembly.planning.plan import AssemblyPlan, PlannerSettings, StagePlan
 from fieldassembly.assembly.planning.push import PushPlanner
+from fieldassembly.assembly.planning.separation import SeparationPlanner
 from fieldassembly.assembly.planning.stages import (
     CenteringPlanner,
     PlanningState,
@@ -94,12 +95,16 @@ class Strategy:
         return state.result(self.name)
 
 
-PAPER_STRATEGY = Strategy("paper", (WorkspaceCheck(), CenteringPlanner(), RotationPlanner(), PushPlanner()))
-"""The paper's strategy (sections 1.3 and 3): center, turn, then one or two pushes."""
+PAPER_STRATEGY = Strategy("paper", (SeparationPlanner(), WorkspaceCheck(), CenteringPlanner(), RotationPlanner(),
+                                    PushPlanner()))
+"""The paper's strategy (sections 1.3 and 3): center, turn, then one or two pushes; first, where the parts do not
+start one per half plane, the part separation of section 5 (:class:`SeparationPlanner`: no stage otherwise)."""
 
-FAST_STRATEGY = Strategy("fast", (WorkspaceCheck(), CenterAndTurnPlanner(), PushPlanner(at_bound=True)))
+FAST_STRATEGY = Strategy("fast", (SeparationPlanner(), WorkspaceCheck(), CenterAndTurnPlanner(),
+                                  PushPlanner(at_bound=True)))
 """Centering and rotation at once, P1 centred on its line, then the final push at the force bound
-(``docs/strategies.md``, "The fast strategy")."""
+(``docs/strategies.md``, "The fast strategy"); first, as in the paper's, the part separation where the parts do not
+start one per half plane."""
 
 STRATEGIES = {"paper": PAPER_STRATEGY, "fast": FAST_STRATEGY}
 """The strategies ``planner.strategy`` names."""

@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 from fieldassembly.assembly.execution import execute
 from fieldassembly.assembly.planning import (
+    FAST_STRATEGY,
     CenteringPlanner,
     PushPlanner,
     RotationPlanner,
@@ -137,6 +138,18 @@ def test_both_parts_in_the_left_half_plane_are_separated_and_assembled_with_cont
         assert PAPER_LINE.depth(np.asarray(poly.exterior.coords), problem.side_of(role)) < 0
 
 
+def test_the_fast_strategy_separates_first_too():
+    """``planner.strategy: fast`` (issue 23) from both parts in the left half plane: the same separation stage first,
+    then its combined centering and rotation and the push, assembled with contact."""
+    sc, problem = left_start("asymmetric_pair")
+    plan = plan_assembly(problem, sc.planner_settings(), strategy=FAST_STRATEGY)
+    assert plan.feasible, plan.reason
+    assert [s.kind for s in plan.stages][0] == StageKind.SEPARATION and len(plan.stages) == 3
+    result = execute(problem, plan)
+    assert result.success, result.failure
+    assert not result.violations
+
+
 # ---- acceptance 4: one part per half plane plans exactly as before -----------------------------
 
 
@@ -149,6 +162,9 @@ def test_one_part_per_half_plane_plans_exactly_as_before_the_separation():
         plan = plan_assembly(sc.to_problem(), sc.planner_settings())
         now = json.loads(json.dumps(plan.to_dict(), sort_keys=True,
                                     default=lambda o: o.item() if hasattr(o, "item") else repr(o)))
+        # the keys of the force bound (issue 23), added since, are empty without one
+        for key in ("lower_bound", "lower_bound_parts", "max_force"):
+            assert now.pop(key) is None, (name, key)
         assert now == reference, name
 
 

@@ -15,7 +15,7 @@ records, for every built-in example (``fieldassembly examples``), what the packa
 
 Run::
 
-    python benchmarks/reference_results.py --write tests/data/reference_results.json   # ~15-25 CPU min
+    python benchmarks/reference_results.py --write tests/data/reference_results.json   # ~45 CPU s (52bf5ae)
     python benchmarks/reference_results.py --check tests/data/reference_results.json   # same cost
     python benchmarks/reference_results.py --check REF --examples rectangle_in_slot --trials 100
 

@@ -928,15 +928,16 @@ def _natural_entry(theta: float, mu: float):
 
 @pytest.mark.slow
 def test_a_natural_entry_arrives_glancing_and_a_predicted_wedge_slides_in():
-    """Issue 20, point 3, the route the docs take (docs/contact.md, "Results": the natural entry): a peg pushed in from rest reaches
-    two-point contact sliding fast and turning slowly, so the impact at A is a glancing one, and a rigid pair of
-    contacts holds no preload; a predicted wedge then slides in. Started at the instant of impact at the same tilt
-    (the swing protocol, which reproduces Whitney's rule in 45 of 47 cells), the same peg with the same friction
-    wedges. Measured: started at tilt 0.16 with mu = 1.2, the peg reaches two-point contact at tilt 0.1996 (mu* =
-    0.605, so mu is twice it) at speed 0.88 turning at 0.087 rad per time unit. At pymunk's 10 solver iterations (the
-    engine's setting before issue 20) this peg wedged: the unconverged solve left a squeeze in the warm start that the
-    converged one (``test_wedging_outcomes_and_poses_do_not_move_with_twice_the_iterations_or_half_the_step``) does
-    not, which is why the docs' natural-entry agreement fell from 33 to 28 of 38 cells."""
+    """Issue 20, point 3, the route the docs take (docs/contact.md, "Results": the natural entry): a peg pushed in from
+    rest reaches two-point contact sliding fast and turning slowly, so the impact at A is a glancing one, and a
+    rigid pair of contacts holds no preload; a predicted wedge then slides in. Started at the instant of impact at
+    the same tilt (the swing protocol, which reproduces Whitney's rule in 45 of 47 cells), the same peg with the
+    same friction wedges. Measured: started at tilt 0.16 with mu = 1.2, the peg reaches two-point contact at tilt
+    0.1996 (mu* = 0.605, so mu is twice it) at speed 0.88 turning at 0.087 rad per time unit. At pymunk's 10 solver
+    iterations (the engine's setting before issue 20) this peg wedged: the unconverged solve left a squeeze in the
+    warm start that the converged one
+    (``test_wedging_outcomes_and_poses_do_not_move_with_twice_the_iterations_or_half_the_step``) does not, which is
+    why the docs' natural-entry agreement fell from 33 to 28 of 38 cells."""
     run, first = _natural_entry(0.16, 1.2)
     assert first is not None
     theta = float(run.states[first, 2])

@@ -3,15 +3,15 @@
 The file was written by ``benchmarks/reference_results.py --write`` at the commit it names (issue 17,
 acceptance 1: the restructuring leaves every result unchanged). It holds, for every built-in example,
 the plan, the execution and a Monte Carlo run of the example's own ``monte_carlo`` section (2000 trials
-of the default example, 200 of each flush example). Recomputing all of it costs about 15 CPU minutes
-(``--check``); this file recomputes a sample and compares it with the record, through the same
-functions of the script, so that "what is recorded" is written once:
+of the default example, 200 of each flush example). Recomputing all of it costs about 45 CPU seconds
+(``--check``; 15 CPU minutes before issue 19's speed-ups); this file recomputes a sample and compares it with
+the record, through the same functions of the script, so that "what is recorded" is written once:
 
 * every example's plan, exactly: its feasibility, reason, strategy and stages, and its numbers
   (durations, magnitudes) to the bit. They are closed forms of the scenario; a refactoring that
   keeps the arithmetic keeps every bit;
 * the default example's execution and its first 100 Monte Carlo trials (fast), and each flush
-  example's execution and first 5 trials (slow: the contact engine takes 0.2-2 s a trial);
+  example's execution and first 5 trials (slow: the executions with contact);
 * of an execution and of each trial: success and failure cause exactly, and both parts' final
   poses within ``POSE_RTOL`` relative plus ``POSE_ATOL`` (length units, or radians for the angles).
 

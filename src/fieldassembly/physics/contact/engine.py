@@ -306,8 +306,8 @@ def simulate_contact(parts: Sequence[Part], field: Field, state0, damping: float
     settings : ContactSettings, optional
     separation_margin : float, optional
         If given (> 0, length): stop with status ``"separated"`` once no contact is active and every
-        dynamic part is farther than this from every other part. The distance is exact (:meth:`_Engine.gap`), measured only
-        when a bound on the travel since the last measurement cannot decide. A run that starts out of
+        dynamic part is farther than this from every other part. The distance is exact (``_Engine.gap``),
+        measured only when a bound on the travel since the last measurement cannot decide. A run that starts out of
         contact and farther apart than the margin stops at once.
     settle_speed : float, optional
         If given (> 0, length per time): stop with status ``"settled"`` once the field's resultant on every

@@ -284,7 +284,8 @@ def _sampled(pair: _Pair, system: np.ndarray, z0: np.ndarray, wrench_at, t: floa
     need_world = pair.m[1] * a2 - wrenches[:, 3:5] + ks[1] * velocities[:, 1]
     need = np.column_stack([cos[:, 0] * need_world[:, 0] + sin[:, 0] * need_world[:, 1],
                             -sin[:, 0] * need_world[:, 0] + cos[:, 0] * need_world[:, 1],
-                            (pair.inertia[1] * qdd[:, 2] - wrenches[:, 5] + pair.k * pair.polar[1] * qd[:, 2]) / radius])
+                            (pair.inertia[1] * qdd[:, 2] - wrenches[:, 5]
+                             + pair.k * pair.polar[1] * qd[:, 2]) / radius])
     cone = _cone(contacts[:, 1:3], contacts[:, 3:5], pair.c0[1], mu, radius)
     for row in need:
         _, unexplained = nnls(cone, row)

@@ -199,6 +199,32 @@ def test_the_push_direction_is_measured_on_the_vertical_push_and_commanded_again
     assert measured >= 4
 
 
+def test_a_push_that_moved_the_part_against_it_or_hardly_at_all_measures_no_gain():
+    """A lateral correction that P1 could not follow (started anywhere, dovetail's P1 stopped against P2 after the
+    separation: travel/commanded of -2.6e-5, 2.7e-5 and -1.1e-5 over 2.9 to 11.4) measured a push gain of about
+    zero, and the next correction asked for a push of -1.2e5 per unit area (a PlanningError). A gain is measured
+    only in ``GAIN_RANGE``; elsewhere the one before is kept."""
+    from types import SimpleNamespace
+
+    from fieldassembly.assembly.planning import PushKind, PushPlanner
+    from fieldassembly.assembly.planning.policy import GAIN_RANGE
+
+    travelled = np.array([-0.1, 1e-4, 0.4, 1.0, 1.03, 1.9, 2.5])       # along the push, of a commanded 1.0
+    n = len(travelled)
+    kind = PushKind(np.ones(n), 0.0, np.ones(n), 1.0)
+    stage = SimpleNamespace(acting=lambda role: kind)
+    before = {r: np.zeros((n, 3)) for r in ROLES}
+    sensed = {r: np.zeros((n, 3)) for r in ROLES}
+    sensed[Role.INSERTING][:, 0] = travelled
+    run = SimpleNamespace(settings=SimpleNamespace(sensing=SensingModel("gaussian", 1e-4, 1e-4)), n=n, sensed=sensed,
+                          gain={"push": np.full(n, 1.01)}, gain_weight={"push": np.zeros(n)},
+                          active=np.ones(n, dtype=bool))
+    PushPlanner().measure(stage, before, run)
+    inside = (travelled >= GAIN_RANGE[0]) & (travelled <= GAIN_RANGE[1])
+    np.testing.assert_array_equal(run.gain["push"], np.where(inside, travelled, 1.01))
+    np.testing.assert_array_equal(run.gain_weight["push"], np.where(inside, 1.0, 0.0))
+
+
 def test_a_free_space_overshoot_is_braked_at_the_checkpoint():
     problem, plan = _case()
     assert plan.final_push.checkpoint == pytest.approx(plan.final_push.acting(Role.INSERTING).tau * math.pi / 2)

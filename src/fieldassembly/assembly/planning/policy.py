@@ -54,6 +54,7 @@ __all__ = [
     "SENSE_POINTS",
     "SENSING_STREAM",
     "MIN_GAIN_MOTION_SIGMAS",
+    "GAIN_RANGE",
     "AIM_MISS_SIGMAS",
     "THRESHOLD_SIGMAS",
     "aim_lever_arm",
@@ -85,7 +86,12 @@ JUMP_FACTOR = 2.0
 """A part at rest sensed this many noise thresholds off its estimate has been moved."""
 
 MIN_GAIN_MOTION_SIGMAS = 10.0
-"""A stage's measured gain is used only when its commanded motion is this many sensing sigmas or more."""
+"""A stage's measured gain is used only when its commanded motion is this many sensing sigmas or more..."""
+
+GAIN_RANGE = (0.5, 2.0)
+"""...and only when it lies in this range: an array's gains are off by a few percent, so a part that travelled less
+than half its commanded push, or against it, was stopped by something else (the other part, after a separation) and
+its travel says nothing of the gain (dovetail started anywhere measured -1e-4 and asked for a push of -1.2e5)."""
 
 AIM_MISS_SIGMAS = 3.29
 """A sensing averages frames until the predicted lateral error of the final push's aim is below the position

@@ -32,7 +32,7 @@ from fieldassembly.assembly.planning.kinds import (
     RadialKind,
 )
 from fieldassembly.assembly.planning.plan import PartMotion, StageKind, StagePlan
-from fieldassembly.assembly.planning.policy import MIN_GAIN_MOTION_SIGMAS, THRESHOLD_SIGMAS
+from fieldassembly.assembly.planning.policy import GAIN_RANGE, MIN_GAIN_MOTION_SIGMAS, THRESHOLD_SIGMAS
 from fieldassembly.assembly.planning.seating import (
     CORRIDOR_PAD,
     backoff_distance,
@@ -309,6 +309,7 @@ class PushPlanner(StagePlanner):
         moved = run.sensed[Role.INSERTING][:, :2] - before[Role.INSERTING][:, :2]
         travelled = moved[:, 0] * np.cos(angle) + moved[:, 1] * np.sin(angle)
         usable = (commanded >= MIN_GAIN_MOTION_SIGMAS * sigma) & (commanded > run.gain_weight["push"]) & run.active
+        usable &= (travelled >= GAIN_RANGE[0] * commanded) & (travelled <= GAIN_RANGE[1] * commanded)
         safe = np.where(usable, commanded, 1.0)
         run.gain["push"] = np.where(usable, travelled / safe, run.gain["push"])
         run.gain_weight["push"] = np.where(usable, commanded, run.gain_weight["push"])

@@ -94,8 +94,8 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=22)
     parser.add_argument("--examples", nargs="*", default=sorted(list_examples()))
     args = parser.parse_args()
-    print(f"| example | trials | success (anywhere) | Wilson 95 % | needed separation | failure causes | "
-          f"CPU s anywhere | CPU s one per half | success one per half |")
+    print("| example | trials | success (anywhere) | Wilson 95 % | needed separation | failure causes | "
+          "CPU s anywhere | CPU s one per half | success one per half |")
     print("|---|---|---|---|---|---|---|---|---|")
     for name in args.examples:
         r = run_example(name, args.trials, args.seed)
